@@ -1,0 +1,102 @@
+#include "cli_common.hpp"
+
+#include <cstdlib>
+
+#include "geomr/reconstruction/error.hpp"
+
+namespace geomr::cli {
+
+void SourceArgs::addTo(CLI::App& command) {
+  command
+      .add_option("SOURCE", spec,
+                  "Dataset folder (7-Scenes, TUM, Redwood, colour-only), single frame, "
+                  "recording.oni or openni2://[uri]")
+      ->required();
+  command.add_option("--intrinsics", colorIntrinsicsFile,
+                     "Colour (and registered depth) intrinsics: 3x3 text or Open3D JSON");
+  command.add_option("--depth-intrinsics", depthIntrinsicsFile,
+                     "Depth camera intrinsics when depth is not registered to colour");
+  command.add_option("--extrinsics", extrinsicsFile, "Depth-to-colour 4x4 rigid transform (text)");
+  command.add_option("--depth-scale", depthScale, "Stored depth units per metre (e.g. 1000, 5000)");
+  command.add_flag("--skip-bad-frames", skipBadFrames,
+                   "Skip unreadable frames with a warning instead of stopping");
+}
+
+std::unique_ptr<FrameSource> SourceArgs::open() const {
+  // Intrinsics text files carry no image size: open once to learn it, then apply.
+  std::unique_ptr<FrameSource> source = openSource(spec);
+  SourceOverrides o;
+  const SourceInfo& info = source->info();
+  if (!colorIntrinsicsFile.empty()) {
+    o.colorIntrinsics =
+        readIntrinsicsFile(colorIntrinsicsFile, info.color.width, info.color.height);
+    if (depthIntrinsicsFile.empty() && info.depthToColor.matrix().isIdentity()) {
+      o.depthIntrinsics = o.colorIntrinsics;  // registered sources share one camera
+    }
+  }
+  if (!depthIntrinsicsFile.empty()) {
+    o.depthIntrinsics =
+        readIntrinsicsFile(depthIntrinsicsFile, info.depth.width, info.depth.height);
+  }
+  if (!extrinsicsFile.empty()) o.depthToColor = readTransformFile(extrinsicsFile);
+  o.depthScale = depthScale;
+  source->applyOverrides(o);
+  return source;
+}
+
+void parseFrameRange(const std::string& text, ReadOptions& options) {
+  const auto colon = text.find(':');
+  if (colon == std::string::npos) {
+    throw InputError("frame range '" + text + "': expected A:B (half-open, 0-based)");
+  }
+  auto parse = [&](const std::string& part) -> std::optional<std::size_t> {
+    if (part.empty()) return std::nullopt;
+    std::size_t used = 0;
+    long long v = -1;
+    try {
+      v = std::stoll(part, &used);
+    } catch (const std::exception&) {
+    }
+    if (used != part.size() || v < 0) {
+      throw InputError("frame range '" + text + "': '" + part + "' is not a frame index >= 0");
+    }
+    return static_cast<std::size_t>(v);
+  };
+  options.first = parse(text.substr(0, colon)).value_or(0);
+  options.last = parse(text.substr(colon + 1));
+  if (options.last && *options.last < options.first) {
+    throw InputError("frame range '" + text + "': end before start");
+  }
+}
+
+nlohmann::json toJson(const CameraIntrinsics& k) {
+  nlohmann::json j = {{"width", k.width}, {"height", k.height}, {"fx", k.fx},
+                      {"fy", k.fy},       {"cx", k.cx},         {"cy", k.cy}};
+  if (k.hasDistortion()) j["distortion"] = k.distortion;
+  return j;
+}
+
+nlohmann::json toJson(const SourceInfo& info) {
+  nlohmann::json j;
+  j["format"] = info.format;
+  j["location"] = info.location;
+  j["frames"] = info.frameCount ? nlohmann::json(*info.frameCount) : nlohmann::json(nullptr);
+  j["color"] = toJson(info.color);
+  j["depth"] = info.hasDepth ? toJson(info.depth) : nlohmann::json(nullptr);
+  j["depth_scale"] = info.hasDepth ? nlohmann::json(info.depthScale) : nlohmann::json(nullptr);
+  const Eigen::Matrix4d m = info.depthToColor.matrix();
+  nlohmann::json rows = nlohmann::json::array();
+  for (int r = 0; r < 4; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
+  j["depth_to_color"] = rows;
+  j["has_poses"] = info.hasPoses;
+  j["random_access"] = info.randomAccess;
+  j["intrinsics_from_file"] = info.intrinsicsFromFile;
+  return j;
+}
+
+std::string bundledDataDir() {
+  if (const char* env = std::getenv("GEOMR_DATA_DIR"); env && *env) return env;
+  return GEOMR_DATA_DIR;
+}
+
+}  // namespace geomr::cli

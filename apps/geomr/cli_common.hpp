@@ -1,0 +1,40 @@
+#pragma once
+// Pieces every subcommand shares: source options, frame ranges, JSON of source info.
+
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "geomr/reconstruction/frame_source.hpp"
+
+namespace geomr::cli {
+
+/// Command-line options that name and adjust a source.
+struct SourceArgs {
+  std::string spec;
+  std::string colorIntrinsicsFile;
+  std::string depthIntrinsicsFile;
+  std::string extrinsicsFile;
+  std::optional<double> depthScale;
+  bool skipBadFrames = false;
+
+  /// Registers SOURCE and the override flags on `command`.
+  void addTo(CLI::App& command);
+  /// Opens the source with the overrides applied.
+  std::unique_ptr<FrameSource> open() const;
+};
+
+/// Parses "A:B" (half-open, 0-based; either side may be empty) into ReadOptions::first / last.
+void parseFrameRange(const std::string& text, ReadOptions& options);
+
+nlohmann::json toJson(const CameraIntrinsics& k);
+/// The keys of `geomr info --json` that come from SourceInfo alone.
+nlohmann::json toJson(const SourceInfo& info);
+
+/// The directory of bundled data (compiled-in default, or $GEOMR_DATA_DIR).
+std::string bundledDataDir();
+
+}  // namespace geomr::cli

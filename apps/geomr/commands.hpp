@@ -1,0 +1,16 @@
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace geomr::cli {
+
+/// Global flags every subcommand sees.
+struct GlobalArgs {
+  bool quiet = false;
+};
+
+// Each registers one subcommand; its callback throws geomr::Error on failure.
+void addInfoCommand(CLI::App& app, const GlobalArgs& global);
+void addDemoCommand(CLI::App& app, const GlobalArgs& global);
+
+}  // namespace geomr::cli

@@ -1,0 +1,30 @@
+#pragma once
+
+#include <chrono>
+#include <cstddef>
+#include <optional>
+#include <string>
+
+namespace geomr::cli {
+
+/// Progress of a long run on stderr: a live line (frames done, rate, time left) on a terminal,
+/// one line every `logEvery` frames otherwise, nothing when quiet.
+class Progress {
+ public:
+  Progress(std::string label, std::optional<std::size_t> total, bool quiet,
+           std::size_t logEvery = 50);
+  ~Progress();
+  void update(std::size_t done);
+  void finish();
+
+ private:
+  void print(bool final);
+
+  std::string mLabel;
+  std::optional<std::size_t> mTotal;
+  bool mQuiet, mTty, mFinished = false, mPrinted = false;
+  std::size_t mLogEvery, mDone = 0;
+  std::chrono::steady_clock::time_point mStart, mLastPrint;
+};
+
+}  // namespace geomr::cli

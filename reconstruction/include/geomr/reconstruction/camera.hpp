@@ -1,0 +1,52 @@
+#pragma once
+
+#include <array>
+#include <string>
+
+#include <Eigen/Core>
+#include <opencv2/core/mat.hpp>
+
+namespace geomr {
+
+/// Pinhole camera with optional Brown-Conrady lens distortion.
+///
+/// Frame: OpenCV camera frame (x right, y down, z forward), metres. Pixel (u, v) has its centre at
+/// integer coordinates, so the principal point of a 640 x 480 camera is about (319.5, 239.5).
+/// Distortion coefficients follow OpenCV's order (k1, k2, p1, p2, k3) and map undistorted
+/// normalised coordinates to distorted ones, as cv::projectPoints does.
+struct CameraIntrinsics {
+  int width = 0;                       ///< image width in pixels
+  int height = 0;                      ///< image height in pixels
+  double fx = 0.0, fy = 0.0;           ///< focal lengths in pixels
+  double cx = 0.0, cy = 0.0;           ///< principal point in pixels
+  std::array<double, 5> distortion{};  ///< k1, k2, p1, p2, k3 (all zero: no distortion)
+
+  static CameraIntrinsics fromFocal(int width, int height, double fx, double fy, double cx,
+                                    double cy);
+  /// Intrinsics of a camera with the given horizontal field of view (radians), square pixels and
+  /// the principal point at the image centre, as OpenNI2 reports sensors without calibration.
+  static CameraIntrinsics fromHorizontalFov(int width, int height, double hfovRadians);
+
+  bool hasDistortion() const;
+
+  /// Throws InputError naming `what` unless the size is positive and fx, fy, cx, cy and the
+  /// distortion are finite with fx, fy > 0.
+  void validate(const std::string& what) const;
+
+  /// Projects a point in the camera frame (z > 0) to pixel coordinates, applying distortion.
+  Eigen::Vector2d project(const Eigen::Vector3d& pointCamera) const;
+  /// Back-projects pixel (u, v) with depth z (metres along the optical axis) to the camera frame.
+  /// Inverts the distortion iteratively when present.
+  Eigen::Vector3d backproject(double u, double v, double z) const;
+
+  /// The 3 x 3 matrix K.
+  cv::Matx33d matrix() const;
+  /// The intrinsics of the image region `roi` (pixels) of this camera.
+  CameraIntrinsics cropped(const cv::Rect& roi) const;
+  /// The intrinsics after resizing the image by `scale` (pixel centres kept consistent).
+  CameraIntrinsics scaled(double scale) const;
+};
+
+bool operator==(const CameraIntrinsics& a, const CameraIntrinsics& b);
+
+}  // namespace geomr

@@ -1,0 +1,28 @@
+include(GoogleTest)
+
+add_library(geomr_test_support STATIC support/test_support.cpp)
+target_include_directories(geomr_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(geomr_test_support PUBLIC geomr::reconstruction GTest::gtest GTest::gmock)
+target_compile_definitions(geomr_test_support PRIVATE
+  GEOMR_DATA_DIR="${GEOMR_DATA_DIR}" GEOMR_CLI="$<TARGET_FILE:geomr>")
+geomr_warnings(geomr_test_support)
+
+# geomr_test(NAME SOURCES...): one GoogleTest executable, its tests registered with CTest.
+function(geomr_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE geomr_test_support GTest::gtest_main)
+  geomr_warnings(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+endfunction()
+
+geomr_test(test_reconstruction
+  reconstruction/test_camera.cpp
+  reconstruction/test_rigid_transform.cpp
+  reconstruction/test_sources.cpp
+  reconstruction/test_bad_input.cpp
+  reconstruction/test_openni2_source.cpp)
+target_link_libraries(test_reconstruction PRIVATE opencv_imgcodecs opencv_imgproc opencv_calib3d)
+
+geomr_test(test_cli apps/test_cli.cpp)
+target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
+add_dependencies(test_cli geomr)

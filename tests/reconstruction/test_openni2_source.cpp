@@ -1,0 +1,333 @@
+// OpenNI2 recordings (.oni) and live-device URIs, read through geomr::openSource().
+//
+// The golden values below were read from data/rgbd/oni/kinect-v1-12frames.oni with a standalone
+// program using the OpenNI2 API directly (VideoStream::readFrame, manual playback), so they check
+// the conversion independently of GeoMR's reader.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+
+#include "geomr/reconstruction/error.hpp"
+#include "geomr/reconstruction/frame_source.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+using geomr::test::dataPath;
+
+const std::string kRecording = "rgbd/oni/kinect-v1-12frames.oni";
+constexpr double kDepthHfov = 1.0145;  // radians, as the recording's depth stream reports it
+
+/// Raw frame 0 of the recording (millimetres and RGB bytes).
+constexpr std::int64_t kFrame0DepthSumMm = 608764492;
+constexpr int kFrame0DepthCentreMm = 2869;  // pixel (320, 240)
+constexpr int kFrame0DepthAt100x50Mm = 3101;
+constexpr std::int64_t kFrame0ColorSums[3] = {22498739, 16219998, 14832765};  // R, G, B
+constexpr int kFrame0ColorAt100x50[3] = {144, 107, 98};
+constexpr std::int64_t kFrame5DepthSumMm = 607899805;
+
+std::vector<geomr::RgbdFrame> readAll(geomr::FrameSource& source) {
+  std::vector<geomr::RgbdFrame> frames;
+  while (auto frame = source.next()) frames.push_back(std::move(*frame));
+  return frames;
+}
+
+/// Depth in whole millimetres; fails the test for a value that is not one.
+std::int64_t depthSumMm(const cv::Mat& depth) {
+  std::int64_t sum = 0;
+  int offGrid = 0;
+  for (int v = 0; v < depth.rows; ++v) {
+    for (int u = 0; u < depth.cols; ++u) {
+      const double mm = 1000.0 * depth.at<float>(v, u);
+      const double rounded = std::round(mm);
+      if (std::abs(mm - rounded) > 1e-3) ++offGrid;  // 1e-6 m
+      sum += static_cast<std::int64_t>(rounded);
+    }
+  }
+  EXPECT_EQ(offGrid, 0) << "depth values that are not whole millimetres";
+  return sum;
+}
+
+double medianValidDepth(const cv::Mat& depth) {
+  std::vector<float> valid;
+  for (int v = 0; v < depth.rows; ++v) {
+    for (int u = 0; u < depth.cols; ++u) {
+      if (depth.at<float>(v, u) > 0.0f) valid.push_back(depth.at<float>(v, u));
+    }
+  }
+  if (valid.empty()) return 0.0;
+  std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
+  return valid[valid.size() / 2];
+}
+
+bool sameImage(const cv::Mat& a, const cv::Mat& b) {
+  if (a.size() != b.size() || a.type() != b.type()) return false;
+  if (a.empty()) return true;
+  cv::Mat diff;
+  cv::compare(a.reshape(1), b.reshape(1), diff, cv::CMP_NE);
+  return cv::countNonZero(diff) == 0;
+}
+
+/// Opens `spec` and reads every frame, so that an error at open or at any frame surfaces.
+void openAndDrain(const std::string& spec) {
+  auto source = geomr::openSource(spec);
+  while (source->next()) {
+  }
+}
+
+TEST(OpenNI2Source, ReportsRecordingInfo) {
+  const std::string path = dataPath(kRecording);
+  auto source = geomr::openSource(path);
+  const geomr::SourceInfo& info = source->info();
+  EXPECT_EQ(info.format, "oni");
+  EXPECT_EQ(info.location, path);
+  ASSERT_TRUE(info.frameCount.has_value());
+  EXPECT_EQ(*info.frameCount, 12u);
+  EXPECT_TRUE(info.hasDepth);
+  EXPECT_FALSE(info.hasPoses);
+  EXPECT_TRUE(info.randomAccess);
+  EXPECT_DOUBLE_EQ(info.depthScale, 1000.0);
+  EXPECT_FALSE(info.intrinsicsFromFile);
+
+  EXPECT_EQ(info.depth.width, 640);
+  EXPECT_EQ(info.depth.height, 480);
+  const double fx = 0.5 * 640 / std::tan(0.5 * kDepthHfov);
+  EXPECT_NEAR(info.depth.fx, fx, 1.0);
+  EXPECT_NEAR(info.depth.fy, fx, 1.0);
+  EXPECT_NEAR(info.depth.cx, 319.5, 1e-9);
+  EXPECT_NEAR(info.depth.cy, 239.5, 1e-9);
+  // The recording stores no colour field of view: the depth camera's stands in.
+  EXPECT_EQ(info.color.width, 640);
+  EXPECT_EQ(info.color.height, 480);
+  EXPECT_NEAR(info.color.fx, fx, 1.0);
+  EXPECT_TRUE(info.depthToColor.matrix().isIdentity(1e-12));
+}
+
+TEST(OpenNI2Source, ReadsEveryFrameInMetresAndRgb) {
+  auto source = geomr::openSource(dataPath(kRecording));
+  const std::vector<geomr::RgbdFrame> frames = readAll(*source);
+  ASSERT_EQ(frames.size(), 12u);
+  EXPECT_FALSE(source->next().has_value());
+
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    SCOPED_TRACE("frame " + std::to_string(i));
+    const geomr::RgbdFrame& f = frames[i];
+    EXPECT_EQ(f.index, i);
+    ASSERT_EQ(f.depth.type(), CV_32FC1);
+    EXPECT_EQ(f.depth.cols, 640);
+    EXPECT_EQ(f.depth.rows, 480);
+    ASSERT_EQ(f.color.type(), CV_8UC3);
+    EXPECT_EQ(f.color.cols, 640);
+    EXPECT_EQ(f.color.rows, 480);
+    EXPECT_EQ(f.depthIntrinsics, source->info().depth);
+    EXPECT_EQ(f.colorIntrinsics, source->info().color);
+    EXPECT_FALSE(f.cameraToWorld.has_value());
+    const double median = medianValidDepth(f.depth);
+    EXPECT_GT(median, 0.4);
+    EXPECT_LT(median, 8.0);
+    EXPECT_GT(f.validDepthFraction(), 0.5);
+    double minDepth = 0.0;
+    cv::minMaxLoc(f.depth, &minDepth);
+    EXPECT_GE(minDepth, 0.0);  // 0 marks invalid, never negative or NaN
+    EXPECT_EQ(cv::countNonZero(f.depth != f.depth), 0);
+    depthSumMm(f.depth);
+    if (i > 0) {
+      EXPECT_GT(f.timestamp, frames[i - 1].timestamp);
+    }
+  }
+  // Timestamps are the recording's microseconds in seconds, 30 fps.
+  EXPECT_NEAR(frames[0].timestamp, 0.011680, 1e-9);
+  EXPECT_NEAR(frames[11].timestamp - frames[0].timestamp, 11.0 / 30.0, 0.01);
+
+  // Frame 0 against the raw values OpenNI2 delivers.
+  const geomr::RgbdFrame& first = frames[0];
+  EXPECT_EQ(depthSumMm(first.depth), kFrame0DepthSumMm);
+  EXPECT_FLOAT_EQ(first.depth.at<float>(240, 320), kFrame0DepthCentreMm / 1000.0f);
+  EXPECT_FLOAT_EQ(first.depth.at<float>(50, 100), kFrame0DepthAt100x50Mm / 1000.0f);
+  std::vector<cv::Mat> channels;
+  cv::split(first.color, channels);
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_EQ(static_cast<std::int64_t>(cv::sum(channels[c])[0]), kFrame0ColorSums[c])
+        << "channel " << c << " (expected R, G, B order)";
+    EXPECT_EQ(first.color.at<cv::Vec3b>(50, 100)[c], kFrame0ColorAt100x50[c]);
+  }
+  EXPECT_EQ(depthSumMm(frames[5].depth), kFrame5DepthSumMm);
+}
+
+TEST(OpenNI2Source, RandomAccessMatchesSequentialReading) {
+  auto source = geomr::openSource(dataPath(kRecording));
+  ASSERT_TRUE(source->info().randomAccess);
+  const std::vector<geomr::RgbdFrame> frames = readAll(*source);
+  ASSERT_EQ(frames.size(), 12u);
+
+  // Backwards (reopens the recording), forwards with a gap, the last frame and the first.
+  for (std::size_t index : {5u, 2u, 3u, 9u, 11u, 0u, 5u}) {
+    SCOPED_TRACE("read(" + std::to_string(index) + ")");
+    const geomr::RgbdFrame f = source->read(index);
+    EXPECT_EQ(f.index, index);
+    EXPECT_EQ(source->position(), index + 1);
+    EXPECT_DOUBLE_EQ(f.timestamp, frames[index].timestamp);
+    EXPECT_TRUE(sameImage(f.depth, frames[index].depth));
+    EXPECT_TRUE(sameImage(f.color, frames[index].color));
+  }
+  // Sequential reading goes on from the cursor.
+  source->seek(10);
+  auto tenth = source->next();
+  ASSERT_TRUE(tenth.has_value());
+  EXPECT_TRUE(sameImage(tenth->depth, frames[10].depth));
+  auto eleventh = source->next();
+  ASSERT_TRUE(eleventh.has_value());
+  EXPECT_TRUE(sameImage(eleventh->depth, frames[11].depth));
+  EXPECT_FALSE(source->next().has_value());
+  EXPECT_THROW(source->read(12), geomr::PreconditionError);
+}
+
+TEST(OpenNI2Source, ReadFramesRangeUsesRandomAccess) {
+  auto source = geomr::openSource(dataPath(kRecording));
+  geomr::ReadOptions options;
+  options.first = 4;
+  options.last = 7;
+  std::vector<std::size_t> indices;
+  const geomr::ReadSummary summary =
+      geomr::readFrames(*source, options, [&](const geomr::RgbdFrame& f) {
+        indices.push_back(f.index);
+        return true;
+      });
+  EXPECT_EQ(summary.framesRead, 3u);
+  EXPECT_EQ(indices, (std::vector<std::size_t>{4, 5, 6}));
+}
+
+TEST(OpenNI2Source, TruncatedRecordingsThrowInputError) {
+  const std::string path = dataPath(kRecording);
+  const auto size = static_cast<long>(std::filesystem::file_size(path));
+  geomr::test::TempDir tmp;
+  // Half the file, its header only, and the file without the seek tables at its end.
+  for (long bytes : {size / 2, 1000L, 24L, size - 100}) {
+    SCOPED_TRACE(std::to_string(bytes) + " bytes");
+    const std::string truncated = tmp / ("truncated-" + std::to_string(bytes) + ".oni");
+    geomr::test::copyBytes(path, truncated, bytes);
+    try {
+      openAndDrain(truncated);
+      ADD_FAILURE() << "no error for a truncated recording";
+    } catch (const geomr::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(truncated), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(OpenNI2Source, EmptyOrForeignFileThrowsInputError) {
+  geomr::test::TempDir tmp;
+  const std::string empty = tmp / "empty.oni";
+  geomr::test::writeText(empty, "");
+  EXPECT_THROW(openAndDrain(empty), geomr::InputError);
+
+  const std::string text = tmp / "text.oni";
+  geomr::test::writeText(text, "this is not an OpenNI recording, just text long enough\n");
+  try {
+    openAndDrain(text);
+    ADD_FAILURE() << "no error for a text file";
+  } catch (const geomr::InputError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find(text), std::string::npos) << message;
+    EXPECT_NE(message.find("NI10"), std::string::npos) << message;
+  }
+}
+
+TEST(OpenNI2Source, ReopensAfterAnError) {
+  // A failed open leaves OpenNI2 usable for the next source.
+  geomr::test::TempDir tmp;
+  const std::string truncated = tmp / "short.oni";
+  geomr::test::copyBytes(dataPath(kRecording), truncated, 1000);
+  EXPECT_THROW(geomr::openSource(truncated), geomr::InputError);
+  auto source = geomr::openSource(dataPath(kRecording));
+  EXPECT_EQ(readAll(*source).size(), 12u);
+}
+
+TEST(OpenNI2Source, TwoSourcesOnOneRecordingAreIndependent) {
+  // OpenNI2 shares one player between opens of the same URI; each source must get its own.
+  auto reference = geomr::openSource(dataPath(kRecording));
+  const std::vector<geomr::RgbdFrame> frames = readAll(*reference);
+  ASSERT_EQ(frames.size(), 12u);
+
+  auto a = geomr::openSource(dataPath(kRecording));
+  auto a0 = a->next();
+  auto a1 = a->next();
+  auto b = geomr::openSource(dataPath(kRecording));
+  auto b0 = b->next();
+  ASSERT_TRUE(a0 && a1 && b0);
+  EXPECT_TRUE(sameImage(a0->depth, frames[0].depth));
+  EXPECT_TRUE(sameImage(a1->depth, frames[1].depth));
+  EXPECT_TRUE(sameImage(b0->depth, frames[0].depth));
+  {
+    // A third one, opened and closed in between, disturbs neither.
+    auto c = geomr::openSource(dataPath(kRecording));
+    EXPECT_TRUE(sameImage(c->read(7).depth, frames[7].depth));
+  }
+  auto a2 = a->next();
+  auto b1 = b->next();
+  ASSERT_TRUE(a2 && b1);
+  EXPECT_TRUE(sameImage(a2->depth, frames[2].depth));
+  EXPECT_TRUE(sameImage(b1->depth, frames[1].depth));
+  EXPECT_EQ(readAll(*a).size(), 9u);
+  EXPECT_EQ(readAll(*b).size(), 10u);
+}
+
+TEST(OpenNI2Source, OverlongPathThrowsInputError) {
+  // OpenNI2 cannot open a device URI of 256 characters or more.
+  geomr::test::TempDir tmp;
+  std::filesystem::path folder = tmp.path();
+  while (folder.string().size() < 260) folder /= std::string(40, 'd');
+  std::filesystem::create_directories(folder);
+  const std::string path = (folder / "recording.oni").string();
+  geomr::test::copyBytes(dataPath(kRecording), path);
+  try {
+    geomr::openSource(path);
+    ADD_FAILURE() << "no error for a path of " << path.size() << " characters";
+  } catch (const geomr::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("characters"), std::string::npos) << e.what();
+  }
+}
+
+/// True when `spec` names no usable sensor: the open (or the first read) must throw one of the
+/// documented errors. A machine with a sensor attached skips the check.
+void expectNoSensor(const std::string& spec) {
+  std::unique_ptr<geomr::FrameSource> source;
+  try {
+    source = geomr::openSource(spec);
+    source->next();
+  } catch (const geomr::EnvironmentError& e) {
+    EXPECT_NE(std::string(e.what()).find("OpenNI2"), std::string::npos) << e.what();
+    return;
+  } catch (const geomr::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("OpenNI2"), std::string::npos) << e.what();
+    return;
+  }
+  EXPECT_EQ(source->info().format, "openni2");
+  EXPECT_FALSE(source->info().frameCount.has_value());
+  EXPECT_FALSE(source->info().randomAccess);
+  GTEST_SKIP() << "an OpenNI2 sensor answered '" << spec << "'";
+}
+
+TEST(OpenNI2Source, UnknownDeviceUriThrows) { expectNoSensor("openni2://nonexistent-uri"); }
+
+TEST(OpenNI2Source, FirstDeviceThrowsWithoutSensor) {
+  expectNoSensor("openni2://");
+  // Recordings opened before stay in OpenNI2's device list; they are not live devices.
+  auto recording = geomr::openSource(dataPath(kRecording));
+  ASSERT_TRUE(recording->next().has_value());
+  expectNoSensor("openni2://");
+}
+
+TEST(OpenNI2Source, RecordingAsDeviceUriThrowsInputError) {
+  EXPECT_THROW(geomr::openSource("openni2://" + dataPath(kRecording)), geomr::InputError);
+}
+
+}  // namespace
