@@ -2,7 +2,7 @@
 # geomr_<name> with alias geomr::<name>, public headers in <module>/include.
 function(geomr_module name)
   cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_DEPENDS;PRIVATE_DEPENDS" ${ARGN})
-  add_library(geomr_${name} ${ARG_SOURCES})
+  add_library(geomr_${name} STATIC ${ARG_SOURCES})
   add_library(geomr::${name} ALIAS geomr_${name})
   target_include_directories(geomr_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                            PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

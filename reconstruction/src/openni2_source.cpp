@@ -185,11 +185,14 @@ struct Player {
   Player(const Player&) = delete;
   Player& operator=(const Player&) = delete;
   ~Player() {
+    // Streams go before their device (the order of OpenNI2's samples). Closing the device first
+    // leaves libOniFile's player thread pushing a frame into a stream being torn down: a
+    // segfault in about half of the runs that read a recording to its end.
     depth.stop();
     color.stop();
-    device.close();
     depth.destroy();
     color.destroy();
+    device.close();
   }
 };
 
