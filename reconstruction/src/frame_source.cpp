@@ -273,16 +273,23 @@ ReadSummary readFrames(FrameSource& source, const ReadOptions& options,
 
 namespace detail {
 
-std::vector<NumberLine> readNumberLines(const std::string& path, const std::string& what) {
+void forEachDataLine(const std::string& path, const std::string& what,
+                     const std::function<void(const std::string&, int)>& visit) {
   std::ifstream in(path);
   if (!in) throw InputError(what + " '" + path + "' cannot be opened");
-  std::vector<NumberLine> lines;
   std::string line;
   int number = 0;
   while (std::getline(in, line)) {
     ++number;
     const auto first = line.find_first_not_of(" \t\r");
     if (first == std::string::npos || line[first] == '#') continue;
+    visit(line, number);
+  }
+}
+
+std::vector<NumberLine> readNumberLines(const std::string& path, const std::string& what) {
+  std::vector<NumberLine> lines;
+  forEachDataLine(path, what, [&](const std::string& line, int number) {
     std::istringstream tokens(line);
     NumberLine parsed{number, {}};
     std::string token;
@@ -296,7 +303,7 @@ std::vector<NumberLine> readNumberLines(const std::string& path, const std::stri
       parsed.values.push_back(value);
     }
     lines.push_back(std::move(parsed));
-  }
+  });
   return lines;
 }
 

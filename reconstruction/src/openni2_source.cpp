@@ -13,6 +13,11 @@
 //    end of the file first. So truncation needs no check of its own here. Corrupt metadata records
 //    at the start of a file can still crash libOniFile (random byte changes in the first 30 KB
 //    did in 6 of 150 tries); catching that would mean re-implementing its parser.
+//  - A frame whose JPEG or depth block is corrupt is dropped by the player without a word; the
+//    frame numbers of the stream keep the gap (see takeRecorded()).
+//  - At the end of a recording the player thread spins on a full core while streams run, and
+//    tearing a player down races with that thread (see ~Player()).
+//  - Opening the same path twice shares one player (see RecordingUris).
 //  - With the stock /etc/openni2/OpenNI.ini nothing is printed. Console logging is switched off
 //    after initialisation anyway, since an OpenNI.ini may turn it on.
 
@@ -20,6 +25,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
@@ -29,6 +35,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <thread>
 #include <utility>
 
 #include <opencv2/core.hpp>
@@ -172,24 +179,40 @@ struct UriLease {
   }
 };
 
+/// See ~Player().
+constexpr std::chrono::milliseconds kPlayerQuietTime(10);
+
 /// An opened device with its started streams.
 struct Player {
   UriLease lease;  // first member: released after everything else
   openni::Device device;
   openni::VideoStream depth;
   openni::VideoStream color;
+  bool recording = false;
   bool hasDepth = false;
   bool hasColor = false;
+  /// Recordings: a frame read ahead of its turn (see OpenNI2Source::takeRecorded()).
+  openni::VideoFrameRef pendingDepth;
+  openni::VideoFrameRef pendingColor;
+  /// Recordings: frame number of frame 0 minus 1 per stream, known after the first frame.
+  std::optional<long long> depthNumberOffset;
+  std::optional<long long> colorNumberOffset;
 
   Player() = default;
   Player(const Player&) = delete;
   Player& operator=(const Player&) = delete;
+  // Streams go before their device (the order of OpenNI2's samples): closing the device first
+  // lets libOniFile's player thread push one more frame into a stream being torn down, which
+  // segfaulted in every stress run. The player thread also walks its stream list without a lock;
+  // destroying a stream while it does crashed 2 in 5,000 closes at the end of a recording,
+  // where the thread spins. Stopped streams make it look at the list only every 10 ms, so a
+  // pause before destroying them closes that window (no crash in 10,000 closes).
   ~Player() {
-    // Streams go before their device (the order of OpenNI2's samples). Closing the device first
-    // leaves libOniFile's player thread pushing a frame into a stream being torn down: a
-    // segfault in about half of the runs that read a recording to its end.
+    pendingDepth.release();
+    pendingColor.release();
     depth.stop();
     color.stop();
+    if (recording) std::this_thread::sleep_for(kPlayerQuietTime);
     depth.destroy();
     color.destroy();
     device.close();
@@ -283,6 +306,7 @@ std::unique_ptr<Player> openPlayer(const Origin& origin) {
   }
 
   openni::PlaybackControl* playback = player->device.getPlaybackControl();
+  player->recording = playback != nullptr;
   if (origin.isFile() != (playback != nullptr)) {
     origin.fail(origin.isFile() ? "opened as a live device, not as a recording"
                                 : "is a recording, not a live device");
@@ -448,14 +472,10 @@ class OpenNI2Source final : public FrameSource {
     if (mOrigin.isFile()) moveTo(index);
     RgbdFrame frame;
     frame.index = index;
+    // Frames are released before their streams may go (FrameError, end of the recording).
     openni::VideoFrameRef depth;
     openni::VideoFrameRef color;
-    // The player's position is unknown until both reads succeeded.
-    mPlayerPosition = kUnknownPosition;
-    if (mPlayer->hasDepth) readStream(mPlayer->depth, depth, "depth", index);
-    if (mPlayer->hasColor) readStream(mPlayer->color, color, "colour", index);
-    mPlayerPosition = index + 1;
-
+    readIndex(index, depth, color);
     if (mPlayer->hasDepth) {
       frame.depth = convertDepth(depth, index);
       frame.timestamp = static_cast<double>(depth.getTimestamp()) / 1e6;
@@ -479,7 +499,7 @@ class OpenNI2Source final : public FrameSource {
   /// file): backwards by reopening it, forwards by reading and dropping frames.
   void moveTo(std::size_t index) {
     if (mPlayer && mPlayerPosition == index) return;
-    // No player: reopening failed last time.
+    // No player: reopening failed, or reading did, last time.
     if (!mPlayer || index < mPlayerPosition) {
       mPlayer.reset();  // the old player thread goes before the new one starts
       mPlayerPosition = kUnknownPosition;
@@ -488,32 +508,100 @@ class OpenNI2Source final : public FrameSource {
     }
     while (mPlayerPosition < index) {
       const std::size_t skipped = mPlayerPosition;
-      mPlayerPosition = kUnknownPosition;
-      openni::VideoFrameRef dropped;
+      openni::VideoFrameRef depth;
+      openni::VideoFrameRef color;
       try {
-        if (mPlayer->hasDepth) readStream(mPlayer->depth, dropped, "depth", skipped);
-        if (mPlayer->hasColor) readStream(mPlayer->color, dropped, "colour", skipped);
+        readIndex(skipped, depth, color);
       } catch (const FrameError& e) {
-        throw FrameError(index, std::string("cannot be reached: ") + e.what());
+        // A missing frame on the way does not matter; a player that gave up does.
+        if (!mPlayer) throw FrameError(index, std::string("cannot be reached: ") + e.what());
       }
-      mPlayerPosition = skipped + 1;
     }
   }
 
-  void readStream(openni::VideoStream& stream, openni::VideoFrameRef& frame, const char* what,
-                  std::size_t index) {
+  enum class Take { kGot, kMissing, kTimeout };
+
+  /// Reads the frames of `index` (the player's next) into `depth` and `color`, advancing the
+  /// player past it. Throws FrameError for a recording frame that is missing or unreadable and
+  /// EnvironmentError when a live sensor stops delivering.
+  void readIndex(std::size_t index, openni::VideoFrameRef& depth, openni::VideoFrameRef& color) {
+    mPlayerPosition = kUnknownPosition;  // until both streams are read
+    Take depthTake = Take::kGot;
+    Take colorTake = Take::kGot;
+    if (mPlayer->hasDepth) {
+      depthTake = mPlayer->recording ? takeRecorded(mPlayer->depth, mPlayer->pendingDepth,
+                                                    mPlayer->depthNumberOffset, index, depth)
+                                     : takeLive(mPlayer->depth, depth);
+    }
+    if (depthTake != Take::kTimeout && mPlayer->hasColor) {
+      colorTake = mPlayer->recording ? takeRecorded(mPlayer->color, mPlayer->pendingColor,
+                                                    mPlayer->colorNumberOffset, index, color)
+                                     : takeLive(mPlayer->color, color);
+    }
+    const char* what = depthTake != Take::kGot ? "depth" : "colour";
+    const Take failure = depthTake != Take::kGot ? depthTake : colorTake;
+    if (failure == Take::kTimeout) {
+      const std::string message = std::string("no ") + what + " frame from " + mOrigin.name() +
+                                  " within " + std::to_string(kReadTimeoutMs) + " ms";
+      if (!mPlayer->recording) throw EnvironmentError(message + " (sensor disconnected?)");
+      // The player is probably stuck at the end of the file, spinning (see below): it goes, and
+      // the next read reopens the recording.
+      depth.release();
+      color.release();
+      mPlayer.reset();
+      throw FrameError(index, message + " (recording truncated or corrupt?)");
+    }
+    mPlayerPosition = index + 1;
+    // At the end of a recording libOniFile's player thread spins on a full core until its
+    // streams stop. Nothing more is read from this player (going back reopens the file).
+    if (mInfo.frameCount && mPlayerPosition >= *mInfo.frameCount) {
+      mPlayer->depth.stop();
+      mPlayer->color.stop();
+    }
+    if (failure == Take::kMissing) {
+      throw FrameError(index, std::string("the ") + what + " frame of " + mOrigin.name() +
+                                  " is missing or cannot be decoded");
+    }
+  }
+
+  /// A live sensor's latest frame.
+  static Take takeLive(openni::VideoStream& stream, openni::VideoFrameRef& out) {
+    return readStream(stream, out) ? Take::kGot : Take::kTimeout;
+  }
+
+  /// Frame `index` of a recorded stream. Recordings number each stream's frames 1, 2, 3, ...,
+  /// and the player skips a frame it cannot decode (a corrupt JPEG or depth block), leaving a
+  /// gap. Frame `index` is the one numbered index + 1: a gap tells which stream lost which frame,
+  /// and the later frame waits in `pending` for its turn, so depth and colour stay paired.
+  Take takeRecorded(openni::VideoStream& stream, openni::VideoFrameRef& pending,
+                    std::optional<long long>& numberOffset, std::size_t index,
+                    openni::VideoFrameRef& out) const {
+    while (true) {
+      if (!pending.isValid() && !readStream(stream, pending)) return Take::kTimeout;
+      const long long number = pending.getFrameIndex();
+      if (!numberOffset) {
+        // Numbering that is not the position (beyond the frame count) counts from frame 0.
+        const auto count = static_cast<long long>(mInfo.frameCount.value_or(0));
+        numberOffset = number > count ? number - 1 - static_cast<long long>(index) : 0;
+      }
+      const long long expected = static_cast<long long>(index) + 1 + *numberOffset;
+      if (number < expected) {
+        pending.release();
+        continue;
+      }
+      if (number > expected) return Take::kMissing;
+      out = pending;
+      pending.release();
+      return Take::kGot;
+    }
+  }
+
+  static bool readStream(openni::VideoStream& stream, openni::VideoFrameRef& frame) {
     openni::VideoStream* streams[] = {&stream};
     int ready = -1;
-    const openni::Status waited =
-        openni::OpenNI::waitForAnyStream(streams, 1, &ready, kReadTimeoutMs);
-    if (waited == openni::STATUS_OK && stream.readFrame(&frame) == openni::STATUS_OK &&
-        frame.isValid()) {
-      return;
-    }
-    const std::string message = std::string("no ") + what + " frame from " + mOrigin.name() +
-                                " within " + std::to_string(kReadTimeoutMs) + " ms";
-    if (mOrigin.isFile()) throw FrameError(index, message + " (recording truncated or corrupt?)");
-    throw EnvironmentError(message + " (sensor disconnected?)");
+    return openni::OpenNI::waitForAnyStream(streams, 1, &ready, kReadTimeoutMs) ==
+               openni::STATUS_OK &&
+           stream.readFrame(&frame) == openni::STATUS_OK && frame.isValid();
   }
 
   void requireLayout(const openni::VideoFrameRef& frame, const StreamLayout& layout,

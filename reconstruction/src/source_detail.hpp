@@ -1,6 +1,7 @@
 #pragma once
 // Private helpers shared by the frame sources.
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -19,6 +20,11 @@ struct NumberLine {
 };
 /// Throws InputError "file:line: ..." on a token that is not a number.
 std::vector<NumberLine> readNumberLines(const std::string& path, const std::string& what);
+
+/// Calls `visit(line, lineNumber)` for each line of a text file that is neither blank nor a '#'
+/// comment. Throws InputError naming `what` when the file cannot be opened.
+void forEachDataLine(const std::string& path, const std::string& what,
+                     const std::function<void(const std::string&, int)>& visit);
 
 Eigen::Matrix4d readMatrix4(const std::string& path, const std::string& what);
 

@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 
 #include <Eigen/Geometry>
@@ -37,15 +36,8 @@ std::string where(const std::string& path, int line) {
 /// Reads "timestamp filename" lines; timestamps must increase.
 std::vector<Stamped> readList(const fs::path& folder, const std::string& name) {
   const std::string path = (folder / name).string();
-  std::ifstream in(path);
-  if (!in) throw InputError("TUM list '" + path + "' cannot be opened");
   std::vector<Stamped> list;
-  std::string line;
-  int number = 0;
-  while (std::getline(in, line)) {
-    ++number;
-    const auto first = line.find_first_not_of(" \t\r");
-    if (first == std::string::npos || line[first] == '#') continue;
+  forEachDataLine(path, "TUM list", [&](const std::string& line, int number) {
     std::istringstream tokens(line);
     std::string stamp, file;
     if (!(tokens >> stamp >> file)) {
@@ -61,7 +53,7 @@ std::vector<Stamped> readList(const fs::path& folder, const std::string& name) {
                        " does not increase (non-monotonic timestamps)");
     }
     list.push_back({t, (folder / file).string()});
-  }
+  });
   if (list.empty()) throw InputError("TUM list '" + path + "' has no entries");
   return list;
 }
