@@ -1,5 +1,14 @@
-add_executable(bench_sources bench_sources.cpp)
-target_link_libraries(bench_sources PRIVATE geomr::reconstruction benchmark::benchmark
-                                            opencv_imgcodecs)
-target_compile_definitions(bench_sources PRIVATE GEOMR_DATA_DIR="${GEOMR_DATA_DIR}")
-geomr_warnings(bench_sources)
+# geomr_benchmark(NAME LIBS...): one Google Benchmark program over the bundled data (main() in
+# bench_main.cpp tunes the allocator as the geomr binary does).
+function(geomr_benchmark name)
+  add_executable(${name} ${name}.cpp bench_main.cpp)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/apps/common)
+  target_link_libraries(${name} PRIVATE geomr::reconstruction benchmark::benchmark ${ARGN})
+  target_compile_definitions(${name} PRIVATE GEOMR_DATA_DIR="${GEOMR_DATA_DIR}")
+  geomr_warnings(${name})
+endfunction()
+
+geomr_benchmark(bench_sources opencv_imgcodecs)
+geomr_benchmark(bench_depth_mapping opencv_imgcodecs)
+geomr_benchmark(bench_guided_filter opencv_imgcodecs opencv_imgproc opencv_ximgproc)
+geomr_benchmark(bench_conditioning opencv_imgcodecs opencv_imgproc)

@@ -55,5 +55,3 @@ void BM_NyuFrame(benchmark::State& state) {
 BENCHMARK(BM_NyuFrame)->Unit(benchmark::kMillisecond);
 
 }  // namespace
-
-BENCHMARK_MAIN();

@@ -11,6 +11,11 @@ geomr_module(reconstruction
     src/single_frame_source.cpp
     src/openni2_source.cpp
     src/visualize.cpp
+    src/depth_mapping.cpp
+    src/edge_alignment.cpp
+    src/hole_filling.cpp
+    src/guided_filter.cpp
+    src/depth_conditioner.cpp
   PUBLIC_DEPENDS
     opencv_core Eigen3::Eigen
   PRIVATE_DEPENDS

@@ -20,8 +20,14 @@ geomr_test(test_reconstruction
   reconstruction/test_rigid_transform.cpp
   reconstruction/test_sources.cpp
   reconstruction/test_bad_input.cpp
-  reconstruction/test_openni2_source.cpp)
-target_link_libraries(test_reconstruction PRIVATE opencv_imgcodecs opencv_imgproc opencv_calib3d)
+  reconstruction/test_openni2_source.cpp
+  reconstruction/test_depth_mapping.cpp
+  reconstruction/test_hole_filling.cpp
+  reconstruction/test_guided_filter.cpp
+  reconstruction/test_depth_conditioner.cpp)
+# ximgproc is the reference the guided filter is checked against.
+target_link_libraries(test_reconstruction PRIVATE opencv_imgcodecs opencv_imgproc opencv_calib3d
+                                                  opencv_ximgproc)
 
 geomr_test(test_cli apps/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)

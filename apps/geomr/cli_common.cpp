@@ -76,6 +76,16 @@ nlohmann::json toJson(const CameraIntrinsics& k) {
   return j;
 }
 
+nlohmann::json toJson(const ConditioningTimings& t) {
+  return {{"map", t.mapMs},
+          {"crop", t.cropMs},
+          {"fill", t.fillMs},
+          {"filter", t.filterMs},
+          {"total", t.totalMs}};
+}
+
+nlohmann::json toJson(const cv::Rect& r) { return {r.x, r.y, r.width, r.height}; }
+
 nlohmann::json toJson(const SourceInfo& info) {
   nlohmann::json j;
   j["format"] = info.format;

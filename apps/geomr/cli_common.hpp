@@ -8,6 +8,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "geomr/reconstruction/depth_conditioner.hpp"
 #include "geomr/reconstruction/frame_source.hpp"
 
 namespace geomr::cli {
@@ -31,6 +32,10 @@ struct SourceArgs {
 void parseFrameRange(const std::string& text, ReadOptions& options);
 
 nlohmann::json toJson(const CameraIntrinsics& k);
+/// {"map", "crop", "fill", "filter", "total"} in milliseconds.
+nlohmann::json toJson(const ConditioningTimings& t);
+/// [x, y, width, height]
+nlohmann::json toJson(const cv::Rect& r);
 /// The keys of `geomr info --json` that come from SourceInfo alone.
 nlohmann::json toJson(const SourceInfo& info);
 

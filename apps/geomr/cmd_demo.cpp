@@ -4,8 +4,12 @@
 #include <iostream>
 #include <memory>
 
+#include <opencv2/imgproc.hpp>
+
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "geomr/reconstruction/depth_conditioner.hpp"
+#include "geomr/reconstruction/edge_alignment.hpp"
 #include "geomr/reconstruction/error.hpp"
 #include "geomr/reconstruction/image_io.hpp"
 #include "geomr/reconstruction/visualize.hpp"
@@ -64,6 +68,56 @@ void runDemo(const DemoArgs& args, const GlobalArgs& global) {
     }
     report.push_back(std::move(j));
   }
+
+  // Depth conditioning (SPEC 3): a registered sequence and the unregistered, distorted NYU frame.
+  nlohmann::json conditioning = nlohmann::json::array();
+  for (const char* path : {"rgbd/7scenes-redkitchen", "rgbd/single/nyu"}) {
+    std::unique_ptr<FrameSource> source = openSource((fs::path(data) / path).string());
+    DepthConditioner conditioner;
+    ConditioningTimings sum;
+    std::size_t frames = 0;
+    readFrames(*source, ReadOptions{}, [&](const RgbdFrame& frame) {
+      const ConditionedFrame c = conditioner.process(frame);
+      if (frames == 0) {
+        const std::string caption = source->info().format + " #0 conditioned";
+        tiles.push_back({colorizeDepth(c.depth, 0.4f, 5.0f), caption + " depth"});
+        cv::Mat validity;
+        cv::cvtColor(c.validity(), validity, cv::COLOR_GRAY2RGB);
+        tiles.push_back({validity, caption + " valid/filled"});
+      }
+      sum += c.timings;
+      ++frames;
+      return true;
+    });
+    const ConditioningTimings mean = sum / static_cast<double>(frames);
+    conditioning.push_back({{"source", path},
+                            {"frames", frames},
+                            {"crop", toJson(*conditioner.crop())},
+                            {"ms_per_frame", toJson(mean)}});
+    if (!global.quiet) {
+      std::cerr << "demo: conditioned " << frames << " frames of '" << path << "', " << mean.totalMs
+                << " ms per frame\n";
+    }
+  }
+  // Does mapping line depth edges up with colour edges? The NYU frame is not registered.
+  {
+    const RgbdFrame nyu = openSource((fs::path(data) / "rgbd/single/nyu").string())->read(0);
+    const EdgeAlignment before = measureEdgeAlignment(nyu.depth, nyu.color);
+    const EdgeAlignment after = measureEdgeAlignment(
+        mapDepthToColor(nyu.depth, nyu.depthIntrinsics, nyu.colorIntrinsics, nyu.depthToColor)
+            .depth,
+        nyu.color);
+    conditioning.push_back(
+        {{"source", "rgbd/single/nyu"},
+         {"edge_alignment_px",
+          {{"unmapped", before.meanDistancePx}, {"mapped", after.meanDistancePx}}}});
+    if (!global.quiet) {
+      std::cerr << "demo: NYU depth-to-colour-edge distance " << before.meanDistancePx
+                << " px unmapped, " << after.meanDistancePx << " px mapped\n";
+    }
+  }
+  writeTextAtomic((fs::path(args.out) / "conditioning.json").string(), conditioning.dump(2) + "\n");
+
   const std::string sheet = (fs::path(args.out) / "contact_sheet.png").string();
   writeImageAtomic(sheet, makeContactSheet(tiles, 6, 256));
   const std::string json = (fs::path(args.out) / "sources.json").string();

@@ -12,5 +12,6 @@ struct GlobalArgs {
 // Each registers one subcommand; its callback throws geomr::Error on failure.
 void addInfoCommand(CLI::App& app, const GlobalArgs& global);
 void addDemoCommand(CLI::App& app, const GlobalArgs& global);
+void addConditionCommand(CLI::App& app, const GlobalArgs& global);
 
 }  // namespace geomr::cli

@@ -4,10 +4,12 @@
 
 #include <CLI/CLI.hpp>
 
+#include "allocator_tuning.hpp"
 #include "commands.hpp"
 #include "geomr/reconstruction/error.hpp"
 
 int main(int argc, char** argv) {
+  geomr::tuneAllocatorForFrames();
   CLI::App app{"GeoMR: geometry-aware mixed reality with depth sensors", "geomr"};
   app.set_version_flag("--version", GEOMR_VERSION);
   app.require_subcommand(1);
@@ -16,6 +18,7 @@ int main(int argc, char** argv) {
   app.add_flag("-q,--quiet", global.quiet, "No progress or warnings on stderr")
       ->configurable(false);
   geomr::cli::addInfoCommand(app, global);
+  geomr::cli::addConditionCommand(app, global);
   geomr::cli::addDemoCommand(app, global);
   try {
     app.parse(argc, argv);

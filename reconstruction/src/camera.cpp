@@ -50,15 +50,7 @@ void CameraIntrinsics::validate(const std::string& what) const {
 Eigen::Vector2d CameraIntrinsics::project(const Eigen::Vector3d& p) const {
   double x = p.x() / p.z();
   double y = p.y() / p.z();
-  if (hasDistortion()) {
-    const auto [k1, k2, p1, p2, k3] = distortion;
-    const double r2 = x * x + y * y;
-    const double radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-    const double xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
-    const double yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
-    x = xd;
-    y = yd;
-  }
+  if (hasDistortion()) distortNormalised(distortion, x, y);
   return {fx * x + cx, fy * y + cy};
 }
 

@@ -21,13 +21,16 @@ void setNyuCalibration(SourceInfo& info, int width, int height) {
   info.color.distortion = {0.20797, -0.58614, 0.00072231, 0.00104796, 0.49857};
   info.depth = CameraIntrinsics::fromFocal(width, height, 582.6245, 582.6910, 313.0448, 238.4439);
   info.depth.distortion = {-0.099897, 0.390653, 0.0019291, -0.0019422, -0.510317};
-  // Rows as the toolbox's R after its transpose; the rotation is within 0.4 degrees of identity,
-  // the depth-to-colour mapping stage checks the convention by edge alignment.
+  // The toolbox stores R = -M and maps p -> R p + [t_x; t_z; t_y]; the projection cancels the
+  // sign of the whole point, so the effective transform is M p - [t_x; t_z; t_y]. Checked by edge
+  // alignment on the bundled frame (tests/reconstruction/test_depth_mapping.cpp): mean distance
+  // from depth edges to colour edges 4.95 px unmapped, 1.99 px with this transform, 3.04 px with
+  // the translation's sign flipped, 2.68 / 3.60 px with M transposed.
   Eigen::Matrix3d r;
   r << 0.999978, -0.005036, -0.004320, 0.005052, 0.999981, 0.003666, 0.004301, -0.003688, 0.999984;
   Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
   m.topLeftCorner<3, 3>() = r;
-  m.topRightCorner<3, 1>() = Eigen::Vector3d(0.025032, 0.00066239, -0.00029342);
+  m.topRightCorner<3, 1>() = Eigen::Vector3d(-0.025032, 0.00029342, -0.00066239);
   info.depthToColor = RigidTransform::fromMatrix(m, "NYU calibration", 1e-3);
 }
 

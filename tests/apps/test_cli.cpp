@@ -131,7 +131,7 @@ TEST(CliErrors, UsageErrors) {
 }
 
 TEST(CliHelp, EverySubcommandHasHelp) {
-  for (const char* cmd : {"info", "demo"}) {
+  for (const char* cmd : {"info", "condition", "demo"}) {
     const auto r = runCli({cmd, "--help"});
     EXPECT_EQ(r.exitCode, 0) << cmd;
     EXPECT_THAT(r.out, HasSubstr("Usage")) << cmd;
@@ -158,6 +158,57 @@ TEST(CliDemo, WritesContactSheetAndSourceReport) {
   for (const auto& e : fs::directory_iterator(dir / "out")) {
     EXPECT_THAT(e.path().filename().string(), ::testing::Not(StartsWith(".")));
   }
+}
+
+}  // namespace
+}  // namespace geomr
+
+namespace geomr {
+namespace {
+
+TEST(CliCondition, WritesFramesOfTheHalfOpenRange) {
+  test::TempDir dir;
+  const auto r =
+      runCli({"condition", test::sevenScenesDir(), "--out", dir / "c", "--frames", "2:4"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  for (const char* stem : {"depth", "valid", "color"}) {
+    EXPECT_TRUE(fs::exists(dir / ("c/" + std::string(stem) + "_000002.png"))) << stem;
+    EXPECT_TRUE(fs::exists(dir / ("c/" + std::string(stem) + "_000003.png"))) << stem;
+    EXPECT_FALSE(fs::exists(dir / ("c/" + std::string(stem) + "_000004.png"))) << stem;
+    EXPECT_FALSE(fs::exists(dir / ("c/" + std::string(stem) + "_000001.png"))) << stem;
+  }
+  const cv::Mat depth = cv::imread(dir / "c/depth_000002.png", cv::IMREAD_UNCHANGED);
+  const cv::Mat valid = cv::imread(dir / "c/valid_000002.png", cv::IMREAD_UNCHANGED);
+  const cv::Mat raw = cv::imread(test::sevenScenesDir() + "/" + test::frameName(2, "depth.png"),
+                                 cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(depth.type(), CV_16UC1);
+  ASSERT_EQ(valid.type(), CV_8UC1);
+  // Measured pixels stay within a few cm of the raw millimetres after smoothing.
+  cv::Mat diff;
+  cv::absdiff(depth, raw, diff);
+  EXPECT_LT(cv::mean(diff, valid == 255)[0], 10.0) << "mm";
+  EXPECT_EQ(cv::countNonZero(depth == 0), cv::countNonZero(valid == 0));
+  std::ifstream in(dir / "c/intrinsics.json");
+  const auto k = nlohmann::json::parse(in);
+  EXPECT_EQ(k["width"], 640);
+  EXPECT_EQ(k["fx"], 585.0);
+}
+
+TEST(CliCondition, ConfigErrorsNameTheKey) {
+  test::TempDir dir;
+  test::writeText(dir / "c.json", R"({"filter": {"radius": 4, "sigma": 2}})");
+  const auto r = runCli({"condition", test::sevenScenesDir(), "--out", dir / "o", "--config",
+                         dir / "c.json", "--frames", "0:1"});
+  EXPECT_EQ(r.exitCode, 1);
+  EXPECT_THAT(r.err, HasSubstr("filter: unknown key 'sigma'"));
+  test::writeText(dir / "c.json", R"({"filter": {"radius": "big"}})");
+  EXPECT_THAT(
+      runCli({"condition", test::sevenScenesDir(), "--out", dir / "o", "--config", dir / "c.json"})
+          .err,
+      HasSubstr("filter.radius: wrong type"));
+  EXPECT_THAT(
+      runCli({"condition", test::sevenScenesDir(), "--out", dir / "o", "--frames", "5:2"}).err,
+      HasSubstr("end before start"));
 }
 
 }  // namespace

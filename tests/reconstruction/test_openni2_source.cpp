@@ -5,11 +5,18 @@
 // the conversion independently of GeoMR's reader.
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <ctime>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <memory>
+#include <stdexcept>
 #include <string>
+#include <thread>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -74,6 +81,45 @@ bool sameImage(const cv::Mat& a, const cv::Mat& b) {
   cv::Mat diff;
   cv::compare(a.reshape(1), b.reshape(1), diff, cv::CMP_NE);
   return cv::countNonZero(diff) == 0;
+}
+
+std::uint32_t readU32(const std::string& bytes, std::size_t at) {
+  std::uint32_t v = 0;
+  for (int i = 3; i >= 0; --i) v = (v << 8) | static_cast<unsigned char>(bytes.at(at + i));
+  return v;
+}
+
+/// Where the data of frame `n` of one stream lies in an ONI file. The file is a "NI10" header of
+/// 24 bytes, then records of a 28-byte header ("NIR\0", type, node id, fields size, payload
+/// size, undo position) followed by fields and payload. Type 13 adds a node (name, node type:
+/// 2 depth, 3 image), type 10 holds one frame, type 11 ends the file.
+std::pair<std::size_t, std::size_t> framePayload(const std::string& bytes, std::uint32_t nodeType,
+                                                 int n) {
+  std::vector<std::uint32_t> nodeTypes(64, 0);
+  std::size_t at = 24;
+  while (at + 28 <= bytes.size() && bytes.compare(at, 4, std::string("NIR\0", 4)) == 0) {
+    const std::uint32_t type = readU32(bytes, at + 4);
+    const std::uint32_t node = readU32(bytes, at + 8);
+    const std::uint32_t fields = readU32(bytes, at + 12);
+    const std::uint32_t payload = readU32(bytes, at + 16);
+    if (type == 11 || node >= nodeTypes.size()) break;
+    if (type == 13) nodeTypes[node] = readU32(bytes, at + 32 + readU32(bytes, at + 28));
+    if (type == 10 && nodeTypes[node] == nodeType && n-- == 0) return {at + fields, payload};
+    at += fields + payload;
+  }
+  throw std::runtime_error("test: frame not found in the ONI file");
+}
+
+/// A copy of the recording whose frame `n` of one stream cannot be decoded.
+std::string corruptFrame(const geomr::test::TempDir& tmp, std::uint32_t nodeType, int n) {
+  std::ifstream in(dataPath(kRecording), std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto [offset, size] = framePayload(bytes, nodeType, n);
+  // Overwrites the JPEG signature of a colour frame or the block header of a depth frame.
+  bytes.replace(offset, std::min<std::size_t>(64, size), 64, '\xff');
+  const std::string path = tmp / ("corrupt-" + std::to_string(nodeType) + ".oni");
+  std::ofstream(path, std::ios::binary) << bytes;
+  return path;
 }
 
 /// Opens `spec` and reads every frame, so that an error at open or at any frame surfaces.
@@ -221,6 +267,61 @@ TEST(OpenNI2Source, TruncatedRecordingsThrowInputError) {
       EXPECT_NE(std::string(e.what()).find(truncated), std::string::npos) << e.what();
     }
   }
+}
+
+TEST(OpenNI2Source, UndecodableFrameIsAFrameErrorAndPairsStayAligned) {
+  auto reference = geomr::openSource(dataPath(kRecording));
+  const std::vector<geomr::RgbdFrame> frames = readAll(*reference);
+  ASSERT_EQ(frames.size(), 12u);
+  geomr::test::TempDir tmp;
+  for (const auto& [nodeType, stream] : {std::pair<std::uint32_t, std::string>{2, "depth"},
+                                         std::pair<std::uint32_t, std::string>{3, "colour"}}) {
+    SCOPED_TRACE(stream);
+    const std::string path = corruptFrame(tmp, nodeType, 5);
+    auto source = geomr::openSource(path);
+    ASSERT_EQ(source->info().frameCount, 12u);
+    for (std::size_t i = 0; i < 12; ++i) {
+      SCOPED_TRACE("frame " + std::to_string(i));
+      if (i == 5) {
+        try {
+          source->next();
+          ADD_FAILURE() << "no error for the corrupt frame";
+        } catch (const geomr::FrameError& e) {
+          EXPECT_EQ(e.index(), 5u);
+          EXPECT_NE(std::string(e.what()).find(stream), std::string::npos) << e.what();
+          EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+        }
+        continue;
+      }
+      auto f = source->next();
+      ASSERT_TRUE(f.has_value());
+      EXPECT_TRUE(sameImage(f->depth, frames[i].depth));
+      EXPECT_TRUE(sameImage(f->color, frames[i].color));
+    }
+    EXPECT_FALSE(source->next().has_value());
+    // Random access around the bad frame, and readFrames() skipping it.
+    EXPECT_TRUE(sameImage(source->read(6).color, frames[6].color));
+    EXPECT_THROW(source->read(5), geomr::FrameError);
+    EXPECT_TRUE(sameImage(source->read(4).depth, frames[4].depth));
+    geomr::ReadOptions options;
+    options.skipBadFrames = true;
+    std::size_t skippedIndex = 0;
+    const geomr::ReadSummary summary = geomr::readFrames(
+        *source, options, [](const geomr::RgbdFrame&) { return true; },
+        [&](const geomr::FrameError& e) { skippedIndex = e.index(); });
+    EXPECT_EQ(summary.framesSkipped, 1u);
+    EXPECT_EQ(skippedIndex, 5u);
+  }
+}
+
+TEST(OpenNI2Source, IdleAtTheEndOfARecordingUsesNoCpu) {
+  // libOniFile's player thread spins at the end of a recording while its streams run.
+  auto source = geomr::openSource(dataPath(kRecording));
+  ASSERT_EQ(readAll(*source).size(), 12u);
+  const std::clock_t before = std::clock();
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  const double cpuSeconds = static_cast<double>(std::clock() - before) / CLOCKS_PER_SEC;
+  EXPECT_LT(cpuSeconds, 0.2);
 }
 
 TEST(OpenNI2Source, EmptyOrForeignFileThrowsInputError) {

@@ -268,7 +268,7 @@ TEST(SingleFrameSource, NyuFrameDecodesDisparity) {
   EXPECT_TRUE(info.color.hasDistortion());
   EXPECT_TRUE(info.depth.hasDistortion());
   EXPECT_NEAR(info.depth.fx, 582.6245, 1e-9);
-  EXPECT_NEAR(info.depthToColor.translation().x(), 0.025032, 1e-9);  // metres
+  EXPECT_NEAR(info.depthToColor.translation().x(), -0.025032, 1e-9);  // metres, colour at -x
   const RgbdFrame f = source->read(0);
   const cv::Mat d = nyuDisparityFromBytes(dataPath("rgbd/single/nyu/NYU_depth.pgm"));
   int checked = 0;

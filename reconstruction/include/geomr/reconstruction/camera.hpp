@@ -49,4 +49,15 @@ struct CameraIntrinsics {
 
 bool operator==(const CameraIntrinsics& a, const CameraIntrinsics& b);
 
+/// Applies Brown-Conrady distortion (k1, k2, p1, p2, k3; OpenCV's model) to normalised image
+/// coordinates (x, y) = (X / Z, Y / Z) in place. Inline: it runs per pixel in mapping loops.
+inline void distortNormalised(const std::array<double, 5>& d, double& x, double& y) {
+  const double r2 = x * x + y * y;
+  const double radial = 1.0 + r2 * (d[0] + r2 * (d[1] + r2 * d[4]));
+  const double xd = x * radial + 2.0 * d[2] * x * y + d[3] * (r2 + 2.0 * x * x);
+  const double yd = y * radial + d[2] * (r2 + 2.0 * y * y) + 2.0 * d[3] * x * y;
+  x = xd;
+  y = yd;
+}
+
 }  // namespace geomr

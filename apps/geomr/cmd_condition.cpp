@@ -1,0 +1,198 @@
+// geomr condition SOURCE --out DIR [--frames A:B] [--config FILE]
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+
+#include <opencv2/core.hpp>
+
+#include "cli_common.hpp"
+#include "commands.hpp"
+#include "geomr/reconstruction/depth_conditioner.hpp"
+#include "geomr/reconstruction/error.hpp"
+#include "geomr/reconstruction/image_io.hpp"
+#include "progress.hpp"
+
+namespace geomr::cli {
+
+namespace {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+struct ConditionArgs {
+  SourceArgs source;
+  std::string out;
+  std::string frames;
+  std::string config;
+};
+
+/// Reads the keys of `object` into fields; any key not named is an error naming the file.
+class ConfigReader {
+ public:
+  ConfigReader(json object, std::string where)
+      : mObject(std::move(object)), mWhere(std::move(where)) {
+    if (!mObject.is_object()) throw InputError(mWhere + ": expected a JSON object");
+  }
+  template <typename T>
+  void read(const char* key, T& field) {
+    mKnown.push_back(key);
+    if (!mObject.contains(key)) return;
+    try {
+      field = mObject.at(key).get<T>();
+    } catch (const json::exception& e) {
+      throw InputError(mWhere + "." + key + ": wrong type (" + e.what() + ")");
+    }
+  }
+  ConfigReader child(const char* key) {
+    mKnown.push_back(key);
+    return ConfigReader(mObject.contains(key) ? mObject.at(key) : json::object(),
+                        mWhere + "." + key);
+  }
+  void finish() const {
+    for (const auto& [key, value] : mObject.items()) {
+      if (std::find(mKnown.begin(), mKnown.end(), key) == mKnown.end()) {
+        throw InputError(mWhere + ": unknown key '" + key + "'");
+      }
+    }
+  }
+
+ private:
+  json mObject;
+  std::string mWhere;
+  std::vector<std::string> mKnown;
+};
+
+/// The conditioner options of a JSON config file (keys as in the README).
+DepthConditionerOptions readConfig(const std::string& path) {
+  DepthConditionerOptions o;
+  if (path.empty()) return o;
+  std::ifstream in(path);
+  if (!in) throw InputError("config file '" + path + "' cannot be opened");
+  json j;
+  try {
+    in >> j;
+  } catch (const json::exception& e) {
+    throw InputError("config file '" + path + "' is not valid JSON: " + e.what());
+  }
+  ConfigReader root(j, "config '" + path + "'");
+  root.read("map_to_color", o.mapToColor);
+  auto crop = root.child("crop");
+  crop.read("enabled", o.crop);
+  crop.read("coverage", o.cropCoverage);
+  std::vector<int> rect;
+  crop.read("rect", rect);
+  if (!rect.empty()) {
+    if (rect.size() != 4)
+      throw InputError("config '" + path + "'.crop.rect: expected [x, y, w, h]");
+    o.cropRect = cv::Rect(rect[0], rect[1], rect[2], rect[3]);
+  }
+  crop.finish();
+  auto holes = root.child("holes");
+  holes.read("enabled", o.fillHoles);
+  holes.read("max_area", o.holes.maxHoleArea);
+  holes.read("radius", o.holes.radius);
+  holes.read("color_sigma", o.holes.colorSigma);
+  holes.finish();
+  auto filter = root.child("filter");
+  filter.read("enabled", o.smooth);
+  filter.read("radius", o.filter.radius);
+  filter.read("eps", o.filter.eps);
+  filter.read("subsample", o.filter.subsample);
+  std::string guide = "depth";
+  filter.read("guide", guide);
+  if (guide != "depth" && guide != "color") {
+    throw InputError("config '" + path + "'.filter.guide: '" + guide +
+                     "' (expected depth or color)");
+  }
+  o.guide = guide == "color" ? FilterGuide::Color : FilterGuide::Depth;
+  filter.finish();
+  root.finish();
+  try {
+    o.validate();
+  } catch (const PreconditionError& e) {
+    throw InputError("config file '" + path + "': " + e.what());
+  }
+  return o;
+}
+
+std::string indexed(const fs::path& dir, const char* stem, std::size_t index) {
+  char name[64];
+  std::snprintf(name, sizeof name, "%s_%06zu.png", stem, index);
+  return (dir / name).string();
+}
+
+void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
+  DepthConditioner conditioner(readConfig(args.config));
+  std::unique_ptr<FrameSource> source = args.source.open();
+  ReadOptions read;
+  read.skipBadFrames = args.source.skipBadFrames;
+  if (!args.frames.empty()) parseFrameRange(args.frames, read);
+  if (!source->info().hasDepth) {
+    throw InputError("source '" + args.source.spec + "' has no depth to condition");
+  }
+  const fs::path out(args.out);
+  fs::create_directories(out);
+
+  std::optional<std::size_t> total;
+  if (source->info().frameCount) {
+    const std::size_t end =
+        std::min(read.last.value_or(*source->info().frameCount), *source->info().frameCount);
+    total = end > read.first ? end - read.first : 0;
+  }
+  Progress progress("condition", total, global.quiet);
+  ConditioningTimings sum;
+  std::optional<CameraIntrinsics> intrinsics;
+  std::size_t done = 0;
+  const ReadSummary summary = readFrames(
+      *source, read,
+      [&](const RgbdFrame& frame) {
+        const ConditionedFrame c = conditioner.process(frame);
+        cv::Mat mm;
+        c.depth.convertTo(mm, CV_16U, 1000.0);  // saturates past 65.535 m
+        writeImageAtomic(indexed(out, "depth", c.index), mm, false);
+        writeImageAtomic(indexed(out, "valid", c.index), c.validity(), false);
+        writeImageAtomic(indexed(out, "color", c.index), c.color);
+        intrinsics = c.intrinsics;
+        sum += c.timings;
+        progress.update(++done);
+        return true;
+      },
+      [&](const FrameError& e) {
+        if (!global.quiet) std::cerr << "warning: skipped " << e.what() << "\n";
+      });
+  progress.finish();
+  if (!intrinsics) throw InputError("no frame of '" + args.source.spec + "' could be conditioned");
+  json k = toJson(*intrinsics);
+  k["crop"] = toJson(*conditioner.crop());
+  writeTextAtomic((out / "intrinsics.json").string(), k.dump(2) + "\n");
+  const ConditioningTimings mean = sum / static_cast<double>(summary.framesRead);
+  json stats = {{"frames", summary.framesRead},
+                {"frames_skipped", summary.framesSkipped},
+                {"ms_per_frame", toJson(mean)}};
+  writeTextAtomic((out / "stats.json").string(), stats.dump(2) + "\n");
+  if (!global.quiet) {
+    std::cerr << "condition: " << summary.framesRead << " frames, " << mean.totalMs
+              << " ms per frame (map " << mean.mapMs << ", fill " << mean.fillMs << ", filter "
+              << mean.filterMs << ")\n";
+  }
+}
+
+}  // namespace
+
+void addConditionCommand(CLI::App& app, const GlobalArgs& global) {
+  auto args = std::make_shared<ConditionArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "condition",
+      "Map depth to colour, crop, fill holes and smooth (guided filter); write per frame "
+      "depth_i.png (uint16 mm), valid_i.png (0/128/255), color_i.png and intrinsics.json");
+  args->source.addTo(*cmd);
+  cmd->add_option("--out", args->out, "Output folder")->required();
+  cmd->add_option("--frames", args->frames, "Half-open 0-based frame range A:B (default: all)");
+  cmd->add_option("--config", args->config, "JSON options of the stages (see README)");
+  cmd->callback([args, &global] { runCondition(*args, global); });
+}
+
+}  // namespace geomr::cli
