@@ -122,7 +122,8 @@ void runDemo(const DemoArgs& args, const GlobalArgs& global) {
   writeImageAtomic(sheet, makeContactSheet(tiles, 6, 256));
   const std::string json = (fs::path(args.out) / "sources.json").string();
   writeTextAtomic(json, report.dump(2) + "\n");
-  std::cout << "wrote " << sheet << "\nwrote " << json << "\n";
+  std::cout << "wrote " << sheet << "\nwrote " << json << "\nwrote "
+            << (fs::path(args.out) / "conditioning.json").string() << "\n";
 }
 
 }  // namespace

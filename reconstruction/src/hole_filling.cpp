@@ -28,54 +28,85 @@ namespace {
 struct Candidate {
   float z;
   float w;
+  float dx, dy;  ///< offset from the pixel being filled
 };
 
-/// Weighted mean of the heaviest depth layer among the candidates `c`.
+/// Depth at the window centre from the candidates with lo <= z <= hi: inverse depth is affine in
+/// pixel coordinates on a plane, so a weighted least-squares fit of 1/z = a + b dx + c dy is
+/// exact on tilted planar surfaces, where a weighted mean is biased towards the nearer side.
+/// Falls back to the weighted mean where the fit is ill-posed, and stays inside [lo, hi] so the
+/// value never leaves its layer.
+float layerDepthAtCentre(const std::vector<Candidate>& c, float lo, float hi) {
+  double s = 0, sx = 0, sy = 0, sxx = 0, sxy = 0, syy = 0, sw = 0, swx = 0, swy = 0, sz = 0;
+  for (const Candidate& k : c) {
+    if (k.z < lo || k.z > hi) continue;
+    const double w = k.w, inv = 1.0 / k.z;
+    s += w;
+    sx += w * k.dx;
+    sy += w * k.dy;
+    sxx += w * k.dx * k.dx;
+    sxy += w * k.dx * k.dy;
+    syy += w * k.dy * k.dy;
+    sw += w * inv;
+    swx += w * inv * k.dx;
+    swy += w * inv * k.dy;
+    sz += w * k.z;
+  }
+  const float mean = static_cast<float>(sz / s);
+  // Normal equations of [1 dx dy] (a b c)^T = 1/z; solved by Cramer's rule for a only.
+  const double det =
+      s * (sxx * syy - sxy * sxy) - sx * (sx * syy - sxy * sy) + sy * (sx * sxy - sxx * sy);
+  if (!(std::abs(det) > 1e-9 * s * s * s)) return mean;
+  const double a =
+      (sw * (sxx * syy - sxy * sxy) - sx * (swx * syy - sxy * swy) + sy * (swx * sxy - sxx * swy)) /
+      det;
+  if (!(a > 0.0)) return mean;
+  return std::clamp(static_cast<float>(1.0 / a), lo, hi);
+}
+
+/// Depth of the heaviest depth layer among the candidates `c`, at the window centre.
 ///
 /// Layers are found in a histogram of depth with bins half the jump threshold at the window's
 /// nearest depth, split at empty bins: two depths more than a threshold apart always have an
 /// empty bin between them, so no layer holds a gap larger than the jump threshold (a layer may be
 /// split more finely than necessary, which never mixes surfaces). O(n + bins), no sort.
-float heaviestLayerMean(const std::vector<Candidate>& c, float jumpBase, float jumpPerMetre) {
+float heaviestLayerDepth(const std::vector<Candidate>& c, float jumpBase, float jumpPerMetre) {
   float lo = c[0].z, hi = c[0].z;
   for (const Candidate& k : c) {
     lo = std::min(lo, k.z);
     hi = std::max(hi, k.z);
   }
   // Most windows hold one surface.
-  if (hi - lo <= jumpBase + jumpPerMetre * lo) {
-    float w = 0.0f, sum = 0.0f;
-    for (const Candidate& k : c) {
-      w += k.w;
-      sum += k.w * k.z;
-    }
-    return sum / w;
-  }
+  if (hi - lo <= jumpBase + jumpPerMetre * lo) return layerDepthAtCentre(c, lo, hi);
   constexpr int kMaxBins = 1024;
   const float binWidth = 0.5f * (jumpBase + jumpPerMetre * lo);
   const int bins = std::min(kMaxBins, static_cast<int>((hi - lo) / binWidth) + 1);
-  std::array<float, kMaxBins> weight{}, weightedSum{};
+  std::array<float, kMaxBins> weight{};
   for (const Candidate& k : c) {
     // Depths past the last bin (a window spanning > 1024 half-thresholds) share it: still
     // separated from nearer layers by the empty bins before it.
     const int b = std::min(bins - 1, static_cast<int>((k.z - lo) / binWidth));
     weight[b] += k.w;
-    weightedSum[b] += k.w * k.z;
   }
-  float bestWeight = -1.0f, bestMean = 0.0f, layerWeight = 0.0f, layerSum = 0.0f;
+  float bestWeight = -1.0f, layerWeight = 0.0f;
+  int first = 0, bestFirst = 0, bestLast = 0;
   for (int b = 0; b <= bins; ++b) {
     if (b < bins && weight[b] > 0.0f) {
+      if (layerWeight == 0.0f) first = b;
       layerWeight += weight[b];
-      layerSum += weightedSum[b];
     } else if (layerWeight > 0.0f) {
       if (layerWeight > bestWeight) {
         bestWeight = layerWeight;
-        bestMean = layerSum / layerWeight;
+        bestFirst = first;
+        bestLast = b - 1;
       }
-      layerWeight = layerSum = 0.0f;
+      layerWeight = 0.0f;
     }
   }
-  return bestMean;
+  // The layer's depth range: its bins' bounds (the last bin also holds everything beyond it).
+  const float layerLo = lo + bestFirst * binWidth;
+  const float layerHi = bestLast == bins - 1 ? hi : lo + (bestLast + 1) * binWidth;
+  return layerDepthAtCentre(c, layerLo, layerHi);
 }
 
 }  // namespace
@@ -152,11 +183,11 @@ int fillDepthHoles(cv::Mat& depth, cv::Mat& label, const cv::Mat& colorRgb,
             w *= colorWeight[std::abs(c[0] - c0[0])] * colorWeight[std::abs(c[1] - c0[1])] *
                  colorWeight[std::abs(c[2] - c0[2])];
           }
-          candidates.push_back({z[x], w + 1e-12f});
+          candidates.push_back({z[x], w + 1e-12f, float(x - p.x), float(y - p.y)});
         }
       }
       if (!candidates.empty()) {
-        values[i] = heaviestLayerMean(candidates, options.jumpBase, options.jumpPerMetre);
+        values[i] = heaviestLayerDepth(candidates, options.jumpBase, options.jumpPerMetre);
       }
     }
     // Written only after the whole ring is computed: the result does not depend on the order

@@ -4,6 +4,7 @@
 #include <random>
 
 #include <gtest/gtest.h>
+#include <Eigen/Core>
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/reconstruction/depth_mapping.hpp"
@@ -94,6 +95,32 @@ TEST(HoleFilling, NeverMixesDepthAcrossADiscontinuity) {
   }
 }
 
+TEST(HoleFilling, TiltedPlaneIsFilledExactly) {
+  // A plane n.X = d seen by a 585 px camera: inverse depth is affine in the pixel coordinates,
+  // so the fit reproduces it; a weighted mean would be biased by the plane's curvature in depth.
+  const double fx = 585, cx = 80, cy = 60;
+  const Eigen::Vector3d n = Eigen::Vector3d(0.3, -0.5, -1.0).normalized();
+  const double d = -1.5;  // metres
+  cv::Mat depth(120, 160, CV_32FC1);
+  for (int v = 0; v < depth.rows; ++v) {
+    for (int u = 0; u < depth.cols; ++u) {
+      const Eigen::Vector3d ray((u - cx) / fx, (v - cy) / fx, 1.0);
+      depth.at<float>(v, u) = static_cast<float>(d / n.dot(ray));
+    }
+  }
+  const cv::Mat truth = depth.clone();
+  cv::Mat label = labelsOf(depth);
+  const cv::Rect hole(60, 40, 14, 12);
+  depth(hole).setTo(0.0f);
+  label(hole).setTo(kDepthHole);
+  ASSERT_EQ(fillDepthHoles(depth, label, cv::Mat()), hole.area());
+  for (int v = hole.y; v < hole.br().y; ++v) {
+    for (int u = hole.x; u < hole.br().x; ++u) {
+      EXPECT_NEAR(depth.at<float>(v, u), truth.at<float>(v, u), 1e-4) << u << "," << v;  // metres
+    }
+  }
+}
+
 TEST(HoleFilling, RealDiscontinuitiesAreNotBridged) {
   // Holes across real depth edges: every filled value must lie within the jump threshold of a
   // depth measured in its window (one layer's mean), never in the empty gap between two layers.
@@ -109,10 +136,12 @@ TEST(HoleFilling, RealDiscontinuitiesAreNotBridged) {
       if (p.label.at<uchar>(v, u) != kDepthFilled) continue;
       const float z = p.depth.at<float>(v, u);
       float nearest = 1e9f;
-      const cv::Mat window = before(cv::Rect(u - r, v - r, 2 * r + 1, 2 * r + 1));
-      window.forEach<float>([&](float m, const int*) {
-        if (m > 0.0f) nearest = std::min(nearest, std::abs(m - z));
-      });
+      for (int y = v - r; y <= v + r; ++y) {
+        for (int x = u - r; x <= u + r; ++x) {
+          const float m = before.at<float>(y, x);
+          if (m > 0.0f) nearest = std::min(nearest, std::abs(m - z));
+        }
+      }
       ++checked;
       bridging += nearest > options.jumpBase + options.jumpPerMetre * z;
     }

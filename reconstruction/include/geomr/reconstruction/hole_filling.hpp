@@ -27,8 +27,9 @@ struct HoleFillingOptions {
 /// so each takes its depth from measured pixels or pixels filled before it. The candidates in the
 /// window are split into depth layers at discontinuities (no layer holds a gap between depths
 /// larger than the jump threshold); the layer with the largest joint-bilateral weight (colour
-/// similarity x spatial distance) wins, and the pixel gets that layer's weighted mean. A filled
-/// value therefore never mixes depths across a discontinuity.
+/// similarity x spatial distance) wins, and the pixel gets that layer's depth from a weighted
+/// least-squares fit of inverse depth, affine in pixel coordinates (exact on planes), clamped to
+/// the layer's range. A filled value therefore never mixes depths across a discontinuity.
 ///
 /// `depth`: CV_32FC1 metres, 0 invalid; `label`: CV_8UC1 DepthLabel (pixels labelled
 /// kDepthOutside are never filled); `colorRgb`: CV_8UC3 of the same size (empty: depth-only
