@@ -81,7 +81,8 @@ float heaviestLayerDepth(const std::vector<Candidate>& c, float jumpBase, float 
   constexpr int kMaxBins = 1024;
   const float binWidth = 0.5f * (jumpBase + jumpPerMetre * lo);
   const int bins = std::min(kMaxBins, static_cast<int>((hi - lo) / binWidth) + 1);
-  std::array<float, kMaxBins> weight{};
+  std::array<float, kMaxBins> weight;  // only the bins in use are cleared (4 KiB otherwise)
+  std::fill_n(weight.begin(), bins, 0.0f);
   for (const Candidate& k : c) {
     // Depths past the last bin (a window spanning > 1024 half-thresholds) share it: still
     // separated from nearer layers by the empty bins before it.

@@ -10,7 +10,7 @@ struct HoleFillingOptions {
   /// this stay invalid: large holes are missing surfaces, not sensor dropouts.
   int maxHoleArea = 600;
   /// Window radius in pixels from which a hole pixel takes its depth.
-  int radius = 4;
+  int radius = 3;
   /// Colour similarity scale (RGB distance in 0-255 units) of the joint-bilateral weights.
   float colorSigma = 12.0f;
   /// Two depths belong to different surfaces when they differ by more than
