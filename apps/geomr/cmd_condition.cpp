@@ -187,7 +187,8 @@ void addConditionCommand(CLI::App& app, const GlobalArgs& global) {
   CLI::App* cmd = app.add_subcommand(
       "condition",
       "Map depth to colour, crop, fill holes and smooth (guided filter); write per frame "
-      "depth_i.png (uint16 mm), valid_i.png (0/128/255), color_i.png and intrinsics.json");
+      "depth_i.png (uint16 mm), valid_i.png (0/128/255), color_i.png, intrinsics.json and "
+      "stats.json");
   args->source.addTo(*cmd);
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_option("--frames", args->frames, "Half-open 0-based frame range A:B (default: all)");
