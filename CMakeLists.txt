@@ -21,6 +21,7 @@ include(GeomrTarget)
 set(GEOMR_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data" CACHE PATH "Bundled data folder")
 
 add_subdirectory(reconstruction)
+add_subdirectory(normals)
 add_subdirectory(apps)
 
 if(GEOMR_BUILD_TESTS)

@@ -29,6 +29,9 @@ geomr_test(test_reconstruction
 target_link_libraries(test_reconstruction PRIVATE opencv_imgcodecs opencv_imgproc opencv_calib3d
                                                   opencv_ximgproc)
 
+geomr_test(test_normals normals/test_normal_estimation.cpp)
+target_link_libraries(test_normals PRIVATE geomr::normals)
+
 geomr_test(test_cli apps/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_cli geomr)
