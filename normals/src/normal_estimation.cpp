@@ -4,7 +4,6 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Eigenvalues>
 #include <opencv2/core.hpp>
 #include <opencv2/core/utility.hpp>
 
@@ -129,6 +128,49 @@ void centralDifferenceRows(const cv::Mat& depth, const Rays& rays, const NormalE
   }
 }
 
+/// Unit eigenvector of the smallest eigenvalue of a symmetric 3 x 3 covariance (xx, xy, xz, yy,
+/// yz, zz): the normal of the window's least-squares plane. Power iteration on the adjugate, whose
+/// eigenvalues l2 l3 >= l1 l3 >= l1 l2 (for l1 <= l2 <= l3) make c's smallest eigenvector the
+/// dominant one, converging by l1 / l2 per step; no trigonometry, unlike a closed-form
+/// eigensolver (which took 70 % of the time). False when l2 is negligible against l3 (collinear
+/// points: no plane).
+bool smallestEigenvector(const double c[6], double n[3]) {
+  const double xx = c[0], xy = c[1], xz = c[2], yy = c[3], yz = c[4], zz = c[5];
+  const double a[3][3] = {{yy * zz - yz * yz, xz * yz - xy * zz, xy * yz - xz * yy},
+                          {xz * yz - xy * zz, xx * zz - xz * xz, xy * xz - xx * yz},
+                          {xy * yz - xz * yy, xy * xz - xx * yz, xx * yy - xy * xy}};
+  // Start from the adjugate's longest column (already one step of the iteration).
+  int best = 0;
+  double bestNorm = -1.0;
+  for (int j = 0; j < 3; ++j) {
+    const double norm = a[0][j] * a[0][j] + a[1][j] * a[1][j] + a[2][j] * a[2][j];
+    if (norm > bestNorm) bestNorm = norm, best = j;
+  }
+  const double trace = xx + yy + zz;
+  // |adj column| ~ l2 l3 and trace ~ l3: l2 > 1e-6 l3 as with an explicit eigensolver.
+  if (!(trace > 0.0) || !(std::sqrt(bestNorm) > 1e-6 * trace * trace)) return false;
+  // Iterate without normalising each step (a square root and divisions per step were most of the
+  // cost): scaled by 1 / trace^2 the adjugate's eigenvalues are at most 1, so eight steps shrink
+  // v by at most (l2 / l3)^8 and a single renormalisation halfway keeps it far from underflow.
+  const double scale = 1.0 / (trace * trace);
+  double v[3] = {a[0][best] * scale, a[1][best] * scale, a[2][best] * scale};
+  for (int it = 0; it < 8; ++it) {
+    const double w0 = a[0][0] * v[0] + a[0][1] * v[1] + a[0][2] * v[2];
+    const double w1 = a[1][0] * v[0] + a[1][1] * v[1] + a[1][2] * v[2];
+    const double w2 = a[2][0] * v[0] + a[2][1] * v[1] + a[2][2] * v[2];
+    v[0] = w0 * scale, v[1] = w1 * scale, v[2] = w2 * scale;
+    if (it == 3) {
+      const double len = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+      if (!(len > 0.0)) return false;
+      v[0] /= len, v[1] /= len, v[2] /= len;
+    }
+  }
+  const double len = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  if (!(len > 0.0)) return false;
+  n[0] = v[0] / len, n[1] = v[1] / len, n[2] = v[2] / len;
+  return true;
+}
+
 void leastSquaresRows(const cv::Mat& depth, const Rays& rays, const NormalEstimationOptions& o,
                       cv::Mat& normals, int v0, int v1) {
   const int w = depth.cols, h = depth.rows, r = o.radius;
@@ -160,20 +202,12 @@ void leastSquaresRows(const cv::Mat& depth, const Rays& rays, const NormalEstima
       }
       if (n < 3) continue;
       const double mx = sx / n, my = sy / n, mz = sz / n;
-      Eigen::Matrix3d c;
-      c(0, 0) = sxx / n - mx * mx;
-      c(0, 1) = c(1, 0) = sxy / n - mx * my;
-      c(0, 2) = c(2, 0) = sxz / n - mx * mz;
-      c(1, 1) = syy / n - my * my;
-      c(1, 2) = c(2, 1) = syz / n - my * mz;
-      c(2, 2) = szz / n - mz * mz;
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-      eig.computeDirect(c);
-      const Eigen::Vector3d ev = eig.eigenvalues();  // ascending
+      const double cov[6] = {sxx / n - mx * mx, sxy / n - mx * my, sxz / n - mx * mz,
+                             syy / n - my * my, syz / n - my * mz, szz / n - mz * mz};
+      double nrm[3];
       // Collinear (or single-point) windows define no plane.
-      if (!(ev(1) > 1e-6 * ev(2)) || !(ev(2) > 0.0)) continue;
-      const Eigen::Vector3d nrm = eig.eigenvectors().col(0);
-      store(out[u], float(nrm.x()), float(nrm.y()), float(nrm.z()), float(pcx), float(pcy), zc);
+      if (!smallestEigenvector(cov, nrm)) continue;
+      store(out[u], float(nrm[0]), float(nrm[1]), float(nrm[2]), float(pcx), float(pcy), zc);
     }
   }
 }
