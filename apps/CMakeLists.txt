@@ -4,8 +4,10 @@ add_executable(geomr
   geomr/progress.cpp
   geomr/cmd_info.cpp
   geomr/cmd_condition.cpp
-  geomr/cmd_demo.cpp)
-target_link_libraries(geomr PRIVATE geomr::reconstruction CLI11::CLI11 nlohmann_json::nlohmann_json
+  geomr/cmd_demo.cpp
+  geomr/cmd_synth.cpp
+  geomr/cmd_normals_eval.cpp)
+target_link_libraries(geomr PRIVATE geomr::normals geomr::reconstruction CLI11::CLI11 nlohmann_json::nlohmann_json
                                     opencv_imgproc)
 target_compile_definitions(geomr PRIVATE GEOMR_DATA_DIR="${GEOMR_DATA_DIR}"
                                          GEOMR_VERSION="${PROJECT_VERSION}")

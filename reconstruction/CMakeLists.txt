@@ -16,6 +16,7 @@ geomr_module(reconstruction
     src/hole_filling.cpp
     src/guided_filter.cpp
     src/depth_conditioner.cpp
+    src/synthetic_scene.cpp
   PUBLIC_DEPENDS
     opencv_core Eigen3::Eigen
   PRIVATE_DEPENDS

@@ -13,5 +13,7 @@ struct GlobalArgs {
 void addInfoCommand(CLI::App& app, const GlobalArgs& global);
 void addDemoCommand(CLI::App& app, const GlobalArgs& global);
 void addConditionCommand(CLI::App& app, const GlobalArgs& global);
+void addSynthCommand(CLI::App& app, const GlobalArgs& global);
+void addNormalsEvalCommand(CLI::App& app, const GlobalArgs& global);
 
 }  // namespace geomr::cli

@@ -19,6 +19,8 @@ int main(int argc, char** argv) {
       ->configurable(false);
   geomr::cli::addInfoCommand(app, global);
   geomr::cli::addConditionCommand(app, global);
+  geomr::cli::addSynthCommand(app, global);
+  geomr::cli::addNormalsEvalCommand(app, global);
   geomr::cli::addDemoCommand(app, global);
   try {
     app.parse(argc, argv);

@@ -6,6 +6,7 @@
 
 #include <opencv2/core.hpp>
 #include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "geomr/reconstruction/error.hpp"
 #include "normal_detail.hpp"
@@ -43,6 +44,10 @@ void NormalEstimationOptions::validate() const {
   if (radius < 1 || radius > 15) {
     throw PreconditionError("NormalEstimationOptions: radius " + std::to_string(radius) +
                             " (expected 1..15 pixels)");
+  }
+  if (smoothing < 0 || smoothing > 15) {
+    throw PreconditionError("NormalEstimationOptions: smoothing " + std::to_string(smoothing) +
+                            " (expected 0..15 pixels)");
   }
   if (!std::isfinite(jumpBase) || jumpBase <= 0.0f) {
     throw PreconditionError("NormalEstimationOptions: jumpBase " + std::to_string(jumpBase) +
@@ -82,38 +87,39 @@ inline void store(cv::Vec3f& out, float nx, float ny, float nz, float px, float 
 
 void centralDifferenceRows(const cv::Mat& depth, const Rays& rays, const NormalEstimationOptions& o,
                            cv::Mat& normals, int v0, int v1) {
-  const int w = depth.cols, h = depth.rows;
+  const int w = depth.cols, h = depth.rows, r = o.radius;
   const float* xs = rays.xs.data();
   for (int v = v0; v < v1; ++v) {
     const float* d0 = depth.ptr<float>(v);
-    const float* dm = v > 0 ? depth.ptr<float>(v - 1) : nullptr;
-    const float* dp = v + 1 < h ? depth.ptr<float>(v + 1) : nullptr;
+    const float* dm = v - r >= 0 ? depth.ptr<float>(v - r) : nullptr;
+    const float* dp = v + r < h ? depth.ptr<float>(v + r) : nullptr;
     const float yc = rays.ys[v];
-    const float ym = v > 0 ? rays.ys[v - 1] : 0.0f;
-    const float yp = v + 1 < h ? rays.ys[v + 1] : 0.0f;
+    const float ym = v - r >= 0 ? rays.ys[v - r] : 0.0f;
+    const float yp = v + r < h ? rays.ys[v + r] : 0.0f;
     cv::Vec3f* out = normals.ptr<cv::Vec3f>(v);
     for (int u = 0; u < w; ++u) {
       const float zc = d0[u];
       out[u] = cv::Vec3f(0.0f, 0.0f, 0.0f);
       if (!validDepth(zc)) continue;
-      const float thr = o.jumpBase + o.jumpPerMetre * zc;
+      // The jump threshold is per pixel of distance: neighbours r pixels away may differ r times.
+      const float thr = (o.jumpBase + o.jumpPerMetre * zc) * static_cast<float>(r);
       auto linked = [&](float zq) { return validDepth(zq) && std::abs(zq - zc) <= thr; };
-      const bool left = u > 0 && linked(d0[u - 1]);
-      const bool right = u + 1 < w && linked(d0[u + 1]);
+      const bool left = u - r >= 0 && linked(d0[u - r]);
+      const bool right = u + r < w && linked(d0[u + r]);
       const bool up = dm != nullptr && linked(dm[u]);
       const bool down = dp != nullptr && linked(dp[u]);
       if (!(left || right) || !(up || down)) continue;
       const float px = xs[u] * zc, py = yc * zc;
-      // Horizontal difference a = P(u+1) - P(u-1), one-sided where a side is gated.
+      // Horizontal difference a = P(u+r) - P(u-r), one-sided where a side is gated.
       float ax, ay, az;
       {
-        const int ua = right ? u + 1 : u, ub = left ? u - 1 : u;
+        const int ua = right ? u + r : u, ub = left ? u - r : u;
         const float za = d0[ua], zb = d0[ub];
         ax = xs[ua] * za - xs[ub] * zb;
         ay = yc * (za - zb);
         az = za - zb;
       }
-      // Vertical difference b = P(v+1) - P(v-1).
+      // Vertical difference b = P(v+r) - P(v-r).
       float bx, by, bz;
       {
         const float za = down ? dp[u] : zc, zb = up ? dm[u] : zc;
@@ -212,6 +218,45 @@ void leastSquaresRows(const cv::Mat& depth, const Rays& rays, const NormalEstima
   }
 }
 
+/// Central differences of box-averaged points: P(u) is the mean of the valid back-projected
+/// points of the (2 s + 1)^2 window. Near depth edges (the window mean departs from the centre by
+/// more than the jump threshold) the pixel falls back to the unsmoothed point.
+void smoothedDifferenceRows(const cv::Mat& depth, const cv::Mat& sums, const Rays& rays,
+                            const NormalEstimationOptions& o, cv::Mat& normals, int v0, int v1) {
+  const int w = depth.cols, h = depth.rows, r = o.radius;
+  const auto point = [&](int u, int v, cv::Vec3f& p) {
+    const float z = depth.ptr<float>(v)[u];
+    if (!validDepth(z)) return false;
+    const cv::Vec4f& s = sums.ptr<cv::Vec4f>(v)[u];
+    const float thr = o.jumpBase + o.jumpPerMetre * z;
+    if (s[3] >= 1.0f && std::abs(s[2] / s[3] - z) <= thr) {
+      p = cv::Vec3f(s[0], s[1], s[2]) * (1.0f / s[3]);
+    } else {
+      p = cv::Vec3f(rays.xs[u] * z, rays.ys[v] * z, z);
+    }
+    return true;
+  };
+  for (int v = v0; v < v1; ++v) {
+    cv::Vec3f* out = normals.ptr<cv::Vec3f>(v);
+    for (int u = 0; u < w; ++u) {
+      out[u] = cv::Vec3f(0.0f, 0.0f, 0.0f);
+      cv::Vec3f c;
+      if (!point(u, v, c)) continue;
+      const float thr = (o.jumpBase + o.jumpPerMetre * c[2]) * static_cast<float>(r);
+      cv::Vec3f l, rr, t, b;
+      const bool left = u - r >= 0 && point(u - r, v, l) && std::abs(l[2] - c[2]) <= thr;
+      const bool right = u + r < w && point(u + r, v, rr) && std::abs(rr[2] - c[2]) <= thr;
+      const bool up = v - r >= 0 && point(u, v - r, t) && std::abs(t[2] - c[2]) <= thr;
+      const bool down = v + r < h && point(u, v + r, b) && std::abs(b[2] - c[2]) <= thr;
+      if (!(left || right) || !(up || down)) continue;
+      const cv::Vec3f a = (right ? rr : c) - (left ? l : c);
+      const cv::Vec3f bb = (down ? b : c) - (up ? t : c);
+      const cv::Vec3f n = bb.cross(a);
+      store(out[u], n[0], n[1], n[2], c[0], c[1], c[2]);
+    }
+  }
+}
+
 }  // namespace
 
 cv::Mat estimateNormals(const cv::Mat& depth, const CameraIntrinsics& k,
@@ -221,9 +266,28 @@ cv::Mat estimateNormals(const cv::Mat& depth, const CameraIntrinsics& k,
   const Rays rays(k);
   cv::Mat normals(depth.size(), CV_32FC3);
   const bool ls = options.method == NormalMethod::LeastSquares;
+  cv::Mat sums;
+  if (!ls && options.smoothing > 0) {
+    // Window sums of (x, y, z, 1) over valid pixels.
+    cv::Mat points(depth.size(), CV_32FC4);
+    for (int v = 0; v < depth.rows; ++v) {
+      const float* d = depth.ptr<float>(v);
+      cv::Vec4f* p = points.ptr<cv::Vec4f>(v);
+      for (int u = 0; u < depth.cols; ++u) {
+        const float z = d[u];
+        p[u] = validDepth(z) ? cv::Vec4f(rays.xs[u] * z, rays.ys[v] * z, z, 1.0f)
+                             : cv::Vec4f(0.0f, 0.0f, 0.0f, 0.0f);
+      }
+    }
+    const int size = 2 * options.smoothing + 1;
+    cv::boxFilter(points, sums, CV_32F, cv::Size(size, size), cv::Point(-1, -1), false,
+                  cv::BORDER_CONSTANT);
+  }
   cv::parallel_for_(cv::Range(0, depth.rows), [&](const cv::Range& rows) {
     if (ls) {
       leastSquaresRows(depth, rays, options, normals, rows.start, rows.end);
+    } else if (!sums.empty()) {
+      smoothedDifferenceRows(depth, sums, rays, options, normals, rows.start, rows.end);
     } else {
       centralDifferenceRows(depth, rays, options, normals, rows.start, rows.end);
     }

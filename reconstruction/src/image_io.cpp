@@ -1,6 +1,7 @@
 #include "geomr/reconstruction/image_io.hpp"
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -83,6 +84,21 @@ cv::Mat readDepthImage16(const std::string& path) {
                      " channel(s) of " + std::to_string(raw.elemSize1() * 8) +
                      " bits; expected one 16-bit channel");
   }
+  return raw;
+}
+
+cv::Mat readFloatImage(const std::string& path) {
+  // OpenCV reads EXR only when this is set before its first EXR read (SPEC section 1).
+  ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
+  cv::Mat raw = cv::imdecode(readEncodedImage(path, "float image"), cv::IMREAD_UNCHANGED);
+  if (raw.empty()) {
+    throw InputError("float image '" + path + "' cannot be decoded (unreadable or truncated)");
+  }
+  if (raw.depth() != CV_32F || (raw.channels() != 1 && raw.channels() != 3)) {
+    throw InputError("float image '" + path + "' is " + cv::typeToString(raw.type()) +
+                     "; expected CV_32FC1 or CV_32FC3");
+  }
+  if (raw.channels() == 3) cv::cvtColor(raw, raw, cv::COLOR_BGR2RGB);
   return raw;
 }
 

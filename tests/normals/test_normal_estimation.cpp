@@ -32,11 +32,12 @@ struct Method {
 };
 
 std::vector<Method> allMethods() {
-  auto ours = [](NormalMethod m, int radius) {
-    return [m, radius](const cv::Mat& d, const CameraIntrinsics& k) {
+  auto ours = [](NormalMethod m, int radius, int smoothing = 0) {
+    return [m, radius, smoothing](const cv::Mat& d, const CameraIntrinsics& k) {
       NormalEstimationOptions o;
       o.method = m;
       o.radius = radius;
+      o.smoothing = smoothing;
       return estimateNormals(d, k, o);
     };
   };
@@ -51,7 +52,8 @@ std::vector<Method> allMethods() {
           {"PclCovariance", base(BaselineNormalMethod::PclCovariance), false},
           {"PclAverage3DGradient", base(BaselineNormalMethod::PclAverage3DGradient), false},
           {"OpenCvFals", base(BaselineNormalMethod::OpenCvFals), false},
-          {"OpenCvSri", base(BaselineNormalMethod::OpenCvSri), false}};
+          {"OpenCvSri", base(BaselineNormalMethod::OpenCvSri), false},
+          {"SmoothedDifference_r3_s3", ours(NormalMethod::CentralDifference, 3, 3), true}};
 }
 
 CameraIntrinsics camera() {
@@ -273,7 +275,7 @@ TEST(NormalEstimationRealFrame, MethodsCoverTheFrameAndAgree) {
   // this conditioned frame): held to 25 deg, which still catches a wrong axis or sign (>= 45 deg).
   const std::size_t kCd = 0, kLs1 = 1, kPcl = 3;
   const std::vector<std::pair<std::size_t, std::size_t>> pairs = {
-      {kCd, kLs1}, {kPcl, 2}, {kPcl, 4}, {kPcl, 5}, {kPcl, 6}, {kPcl, kCd}, {kPcl, kLs1}};
+      {kCd, kLs1}, {kPcl, 2}, {kPcl, 4}, {kPcl, 5}, {kPcl, 6}, {kPcl, 7}, {kPcl, kCd}, {kPcl, kLs1}};
   for (const auto& [ref, i] : pairs) {
     {
       std::vector<double> angles;

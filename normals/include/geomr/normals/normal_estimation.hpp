@@ -14,7 +14,8 @@ namespace geomr {
 /// How estimateNormals() computes a normal from the back-projected neighbourhood of a pixel.
 enum class NormalMethod {
   /// Cross product of the vertical and horizontal central differences of the back-projected
-  /// points (one-sided where one neighbour is gated). Exact on planes, O(1) per pixel.
+  /// points `radius` pixels apart (one-sided where one side is gated). Exact on planes, O(1) per
+  /// pixel whatever the radius; a longer baseline averages more depth noise away.
   CentralDifference,
   /// Least-squares plane (PCA: eigenvector of the smallest eigenvalue of the covariance) of the
   /// points of the (2 radius + 1)^2 window that are not gated from the centre.
@@ -27,10 +28,16 @@ enum class NormalMethod {
 /// Kamat, "Fast plane extraction in organized point clouds using agglomerative hierarchical
 /// clustering", ICRA 2014, which follows the quadratic noise of Kinect depth, Khoshelham and
 /// Elberink 2012, linearised here): a neighbour q of a centre p with depth z_p takes part only
-/// when z_q > 0 and |z_q - z_p| <= jumpBase + jumpPerMetre * z_p (metres).
+/// when z_q > 0 and |z_q - z_p| <= jumpBase + jumpPerMetre * z_p (metres) per pixel between them.
 struct NormalEstimationOptions {
   NormalMethod method = NormalMethod::CentralDifference;
-  int radius = 1;              ///< LeastSquares window radius in pixels (1..15); unused otherwise
+  /// Pixels: the LeastSquares window radius, the CentralDifference step (1..15). Neighbours r
+  /// pixels away are gated with r times the threshold below.
+  int radius = 3;
+  /// CentralDifference: box half-size (pixels, 0..15) over which the back-projected points are
+  /// averaged before differencing (0: none). Pixels whose window straddles a depth jump use their
+  /// own point.
+  int smoothing = 3;
   float jumpBase = 0.02f;      ///< metres, > 0
   float jumpPerMetre = 0.04f;  ///< metres of threshold per metre of depth, >= 0
 

@@ -14,6 +14,12 @@ cv::Mat readColorImage(const std::string& path);
 /// naming the file when it is missing, unreadable, truncated or not 16-bit single channel.
 cv::Mat readDepthImage16(const std::string& path);
 
+/// Reads a float image (OpenEXR, Radiance .hdr) as stored, as CV_32FC1 or CV_32FC3 with three
+/// channels in the file's R, G, B order (the inverse of writeImageAtomic with `rgb`). Enables
+/// OpenCV's EXR codec in-process (OPENCV_IO_ENABLE_OPENEXR). Throws InputError naming the file
+/// when it is missing, unreadable or not float with 1 or 3 channels.
+cv::Mat readFloatImage(const std::string& path);
+
 /// Writes an image atomically: to a temporary file beside `path`, then renamed over it, so an
 /// interrupted run never leaves a half-written file. `rgb` images (CV_8UC3, CV_32FC3) are
 /// converted to the BGR order OpenCV files expect. Throws InputError when writing fails.

@@ -1,0 +1,61 @@
+#pragma once
+// Plane-blended normals (SPEC section 4, thesis Fig. 3.2): per-pixel depth normals are blended
+// with the normal of the approximated geometry (a detected plane or a user mesh) they lie on.
+//
+// Conventions: normals CV_32FC3 unit vectors in the camera frame (x right, y down, z forward),
+// (0, 0, 0) = invalid or "no reference".
+
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "geomr/reconstruction/camera.hpp"
+#include "geomr/reconstruction/rigid_transform.hpp"
+
+namespace geomr {
+
+enum class BlendMode {
+  /// The depth normal is kept.
+  None,
+  /// n = normalize(w n_ref + (1 - w) n_depth) with w = max(0, dot(n_depth, n_ref))^exponent:
+  /// normals that agree with the reference snap to it, real structure keeps its direction.
+  AngleWeighted,
+  /// Reoriented Normal Mapping (Barre-Brisebois and Hill 2012) with the reference as the base
+  /// and the depth normal as detail: the detail is taken relative to the local mean normal (box
+  /// window of `rnmRadius`), i.e. the depth normal is rotated by the shortest arc that takes the
+  /// local mean onto the reference. Low-frequency orientation comes from the reference,
+  /// high-frequency detail from the depth.
+  Rnm,
+};
+
+struct NormalBlendingOptions {
+  BlendMode mode = BlendMode::AngleWeighted;
+  float exponent = 12.0f;  ///< AngleWeighted: > 0; higher keeps more structure
+  int rnmRadius = 7;       ///< Rnm: pixels, 1..31
+
+  void validate() const;  ///< throws PreconditionError
+};
+
+/// Blends `normals` with `reference` (both CV_32FC3, same size) where both are valid; elsewhere
+/// the depth normal is returned unchanged. The result is unit length and keeps zeros where
+/// `normals` has zeros. Throws PreconditionError for mismatched inputs or bad options.
+cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
+                     const NormalBlendingOptions& options = {});
+
+/// A triangle mesh approximating real geometry (e.g. a low-polygon proxy of a table).
+struct ProxyMesh {
+  std::vector<cv::Vec3f> vertices;  ///< metres, in the frame `cameraToWorld` maps into
+  std::vector<cv::Vec3i> triangles;  ///< vertex indices
+
+  void validate() const;  ///< throws InputError for out-of-range indices or non-finite vertices
+};
+
+/// Reference normals of a proxy mesh for blendNormals(): the mesh is rasterised into the camera
+/// (z-buffered, pinhole model of `k` without distortion) and each pixel whose measured depth lies
+/// within `maxDistance` metres of the mesh surface along the ray gets the face normal, oriented
+/// towards the camera; other pixels get (0, 0, 0). `cameraToWorld` places the camera in the
+/// mesh's frame (identity: the mesh is given in the camera frame).
+cv::Mat proxyMeshNormalImage(const ProxyMesh& mesh, const cv::Mat& depth, const CameraIntrinsics& k,
+                             const RigidTransform& cameraToWorld, double maxDistance = 0.02);
+
+}  // namespace geomr

@@ -1,0 +1,190 @@
+#include "geomr/normals/normal_blending.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "geomr/reconstruction/error.hpp"
+
+namespace geomr {
+
+namespace {
+
+inline bool isSet(const cv::Vec3f& n) { return n.dot(n) > 0.25f; }
+
+inline cv::Vec3f normalised(const cv::Vec3f& n) {
+  const float len = std::sqrt(n.dot(n));
+  return len > 0.0f ? n * (1.0f / len) : cv::Vec3f(0.0f, 0.0f, 0.0f);
+}
+
+/// Applies the shortest-arc rotation taking unit `from` onto unit `to` to `x` (Rodrigues).
+inline cv::Vec3f rotateShortestArc(const cv::Vec3f& from, const cv::Vec3f& to, const cv::Vec3f& x) {
+  const float c = from.dot(to);
+  if (c <= -0.9999f) return x;  // opposite: no unique arc; such a reference is not a base
+  const cv::Vec3f v = from.cross(to);
+  return x * c + v.cross(x) + v * (v.dot(x) / (1.0f + c));
+}
+
+}  // namespace
+
+void NormalBlendingOptions::validate() const {
+  if (mode != BlendMode::None && mode != BlendMode::AngleWeighted && mode != BlendMode::Rnm) {
+    throw PreconditionError("NormalBlendingOptions: unknown mode");
+  }
+  if (!std::isfinite(exponent) || exponent <= 0.0f) {
+    throw PreconditionError("NormalBlendingOptions: exponent " + std::to_string(exponent) +
+                            " (expected finite and > 0)");
+  }
+  if (rnmRadius < 1 || rnmRadius > 31) {
+    throw PreconditionError("NormalBlendingOptions: rnmRadius " + std::to_string(rnmRadius) +
+                            " (expected 1..31 pixels)");
+  }
+}
+
+cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
+                     const NormalBlendingOptions& options) {
+  options.validate();
+  if (normals.type() != CV_32FC3 || reference.type() != CV_32FC3) {
+    throw PreconditionError("blendNormals: normals and reference must be CV_32FC3, got " +
+                            cv::typeToString(normals.type()) + " and " +
+                            cv::typeToString(reference.type()));
+  }
+  if (normals.size() != reference.size()) {
+    throw PreconditionError("blendNormals: normals " + std::to_string(normals.cols) + " x " +
+                            std::to_string(normals.rows) + " and reference " +
+                            std::to_string(reference.cols) + " x " +
+                            std::to_string(reference.rows) + " differ in size");
+  }
+  cv::Mat out = normals.clone();
+  if (options.mode == BlendMode::None) return out;
+
+  if (options.mode == BlendMode::AngleWeighted) {
+    const float exponent = options.exponent;
+    cv::parallel_for_(cv::Range(0, normals.rows), [&](const cv::Range& rows) {
+      for (int v = rows.start; v < rows.end; ++v) {
+        const cv::Vec3f* r = reference.ptr<cv::Vec3f>(v);
+        cv::Vec3f* o = out.ptr<cv::Vec3f>(v);
+        for (int u = 0; u < normals.cols; ++u) {
+          if (!isSet(o[u]) || !isSet(r[u])) continue;
+          const float cosine = o[u].dot(r[u]);
+          if (cosine <= 0.0f) continue;
+          const float w = std::pow(cosine, exponent);
+          o[u] = normalised(r[u] * w + o[u] * (1.0f - w));
+        }
+      }
+    });
+    return out;
+  }
+
+  // Rnm: the local mean normal is the base the detail is measured against.
+  cv::Mat mean;
+  const int size = 2 * options.rnmRadius + 1;
+  cv::boxFilter(normals, mean, CV_32F, cv::Size(size, size), cv::Point(-1, -1), false,
+                cv::BORDER_REPLICATE);
+  cv::parallel_for_(cv::Range(0, normals.rows), [&](const cv::Range& rows) {
+    for (int v = rows.start; v < rows.end; ++v) {
+      const cv::Vec3f* r = reference.ptr<cv::Vec3f>(v);
+      const cv::Vec3f* m = mean.ptr<cv::Vec3f>(v);
+      cv::Vec3f* o = out.ptr<cv::Vec3f>(v);
+      for (int u = 0; u < normals.cols; ++u) {
+        if (!isSet(o[u]) || !isSet(r[u])) continue;
+        const cv::Vec3f base = normalised(m[u]);
+        if (!isSet(base)) continue;
+        o[u] = normalised(rotateShortestArc(base, r[u], o[u]));
+      }
+    }
+  });
+  return out;
+}
+
+void ProxyMesh::validate() const {
+  for (const cv::Vec3f& p : vertices) {
+    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2])) {
+      throw InputError("proxy mesh: a vertex is not finite");
+    }
+  }
+  const int n = static_cast<int>(vertices.size());
+  for (std::size_t t = 0; t < triangles.size(); ++t) {
+    for (int i = 0; i < 3; ++i) {
+      if (triangles[t][i] < 0 || triangles[t][i] >= n) {
+        throw InputError("proxy mesh: triangle " + std::to_string(t) + " names vertex " +
+                         std::to_string(triangles[t][i]) + " of " + std::to_string(n));
+      }
+    }
+  }
+}
+
+cv::Mat proxyMeshNormalImage(const ProxyMesh& mesh, const cv::Mat& depth, const CameraIntrinsics& k,
+                             const RigidTransform& cameraToWorld, double maxDistance) {
+  mesh.validate();
+  if (depth.type() != CV_32FC1 || depth.cols != k.width || depth.rows != k.height) {
+    throw PreconditionError("proxyMeshNormalImage: depth must be CV_32FC1 of the intrinsics' size");
+  }
+  if (k.hasDistortion()) {
+    throw PreconditionError("proxyMeshNormalImage: intrinsics with distortion are not supported");
+  }
+  const RigidTransform worldToCamera = cameraToWorld.inverse();
+  std::vector<cv::Vec3f> cam(mesh.vertices.size());
+  for (std::size_t i = 0; i < cam.size(); ++i) {
+    const Eigen::Vector3d p = worldToCamera * Eigen::Vector3d(mesh.vertices[i][0],
+                                                              mesh.vertices[i][1],
+                                                              mesh.vertices[i][2]);
+    cam[i] = cv::Vec3f(static_cast<float>(p.x()), static_cast<float>(p.y()),
+                       static_cast<float>(p.z()));
+  }
+  constexpr float kNear = 0.05f;  // metres; triangles reaching closer are skipped (no clipping)
+  cv::Mat zbuffer(depth.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::infinity()));
+  cv::Mat out(depth.size(), CV_32FC3, cv::Scalar(0, 0, 0));
+  for (const cv::Vec3i& t : mesh.triangles) {
+    const cv::Vec3f &a = cam[t[0]], &b = cam[t[1]], &c = cam[t[2]];
+    if (a[2] < kNear || b[2] < kNear || c[2] < kNear) continue;
+    cv::Vec3f n = (b - a).cross(c - a);
+    const float len = std::sqrt(n.dot(n));
+    if (!(len > 0.0f)) continue;
+    n *= 1.0f / len;
+    if (n.dot(a) > 0.0f) n = -n;  // towards the camera
+    const float offset = -n.dot(a);
+    auto project = [&](const cv::Vec3f& p) {
+      return cv::Point2d(k.fx * p[0] / p[2] + k.cx, k.fy * p[1] / p[2] + k.cy);
+    };
+    const cv::Point2d pa = project(a), pb = project(b), pc = project(c);
+    const int u0 = std::max(0, static_cast<int>(std::floor(std::min({pa.x, pb.x, pc.x}))));
+    const int u1 = std::min(k.width - 1, static_cast<int>(std::ceil(std::max({pa.x, pb.x, pc.x}))));
+    const int v0 = std::max(0, static_cast<int>(std::floor(std::min({pa.y, pb.y, pc.y}))));
+    const int v1 =
+        std::min(k.height - 1, static_cast<int>(std::ceil(std::max({pa.y, pb.y, pc.y}))));
+    const double area = (pb.x - pa.x) * (pc.y - pa.y) - (pb.y - pa.y) * (pc.x - pa.x);
+    if (std::abs(area) < 1e-12) continue;
+    for (int v = v0; v <= v1; ++v) {
+      for (int u = u0; u <= u1; ++u) {
+        const double x = u, y = v;  // pixel centres at integer coordinates (OpenCV)
+        const double w0 = (pb.x - x) * (pc.y - y) - (pb.y - y) * (pc.x - x);
+        const double w1 = (pc.x - x) * (pa.y - y) - (pc.y - y) * (pa.x - x);
+        const double w2 = (pa.x - x) * (pb.y - y) - (pa.y - y) * (pb.x - x);
+        const bool inside = area > 0 ? (w0 >= 0 && w1 >= 0 && w2 >= 0)
+                                     : (w0 <= 0 && w1 <= 0 && w2 <= 0);
+        if (!inside) continue;
+        // Depth of the triangle's plane along the pixel ray (x/z, y/z, 1).
+        const cv::Vec3f ray(static_cast<float>((u - k.cx) / k.fx),
+                            static_cast<float>((v - k.cy) / k.fy), 1.0f);
+        const float denom = n.dot(ray);
+        if (std::abs(denom) < 1e-6f) continue;
+        const float z = -offset / denom;
+        float& zb = zbuffer.at<float>(v, u);
+        if (!(z > 0.0f) || z >= zb) continue;
+        zb = z;
+        const float measured = depth.at<float>(v, u);
+        out.at<cv::Vec3f>(v, u) = (measured > 0.0f && std::abs(measured - z) <= maxDistance)
+                                      ? n
+                                      : cv::Vec3f(0.0f, 0.0f, 0.0f);
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace geomr

@@ -1,0 +1,422 @@
+#include "geomr/normals/plane_detection.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <string>
+
+#include <ceres/ceres.h>
+#include <ceres/sphere_manifold.h>
+#include <pcl/features/integral_image_normal.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/segmentation/organized_multi_plane_segmentation.h>
+#include <Eigen/Eigenvalues>
+#include <opencv2/core.hpp>
+#include <opencv2/core/utility.hpp>
+
+#include "geomr/reconstruction/error.hpp"
+#include "normal_detail.hpp"
+
+namespace geomr {
+
+namespace {
+
+constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
+constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
+
+double msSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
+}
+
+/// Orients `plane` towards the camera: offset >= 0 (the camera centre on the normal's side).
+void orientTowardsCamera(Plane& plane) {
+  if (plane.offset < 0.0) {
+    plane.normal = -plane.normal;
+    plane.offset = -plane.offset;
+  }
+}
+
+/// Residual of one point: the signed point-to-plane distance.
+struct PointToPlane {
+  explicit PointToPlane(const cv::Vec3f& p) : x(p[0]), y(p[1]), z(p[2]) {}
+  template <typename T>
+  bool operator()(const T* n, const T* d, T* residual) const {
+    residual[0] = n[0] * T(x) + n[1] * T(y) + n[2] * T(z) + d[0];
+    return true;
+  }
+  double x, y, z;
+};
+
+/// Moments of a point set, for least-squares plane fits without storing the points.
+struct Moments {
+  double n = 0.0;
+  cv::Vec3d sum{0.0, 0.0, 0.0};
+  cv::Matx33d outer = cv::Matx33d::zeros();
+
+  void add(const cv::Vec3d& p) {
+    n += 1.0;
+    sum += p;
+    outer += p * p.t();
+  }
+  Moments& operator+=(const Moments& o) {
+    n += o.n;
+    sum += o.sum;
+    outer += o.outer;
+    return *this;
+  }
+};
+
+/// PCA plane of the moments, oriented towards the camera; false when degenerate.
+bool planeFromMoments(const Moments& m, Plane& plane) {
+  if (m.n < 3.0) return false;
+  const cv::Vec3d mean = m.sum * (1.0 / m.n);
+  Eigen::Matrix3d cov;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) cov(r, c) = m.outer(r, c) / m.n - mean[r] * mean[c];
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+  if (eig.info() != Eigen::Success || !(eig.eigenvalues()(1) > 1e-12)) return false;
+  const Eigen::Vector3d n = eig.eigenvectors().col(0);
+  plane.normal = cv::Vec3d(n.x(), n.y(), n.z());
+  plane.offset = -plane.normal.dot(mean);
+  plane.centroid = mean;
+  orientTowardsCamera(plane);
+  return true;
+}
+
+double angleDeg(const cv::Vec3d& a, const cv::Vec3d& b) {
+  return std::acos(std::clamp(a.dot(b), -1.0, 1.0)) / kDegToRad;
+}
+
+/// Back-projection factors: x = xs[u] * z, y = ys[v] * z (pinhole, no distortion).
+struct Rays {
+  std::vector<float> xs, ys;
+  explicit Rays(const CameraIntrinsics& k) : xs(k.width), ys(k.height) {
+    for (int u = 0; u < k.width; ++u) xs[u] = static_cast<float>((u - k.cx) / k.fx);
+    for (int v = 0; v < k.height; ++v) ys[v] = static_cast<float>((v - k.cy) / k.fy);
+  }
+};
+
+void checkRange(bool ok, const std::string& what) {
+  if (!ok) throw PreconditionError("PlaneDetectionOptions: " + what);
+}
+
+}  // namespace
+
+Plane Plane::transformed(const RigidTransform& transform) const {
+  const Eigen::Vector3d n = transform.rotation() * Eigen::Vector3d(normal[0], normal[1], normal[2]);
+  const Eigen::Vector3d c = transform * Eigen::Vector3d(centroid[0], centroid[1], centroid[2]);
+  Plane out = *this;
+  out.normal = cv::Vec3d(n.x(), n.y(), n.z());
+  // n_c . p_c + d_c = 0 with p_c = R^T (p_w - t): (R n_c) . p_w + d_c - (R n_c) . t = 0.
+  out.offset = offset - n.dot(transform.translation());
+  out.centroid = cv::Vec3d(c.x(), c.y(), c.z());
+  return out;
+}
+
+void PlaneDetectionOptions::validate() const {
+  const auto finitePositive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  checkRange(downsample >= 1 && downsample <= 8, "downsample must be 1..8");
+  checkRange(finitePositive(normalSmoothing), "normalSmoothing must be > 0 pixels");
+  checkRange(finitePositive(angularThresholdDeg) && angularThresholdDeg < 90.0,
+             "angularThresholdDeg must be in (0, 90)");
+  checkRange(finitePositive(distanceThreshold), "distanceThreshold must be > 0 metres");
+  checkRange(minInliers >= 3, "minInliers must be at least 3");
+  checkRange(finitePositive(maxCurvature), "maxCurvature must be > 0");
+  checkRange(std::isfinite(mergeAngleDeg) && mergeAngleDeg >= 0.0 && mergeAngleDeg < 90.0,
+             "mergeAngleDeg must be in [0, 90)");
+  checkRange(std::isfinite(mergeDistance) && mergeDistance >= 0.0, "mergeDistance must be >= 0");
+  checkRange(loss == RobustLoss::Huber || loss == RobustLoss::Cauchy || loss == RobustLoss::None,
+             "unknown loss");
+  checkRange(finitePositive(lossScale), "lossScale must be > 0 metres");
+  checkRange(refineSamples >= 3, "refineSamples must be at least 3");
+  checkRange(finitePositive(labelBase), "labelBase must be > 0 metres");
+  checkRange(std::isfinite(labelPerMetre2) && labelPerMetre2 >= 0.0,
+             "labelPerMetre2 must be >= 0");
+  checkRange(maxPlanes >= 1, "maxPlanes must be at least 1");
+}
+
+Plane fitPlaneLeastSquares(const std::vector<cv::Vec3f>& points) {
+  Moments m;
+  for (const cv::Vec3f& p : points) m.add(cv::Vec3d(p));
+  Plane plane;
+  if (!planeFromMoments(m, plane)) {
+    throw InputError("fitPlaneLeastSquares: " + std::to_string(points.size()) +
+                     " points do not span a plane");
+  }
+  plane.inliers = points.size();
+  return plane;
+}
+
+Plane refinePlane(const std::vector<cv::Vec3f>& points, const Plane& initial, RobustLoss loss,
+                  double lossScale) {
+  if (points.size() < 3) return initial;
+  double n[3] = {initial.normal[0], initial.normal[1], initial.normal[2]};
+  double d = initial.offset;
+  ceres::Problem::Options problemOptions;
+  problemOptions.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(problemOptions);
+  std::unique_ptr<ceres::LossFunction> rho;
+  if (loss == RobustLoss::Huber) rho = std::make_unique<ceres::HuberLoss>(lossScale);
+  if (loss == RobustLoss::Cauchy) rho = std::make_unique<ceres::CauchyLoss>(lossScale);
+  for (const cv::Vec3f& p : points) {
+    problem.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<PointToPlane, 1, 3, 1>(new PointToPlane(p)), rho.get(), n,
+        &d);
+  }
+  problem.SetManifold(n, new ceres::SphereManifold<3>());
+  ceres::Solver::Options options;
+  options.linear_solver_type = ceres::DENSE_QR;
+  options.max_num_iterations = 25;
+  options.num_threads = 1;
+  options.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(options, &problem, &summary);
+
+  Plane out = initial;
+  const cv::Vec3d normal(n[0], n[1], n[2]);
+  const double len = cv::norm(normal);
+  if (!summary.IsSolutionUsable() || !(len > 0.0) || !std::isfinite(d)) return initial;
+  out.normal = normal / len;
+  out.offset = d / len;
+  orientTowardsCamera(out);
+  return out;
+}
+
+cv::Mat labelPlanes(const cv::Mat& depth, const CameraIntrinsics& k, std::vector<Plane>& planes,
+                    const PlaneDetectionOptions& options, std::vector<Plane>* refitted) {
+  detail::checkNormalInput(depth, k, "labelPlanes");
+  cv::Mat labels(depth.size(), CV_32SC1, cv::Scalar(-1));
+  if (refitted) refitted->assign(planes.begin(), planes.end());
+  if (planes.empty()) return labels;
+  const Rays rays(k);
+  const int count = static_cast<int>(planes.size());
+  std::vector<cv::Vec4f> coeffs(count);
+  for (int i = 0; i < count; ++i) {
+    coeffs[i] = cv::Vec4f(static_cast<float>(planes[i].normal[0]),
+                          static_cast<float>(planes[i].normal[1]),
+                          static_cast<float>(planes[i].normal[2]),
+                          static_cast<float>(planes[i].offset));
+  }
+  const float base = static_cast<float>(options.labelBase);
+  const float perZ2 = static_cast<float>(options.labelPerMetre2);
+
+  // Row stripes with their own accumulators (cv::parallel_for_ runs stripes concurrently).
+  const int stripes = std::min(depth.rows, 16);
+  std::vector<std::vector<Moments>> moments(stripes, std::vector<Moments>(count));
+  std::vector<std::vector<double>> sq(stripes, std::vector<double>(count, 0.0));
+  cv::parallel_for_(cv::Range(0, stripes), [&](const cv::Range& range) {
+    for (int s = range.start; s < range.end; ++s) {
+      const int v0 = depth.rows * s / stripes, v1 = depth.rows * (s + 1) / stripes;
+      for (int v = v0; v < v1; ++v) {
+        const float* d = depth.ptr<float>(v);
+        int* l = labels.ptr<int>(v);
+        const float y = rays.ys[v];
+        for (int u = 0; u < depth.cols; ++u) {
+          const float z = d[u];
+          if (!(z > 0.0f) || !std::isfinite(z)) continue;
+          const float x = rays.xs[u] * z, yz = y * z;
+          float best = base + perZ2 * z * z;
+          int bestIndex = -1;
+          for (int i = 0; i < count; ++i) {
+            const cv::Vec4f& c = coeffs[i];
+            const float dist = std::abs(c[0] * x + c[1] * yz + c[2] * z + c[3]);
+            if (dist < best) {
+              best = dist;
+              bestIndex = i;
+            }
+          }
+          l[u] = bestIndex;
+          if (bestIndex >= 0) {
+            moments[s][bestIndex].add(cv::Vec3d(x, yz, z));
+            sq[s][bestIndex] += static_cast<double>(best) * best;
+          }
+        }
+      }
+    }
+  });
+  for (int i = 0; i < count; ++i) {
+    Moments total;
+    double sumSq = 0.0;
+    for (int s = 0; s < stripes; ++s) {
+      total += moments[s][i];
+      sumSq += sq[s][i];
+    }
+    planes[i].inliers = static_cast<std::size_t>(total.n);
+    planes[i].centroid = total.n > 0 ? total.sum * (1.0 / total.n) : cv::Vec3d(0, 0, 0);
+    planes[i].rmsDistance = total.n > 0 ? std::sqrt(sumSq / total.n) : 0.0;
+    if (refitted) {
+      Plane fit = planes[i];
+      if (planeFromMoments(total, fit)) {
+        fit.inliers = planes[i].inliers;
+        (*refitted)[i] = fit;
+      }
+    }
+  }
+  return labels;
+}
+
+cv::Mat planeNormalImage(const cv::Mat& labels, const std::vector<Plane>& planes) {
+  if (labels.type() != CV_32SC1) {
+    throw PreconditionError("planeNormalImage: labels must be CV_32SC1, got " +
+                            cv::typeToString(labels.type()));
+  }
+  std::vector<cv::Vec3f> normals(planes.size());
+  for (std::size_t i = 0; i < planes.size(); ++i) normals[i] = cv::Vec3f(planes[i].normal);
+  cv::Mat out(labels.size(), CV_32FC3);
+  const int count = static_cast<int>(planes.size());
+  for (int v = 0; v < labels.rows; ++v) {
+    const int* l = labels.ptr<int>(v);
+    cv::Vec3f* o = out.ptr<cv::Vec3f>(v);
+    for (int u = 0; u < labels.cols; ++u) {
+      o[u] = (l[u] >= 0 && l[u] < count) ? normals[l[u]] : cv::Vec3f(0.0f, 0.0f, 0.0f);
+    }
+  }
+  return out;
+}
+
+PlaneDetection detectPlanes(const cv::Mat& depth, const CameraIntrinsics& k,
+                            const PlaneDetectionOptions& options) {
+  detail::checkNormalInput(depth, k, "detectPlanes");
+  options.validate();
+  const auto start = std::chrono::steady_clock::now();
+  const Rays rays(k);
+
+  // Organised cloud of every downsample-th pixel: NaN where the depth is invalid.
+  const int step = options.downsample;
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
+  cloud->width = static_cast<std::uint32_t>((depth.cols + step - 1) / step);
+  cloud->height = static_cast<std::uint32_t>((depth.rows + step - 1) / step);
+  cloud->is_dense = false;
+  cloud->points.resize(static_cast<std::size_t>(cloud->width) * cloud->height);
+  for (std::uint32_t j = 0; j < cloud->height; ++j) {
+    const int v = static_cast<int>(j) * step;
+    const float* d = depth.ptr<float>(v);
+    for (std::uint32_t i = 0; i < cloud->width; ++i) {
+      const int u = static_cast<int>(i) * step;
+      pcl::PointXYZ& p = (*cloud)(i, j);
+      const float z = d[u];
+      if (z > 0.0f && std::isfinite(z)) {
+        p.x = rays.xs[u] * z;
+        p.y = rays.ys[v] * z;
+        p.z = z;
+      } else {
+        p.x = p.y = p.z = kNan;
+      }
+    }
+  }
+  pcl::PointCloud<pcl::Normal>::Ptr cloudNormals(new pcl::PointCloud<pcl::Normal>);
+  using Estimation = pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal>;
+  Estimation ne;
+  ne.setNormalEstimationMethod(Estimation::AVERAGE_3D_GRADIENT);
+  ne.setMaxDepthChangeFactor(0.02f);
+  ne.setNormalSmoothingSize(options.normalSmoothing);
+  ne.setDepthDependentSmoothing(true);
+  ne.setInputCloud(cloud);
+  ne.compute(*cloudNormals);
+
+  const std::size_t subsampledInliers =
+      std::max<std::size_t>(3, options.minInliers / static_cast<std::size_t>(step * step));
+  pcl::OrganizedMultiPlaneSegmentation<pcl::PointXYZ, pcl::Normal, pcl::Label> segmentation;
+  segmentation.setMinInliers(static_cast<unsigned>(subsampledInliers));
+  segmentation.setAngularThreshold(options.angularThresholdDeg * kDegToRad);
+  segmentation.setDistanceThreshold(options.distanceThreshold);
+  segmentation.setMaximumCurvature(options.maxCurvature);
+  segmentation.setInputNormals(cloudNormals);
+  segmentation.setInputCloud(cloud);
+  std::vector<pcl::ModelCoefficients> coefficients;
+  std::vector<pcl::PointIndices> inliers;
+  segmentation.segment(coefficients, inliers);
+
+  // Regions -> planes (least squares over the region), then merge coplanar regions.
+  struct Region {
+    Plane plane;
+    std::vector<int> indices;
+  };
+  std::vector<Region> regions;
+  for (const pcl::PointIndices& region : inliers) {
+    Moments m;
+    for (int index : region.indices) {
+      const pcl::PointXYZ& p = (*cloud)[index];
+      m.add(cv::Vec3d(p.x, p.y, p.z));
+    }
+    Region r;
+    if (!planeFromMoments(m, r.plane)) continue;
+    r.plane.inliers = region.indices.size();
+    r.indices = region.indices;
+    regions.push_back(std::move(r));
+  }
+  std::sort(regions.begin(), regions.end(),
+            [](const Region& a, const Region& b) { return a.indices.size() > b.indices.size(); });
+  std::vector<Region> merged;
+  for (Region& r : regions) {
+    bool joined = false;
+    for (Region& m : merged) {
+      if (angleDeg(m.plane.normal, r.plane.normal) <= options.mergeAngleDeg &&
+          std::abs(m.plane.distance(r.plane.centroid)) <= options.mergeDistance &&
+          std::abs(r.plane.distance(m.plane.centroid)) <= options.mergeDistance) {
+        m.indices.insert(m.indices.end(), r.indices.begin(), r.indices.end());
+        joined = true;
+        break;
+      }
+    }
+    if (!joined) merged.push_back(std::move(r));
+  }
+  if (merged.size() > options.maxPlanes) merged.resize(options.maxPlanes);
+
+  PlaneDetection out;
+  for (Region& r : merged) {
+    // Least squares over the merged region, then the robust refinement on a strided sample.
+    Moments m;
+    std::vector<cv::Vec3f> sample;
+    const std::size_t stride =
+        std::max<std::size_t>(1, r.indices.size() / static_cast<std::size_t>(options.refineSamples));
+    for (std::size_t i = 0; i < r.indices.size(); ++i) {
+      const pcl::PointXYZ& p = (*cloud)[r.indices[i]];
+      m.add(cv::Vec3d(p.x, p.y, p.z));
+      if (i % stride == 0) sample.emplace_back(p.x, p.y, p.z);
+    }
+    Plane plane;
+    if (!planeFromMoments(m, plane)) continue;
+    if (options.refine) plane = refinePlane(sample, plane, options.loss, options.lossScale);
+    plane.inliers = r.indices.size() * static_cast<std::size_t>(step * step);
+    out.planes.push_back(plane);
+  }
+  out.detectMs = msSince(start);
+
+  const auto labelStart = std::chrono::steady_clock::now();
+  out.labels = labelPlanes(depth, k, out.planes, options);
+  // Planes that lost their pixels to a nearer plane are dropped; the rest keep size order.
+  std::vector<Plane> kept;
+  for (const Plane& plane : out.planes) {
+    if (plane.inliers >= options.minInliers / 2) kept.push_back(plane);
+  }
+  if (kept.size() != out.planes.size()) {
+    out.planes = std::move(kept);
+    out.labels = labelPlanes(depth, k, out.planes, options);
+  }
+  std::vector<int> order(out.planes.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return out.planes[a].inliers > out.planes[b].inliers;
+  });
+  std::vector<Plane> sorted;
+  std::vector<int> rank(order.size());
+  for (std::size_t i = 0; i < order.size(); ++i) {
+    rank[order[i]] = static_cast<int>(i);
+    sorted.push_back(out.planes[order[i]]);
+  }
+  out.planes = std::move(sorted);
+  out.labels.forEach<int>([&](int& l, const int*) {
+    if (l >= 0) l = rank[l];
+  });
+  for (std::size_t i = 0; i < out.planes.size(); ++i) out.planes[i].id = static_cast<int>(i);
+  out.labelMs = msSince(labelStart);
+  return out;
+}
+
+}  // namespace geomr
