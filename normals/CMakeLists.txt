@@ -9,6 +9,7 @@ geomr_module(normals
     src/plane_tracker.cpp
     src/normal_blending.cpp
     src/normal_evaluation.cpp
+    src/plane_blended_normals.cpp
   PUBLIC_DEPENDS
     geomr::reconstruction
   PRIVATE_DEPENDS

@@ -29,7 +29,8 @@ geomr_test(test_reconstruction
 target_link_libraries(test_reconstruction PRIVATE opencv_imgcodecs opencv_imgproc opencv_calib3d
                                                   opencv_ximgproc)
 
-geomr_test(test_normals normals/test_normal_estimation.cpp)
+geomr_test(test_normals normals/test_normal_estimation.cpp normals/test_planes.cpp
+           normals/test_normal_evaluation.cpp)
 target_link_libraries(test_normals PRIVATE geomr::normals)
 
 geomr_test(test_cli apps/test_cli.cpp)

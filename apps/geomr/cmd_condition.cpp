@@ -11,6 +11,7 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "geomr/normals/plane_blended_normals.hpp"
 #include "geomr/reconstruction/depth_conditioner.hpp"
 #include "geomr/reconstruction/error.hpp"
 #include "geomr/reconstruction/image_io.hpp"
@@ -118,10 +119,24 @@ DepthConditionerOptions readConfig(const std::string& path) {
   return o;
 }
 
-std::string indexed(const fs::path& dir, const char* stem, std::size_t index) {
+std::string indexed(const fs::path& dir, const char* stem, std::size_t index,
+                    const char* extension = "png") {
   char name[64];
-  std::snprintf(name, sizeof name, "%s_%06zu.png", stem, index);
+  std::snprintf(name, sizeof name, "%s_%06zu.%s", stem, index, extension);
   return (dir / name).string();
+}
+
+/// planes_i.json: the tracked planes of one frame, camera frame.
+json planesJson(std::size_t index, const PlaneDetection& planes) {
+  json list = json::array();
+  for (const Plane& p : planes.planes) {
+    list.push_back({{"id", p.id},
+                    {"normal", {p.normal[0], p.normal[1], p.normal[2]}},
+                    {"offset", p.offset},
+                    {"inliers", p.inliers},
+                    {"rms_distance", p.rmsDistance}});
+  }
+  return {{"frame", index}, {"frame_of_reference", "camera"}, {"planes", list}};
 }
 
 void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
@@ -144,6 +159,8 @@ void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
   }
   Progress progress("condition", total, global.quiet);
   ConditioningTimings sum;
+  PlaneBlendedNormals normals;
+  double normalsMs = 0.0;
   std::optional<CameraIntrinsics> intrinsics;
   std::size_t done = 0;
   const ReadSummary summary = readFrames(
@@ -155,6 +172,11 @@ void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
         writeImageAtomic(indexed(out, "depth", c.index), mm, false);
         writeImageAtomic(indexed(out, "valid", c.index), c.validity(), false);
         writeImageAtomic(indexed(out, "color", c.index), c.color);
+        const PlaneBlendedNormals::Result n = normals.process(c.depth, c.intrinsics, c.cameraToWorld);
+        writeImageAtomic(indexed(out, "normals", c.index, "exr"), n.normals);  // file RGB = xyz
+        writeTextAtomic(indexed(out, "planes", c.index, "json"),
+                        planesJson(c.index, n.planes).dump(2) + "\n");
+        normalsMs += n.normalsMs + n.planesMs + n.blendMs;
         intrinsics = c.intrinsics;
         sum += c.timings;
         progress.update(++done);
@@ -171,7 +193,8 @@ void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
   const ConditioningTimings mean = sum / static_cast<double>(summary.framesRead);
   json stats = {{"frames", summary.framesRead},
                 {"frames_skipped", summary.framesSkipped},
-                {"ms_per_frame", toJson(mean)}};
+                {"ms_per_frame", toJson(mean)},
+                {"normals_ms_per_frame", normalsMs / static_cast<double>(summary.framesRead)}};
   writeTextAtomic((out / "stats.json").string(), stats.dump(2) + "\n");
   if (!global.quiet) {
     std::cerr << "condition: " << summary.framesRead << " frames, " << mean.totalMs
@@ -186,9 +209,10 @@ void addConditionCommand(CLI::App& app, const GlobalArgs& global) {
   auto args = std::make_shared<ConditionArgs>();
   CLI::App* cmd = app.add_subcommand(
       "condition",
-      "Map depth to colour, crop, fill holes and smooth (guided filter); write per frame "
-      "depth_i.png (uint16 mm), valid_i.png (0/128/255), color_i.png, intrinsics.json and "
-      "stats.json");
+      "Map depth to colour, crop, fill holes and smooth (guided filter), estimate normals, track "
+      "planes and blend; write per frame depth_i.png (uint16 mm), valid_i.png (0/128/255), "
+      "color_i.png, normals_i.exr (plane-blended normals, float RGB = camera-frame x, y, z), "
+      "planes_i.json (normal, offset, inliers per plane), plus intrinsics.json and stats.json");
   args->source.addTo(*cmd);
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_option("--frames", args->frames, "Half-open 0-based frame range A:B (default: all)");

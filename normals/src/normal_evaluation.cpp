@@ -149,7 +149,9 @@ EvalMethod parseEvalMethod(const std::string& name) {
 // ---- evaluator ----------------------------------------------------------------------------
 
 NormalEvaluator::NormalEvaluator(const NormalEvaluationOptions& options)
-    : mOptions(options), mConditioner(options.conditioning), mTracker(options.planes) {
+    : mOptions(options),
+      mConditioner(options.conditioning),
+      mBlended({options.normals, options.planes, options.blending}) {
   options.normals.validate();
   options.blending.validate();
   if (options.methods.empty()) throw PreconditionError("NormalEvaluator: no methods");
@@ -187,28 +189,25 @@ FrameNormalEvaluation NormalEvaluator::addFrame(const RgbdFrame& frame,
   // Normals of every method, timed.
   std::map<EvalMethod, cv::Mat> normals;
   std::map<EvalMethod, double> ms;
-  auto start = Clock::now();
-  const cv::Mat gif = estimateNormals(c.depth, k, mOptions.normals);
-  const double gifMs = msSince(start);
+  const PlaneBlendedNormals::Result blended = mBlended.process(c.depth, k, c.cameraToWorld);
+  const cv::Mat& gif = blended.depthNormals;
+  const PlaneDetection& planes = blended.planes;
   normals[EvalMethod::Gif] = gif;
-  ms[EvalMethod::Gif] = gifMs;
+  ms[EvalMethod::Gif] = blended.normalsMs;
+  normals[EvalMethod::Blended] = blended.normals;
+  ms[EvalMethod::Blended] = blended.normalsMs + blended.planesMs + blended.blendMs;
+  auto start = Clock::now();
   if (wants(EvalMethod::Raw)) {
-    start = Clock::now();
     normals[EvalMethod::Raw] = estimateNormals(rawDepth, k, mOptions.normals);
     ms[EvalMethod::Raw] = msSince(start);
   }
-  start = Clock::now();
-  const PlaneDetection planes = mTracker.update(c.depth, k, c.cameraToWorld);
-  const cv::Mat planeReference = planeNormalImage(planes.labels, planes.planes);
-  const double planeMs = msSince(start);
-  for (const auto& [method, mode] : {std::pair{EvalMethod::Blended, BlendMode::AngleWeighted},
-                                     std::pair{EvalMethod::BlendedRnm, BlendMode::Rnm}}) {
-    if (!wants(method)) continue;
-    NormalBlendingOptions blending = mOptions.blending;
-    blending.mode = mode;
+  if (wants(EvalMethod::BlendedRnm)) {
+    NormalBlendingOptions rnm = mOptions.blending;
+    rnm.mode = BlendMode::Rnm;
     start = Clock::now();
-    normals[method] = blendNormals(gif, planeReference, blending);
-    ms[method] = gifMs + planeMs + msSince(start);
+    const cv::Mat reference = planeNormalImage(planes.labels, planes.planes);
+    normals[EvalMethod::BlendedRnm] = blendNormals(gif, reference, rnm);
+    ms[EvalMethod::BlendedRnm] = blended.normalsMs + blended.planesMs + msSince(start);
   }
   const cv::Mat& baselineDepth = mOptions.baselinesOnRawDepth ? rawDepth : c.depth;
   for (const auto& [method, baseline] :

@@ -57,10 +57,10 @@ struct Moments {
   cv::Vec3d sum{0.0, 0.0, 0.0};
   cv::Matx33d outer = cv::Matx33d::zeros();
 
-  void add(const cv::Vec3d& p) {
-    n += 1.0;
-    sum += p;
-    outer += p * p.t();
+  void add(const cv::Vec3d& p, double weight = 1.0) {
+    n += weight;
+    sum += p * weight;
+    outer += (p * weight) * p.t();
   }
   Moments& operator+=(const Moments& o) {
     n += o.n;
@@ -209,6 +209,8 @@ cv::Mat labelPlanes(const cv::Mat& depth, const CameraIntrinsics& k, std::vector
   const int stripes = std::min(depth.rows, 16);
   std::vector<std::vector<Moments>> moments(stripes, std::vector<Moments>(count));
   std::vector<std::vector<double>> sq(stripes, std::vector<double>(count, 0.0));
+  std::vector<std::vector<std::size_t>> counts(stripes, std::vector<std::size_t>(count, 0));
+  const float huber = static_cast<float>(options.lossScale) * 0.5f;
   cv::parallel_for_(cv::Range(0, stripes), [&](const cv::Range& range) {
     for (int s = range.start; s < range.end; ++s) {
       const int v0 = depth.rows * s / stripes, v1 = depth.rows * (s + 1) / stripes;
@@ -232,7 +234,11 @@ cv::Mat labelPlanes(const cv::Mat& depth, const CameraIntrinsics& k, std::vector
           }
           l[u] = bestIndex;
           if (bestIndex >= 0) {
-            moments[s][bestIndex].add(cv::Vec3d(x, yz, z));
+            // One step of iteratively reweighted least squares with Huber weights: the refit
+            // ignores most of what stands on the plane within the band (clutter, bumps).
+            const double w = best <= huber ? 1.0 : huber / best;
+            moments[s][bestIndex].add(cv::Vec3d(x, yz, z), w);
+            counts[s][bestIndex] += 1;
             sq[s][bestIndex] += static_cast<double>(best) * best;
           }
         }
@@ -242,13 +248,15 @@ cv::Mat labelPlanes(const cv::Mat& depth, const CameraIntrinsics& k, std::vector
   for (int i = 0; i < count; ++i) {
     Moments total;
     double sumSq = 0.0;
+    std::size_t pixels = 0;
     for (int s = 0; s < stripes; ++s) {
       total += moments[s][i];
       sumSq += sq[s][i];
+      pixels += counts[s][i];
     }
-    planes[i].inliers = static_cast<std::size_t>(total.n);
+    planes[i].inliers = pixels;
     planes[i].centroid = total.n > 0 ? total.sum * (1.0 / total.n) : cv::Vec3d(0, 0, 0);
-    planes[i].rmsDistance = total.n > 0 ? std::sqrt(sumSq / total.n) : 0.0;
+    planes[i].rmsDistance = pixels > 0 ? std::sqrt(sumSq / static_cast<double>(pixels)) : 0.0;
     if (refitted) {
       Plane fit = planes[i];
       if (planeFromMoments(total, fit)) {

@@ -17,6 +17,7 @@
 
 #include "geomr/normals/normal_blending.hpp"
 #include "geomr/normals/normal_estimation.hpp"
+#include "geomr/normals/plane_blended_normals.hpp"
 #include "geomr/normals/plane_tracker.hpp"
 #include "geomr/reconstruction/depth_conditioner.hpp"
 #include "geomr/reconstruction/rgbd_frame.hpp"
@@ -74,7 +75,7 @@ struct NormalEvaluationOptions {
   DepthConditionerOptions conditioning;
   NormalEstimationOptions normals;
   PlaneTrackerOptions planes;
-  NormalBlendingOptions blending;
+  NormalBlendingOptions blending;  ///< `blended` uses it as given (mode AngleWeighted)
   /// Baselines run on the conditioned depth (the input of `gif`) or on the raw mapped depth.
   bool baselinesOnRawDepth = false;
   int baselineWindow = 7;  ///< pixels (PCL smoothing size, OpenCV window)
@@ -138,7 +139,7 @@ class NormalEvaluator {
   NormalEvaluationOptions mOptions;
   DepthConditioner mConditioner;
   std::optional<DepthConditioner> mRawConditioner;
-  PlaneTracker mTracker;
+  PlaneBlendedNormals mBlended;  ///< gif, planes and blended (angle-weighted) normals
   std::map<EvalMethod, MethodEvaluation> mResults;
   std::optional<Previous> mPrevious;
   std::optional<bool> mGroundTruth, mPoses;

@@ -49,7 +49,7 @@ struct PlaneDetectionOptions {
   /// Region growing (pcl::OrganizedMultiPlaneSegmentation): neighbours join a region when their
   /// normals differ by less than `angularThresholdDeg` and their plane offsets by less than
   /// `distanceThreshold` (scaled with depth by PCL's depth-dependent comparator).
-  double angularThresholdDeg = 3.0;
+  double angularThresholdDeg = 5.0;
   double distanceThreshold = 0.02;
   std::size_t minInliers = 3000;  ///< full-resolution pixels (640 x 480; scale with the area)
   double maxCurvature = 0.001;    ///< PCL curvature limit of a planar region
@@ -102,8 +102,10 @@ Plane fitPlaneLeastSquares(const std::vector<cv::Vec3f>& points);
 
 /// Labels each valid pixel of `depth` with the nearest plane within the options' distance band;
 /// updates the planes' inlier counts, centroids and RMS distances. Returns CV_32SC1 labels.
-/// With `refitted`, also returns per plane the least-squares plane of its labelled pixels (the
-/// input plane where fewer than 3 pixels or a degenerate set were labelled).
+/// With `refitted`, also returns per plane the least-squares plane of its labelled pixels, with
+/// Huber weights (scale lossScale / 2) on their distance to the input plane: one reweighted
+/// least-squares step (the input plane where fewer than 3 pixels or a degenerate set were
+/// labelled). Centroids are the weighted means.
 cv::Mat labelPlanes(const cv::Mat& depth, const CameraIntrinsics& k, std::vector<Plane>& planes,
                     const PlaneDetectionOptions& options = {},
                     std::vector<Plane>* refitted = nullptr);

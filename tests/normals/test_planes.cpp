@@ -1,0 +1,261 @@
+// Plane detection, refinement, tracking and plane-blended normals against analytic scenes.
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+
+#include "geomr/normals/normal_blending.hpp"
+#include "geomr/normals/normal_estimation.hpp"
+#include "geomr/normals/plane_detection.hpp"
+#include "geomr/normals/plane_tracker.hpp"
+#include "geomr/reconstruction/error.hpp"
+#include "geomr/reconstruction/synthetic_scene.hpp"
+
+namespace geomr {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double angleDeg(const cv::Vec3d& a, const cv::Vec3d& b) {
+  return std::atan2(cv::norm(a.cross(b)), a.dot(b)) * 180.0 / kPi;
+}
+
+CameraIntrinsics camera(int w = 320, int h = 240) {
+  return CameraIntrinsics::fromFocal(w, h, 585.0 * w / 640, 585.0 * w / 640, w / 2.0, h / 2.0);
+}
+
+/// World up (-Y) and the table top of SyntheticScene::tableScene() in a camera frame.
+Plane tableTopInCamera(const RigidTransform& cameraToWorld) {
+  Plane world;
+  world.normal = cv::Vec3d(0, -1, 0);
+  world.offset = -0.75;  // y = -0.75: dot((0,-1,0), p) - 0.75 = 0
+  world.centroid = cv::Vec3d(0, -0.75, 0);
+  return world.transformed(cameraToWorld.inverse());
+}
+
+/// A frame of the synthetic table scene seen from 1.8 m, 1.5 m high.
+SyntheticScene::Frame tableFrame(bool noise, std::uint64_t seed = 1, double yawDeg = 0.0,
+                                 const CameraIntrinsics& k = camera()) {
+  const double a = yawDeg * kPi / 180.0;
+  const RigidTransform pose =
+      lookAt({1.8 * std::sin(a), -1.5, -1.8 * std::cos(a)}, SyntheticScene::tableTarget());
+  KinectNoiseModel model;
+  model.enabled = noise;
+  return SyntheticScene::tableScene().render(k, pose, model, seed, 0);
+}
+
+PlaneDetectionOptions smallImageOptions() {
+  PlaneDetectionOptions o;
+  o.minInliers = 1500;  // 320 x 240: a quarter of the 640 x 480 default area
+  return o;
+}
+
+/// The detected plane closest in orientation to `truth` and its angle to it.
+std::pair<const Plane*, double> closest(const std::vector<Plane>& planes, const Plane& truth) {
+  const Plane* best = nullptr;
+  double bestAngle = 180.0;
+  for (const Plane& p : planes) {
+    const double a = angleDeg(p.normal, truth.normal);
+    if (a < bestAngle && std::abs(p.offset - truth.offset) < 0.1) best = &p, bestAngle = a;
+  }
+  return {best, bestAngle};
+}
+
+TEST(PlaneFit, HuberRefinementIgnoresOutliersThatTiltLeastSquares) {
+  // 2000 points on z = 2 - 0.3 x (normal tilted ~16.7 deg), 2 mm noise, plus 25 % outliers
+  // 5-30 cm in front of the plane (clutter).
+  std::mt19937 rng(7);
+  std::normal_distribution<float> noise(0.0f, 0.002f);
+  std::uniform_real_distribution<float> uni(-0.5f, 0.5f), off(0.05f, 0.3f);
+  std::vector<cv::Vec3f> points;
+  for (int i = 0; i < 2000; ++i) {
+    const float x = uni(rng), y = uni(rng);
+    float z = 2.0f - 0.3f * x + noise(rng);
+    if (i % 4 == 0) z -= off(rng) * (x > 0 ? 1.0f : 0.2f);
+    points.emplace_back(x, y, z);
+  }
+  cv::Vec3d truth(-0.3, 0.0, -1.0);  // n . p + d = 0 with d = 2 / |n|, towards the camera
+  truth *= 1.0 / cv::norm(truth);
+  const double truthOffset = 2.0 / std::sqrt(1.09);
+
+  const Plane ls = fitPlaneLeastSquares(points);
+  const Plane huber = refinePlane(points, ls, RobustLoss::Huber, 0.005);
+  const Plane cauchy = refinePlane(points, ls, RobustLoss::Cauchy, 0.005);
+  EXPECT_GT(angleDeg(ls.normal, truth), 1.0) << "the outliers should bias least squares";
+  EXPECT_LT(angleDeg(huber.normal, truth), 0.5);
+  EXPECT_LT(angleDeg(cauchy.normal, truth), 0.3);
+  EXPECT_NEAR(cauchy.offset, truthOffset, 0.005);
+  EXPECT_GT(huber.offset, 0.0);  // oriented towards the camera
+}
+
+TEST(PlaneFit, TooFewPointsAreRefused) {
+  EXPECT_THROW(fitPlaneLeastSquares({{0, 0, 1}, {1, 0, 1}}), InputError);
+  Plane initial;
+  const Plane same = refinePlane({{0, 0, 1}}, initial, RobustLoss::Huber, 0.01);
+  EXPECT_EQ(same.normal, initial.normal);
+}
+
+TEST(PlaneDetection, FindsFloorAndTableOfAnExactScene) {
+  const SyntheticScene::Frame f = tableFrame(false);
+  const PlaneDetection d = detectPlanes(f.rgbd.depth, f.rgbd.depthIntrinsics, smallImageOptions());
+  ASSERT_GE(d.planes.size(), 2u);
+  const Plane table = tableTopInCamera(*f.rgbd.cameraToWorld);
+  Plane floor;
+  floor.normal = cv::Vec3d(0, -1, 0);
+  floor.offset = 0.0;
+  floor = floor.transformed(f.rgbd.cameraToWorld->inverse());
+  for (const Plane& truth : {table, floor}) {
+    const auto [found, angle] = closest(d.planes, truth);
+    ASSERT_NE(found, nullptr);
+    EXPECT_LT(angle, 0.05);
+    EXPECT_NEAR(found->offset, truth.offset, 0.002);
+  }
+  // Labels: every labelled pixel lies within the band of its plane.
+  const CameraIntrinsics& k = f.rgbd.depthIntrinsics;
+  const PlaneDetectionOptions o = smallImageOptions();
+  for (int v = 0; v < k.height; v += 3) {
+    for (int u = 0; u < k.width; u += 3) {
+      const int l = d.labels.at<int>(v, u);
+      if (l < 0) continue;
+      const float z = f.rgbd.depth.at<float>(v, u);
+      const Eigen::Vector3d p = k.backproject(u, v, z);
+      EXPECT_LT(std::abs(d.planes[l].distance({p.x(), p.y(), p.z()})),
+                o.labelBase + o.labelPerMetre2 * z * z);
+    }
+  }
+}
+
+TEST(PlaneDetection, KinectNoiseTableWithinHalfDegree) {
+  const SyntheticScene::Frame f = tableFrame(true);
+  const PlaneDetection d = detectPlanes(f.rgbd.depth, f.rgbd.depthIntrinsics, smallImageOptions());
+  const auto [found, angle] = closest(d.planes, tableTopInCamera(*f.rgbd.cameraToWorld));
+  ASSERT_NE(found, nullptr);
+  EXPECT_LT(angle, 0.5);
+  std::cout << "[planes] noisy table top normal error " << angle << " deg, " << d.planes.size()
+            << " planes, " << d.detectMs << " ms\n";
+}
+
+TEST(PlaneDetection, NoValidDepthGivesNoPlanes) {
+  const CameraIntrinsics k = camera();
+  const cv::Mat depth(k.height, k.width, CV_32FC1, cv::Scalar(0));
+  const PlaneDetection d = detectPlanes(depth, k, smallImageOptions());
+  EXPECT_TRUE(d.planes.empty());
+  EXPECT_EQ(cv::countNonZero(d.labels != -1), 0);
+  PlaneDetectionOptions bad;
+  bad.downsample = 0;
+  EXPECT_THROW(detectPlanes(depth, k, bad), PreconditionError);
+}
+
+TEST(PlaneTracker, StaticSequenceKeepsIdAndNormalWithinPointTwoDegrees) {
+  PlaneTrackerOptions o;
+  o.detection = smallImageOptions();
+  o.detectEvery = 3;
+  PlaneTracker tracker(o);
+  int tableId = -1;
+  cv::Vec3d first;
+  const Plane truth = tableTopInCamera(*tableFrame(false).rgbd.cameraToWorld);
+  for (int i = 0; i < 10; ++i) {
+    const SyntheticScene::Frame f = tableFrame(true, 100 + i);  // same pose, new noise
+    const PlaneDetection d = tracker.update(f.rgbd.depth, f.rgbd.depthIntrinsics);
+    const auto [found, angle] = closest(d.planes, truth);
+    ASSERT_NE(found, nullptr) << "frame " << i;
+    if (i == 0) {
+      tableId = found->id;
+      first = found->normal;
+    }
+    EXPECT_EQ(found->id, tableId) << "frame " << i;
+    EXPECT_LT(angleDeg(found->normal, first), 0.2) << "frame " << i;
+    EXPECT_LT(angle, 0.5) << "frame " << i;
+  }
+}
+
+TEST(PlaneTracker, PosesCarryAPlaneIntoFramesWithoutDetection) {
+  PlaneTrackerOptions o;
+  o.detection = smallImageOptions();
+  o.detectEvery = 1000;  // detect on the first frame only
+  PlaneTracker tracker(o);
+  int tableId = -1;
+  for (int i = 0; i < 5; ++i) {
+    const SyntheticScene::Frame f = tableFrame(true, 1, 10.0 * i);  // the camera orbits 40 deg
+    const PlaneDetection d =
+        tracker.update(f.rgbd.depth, f.rgbd.depthIntrinsics, f.rgbd.cameraToWorld);
+    const auto [found, angle] = closest(d.planes, tableTopInCamera(*f.rgbd.cameraToWorld));
+    ASSERT_NE(found, nullptr) << "frame " << i;
+    if (i == 0) tableId = found->id;
+    EXPECT_EQ(found->id, tableId);
+    EXPECT_LT(angle, 0.5) << "frame " << i;
+    EXPECT_GT(found->inliers, 5000u) << "the carried plane labels its pixels";
+  }
+  EXPECT_THROW(tracker.update(tableFrame(true).rgbd.depth, camera()), PreconditionError);
+}
+
+TEST(NormalBlending, AngleWeightedSnapsAgreeingNormalsAndKeepsSideFaces) {
+  const cv::Vec3f plane(0, -1, 0);
+  const auto tilted = [](double deg) {
+    const double a = deg * kPi / 180.0;
+    return cv::Vec3f(static_cast<float>(std::sin(a)), static_cast<float>(-std::cos(a)), 0.0f);
+  };
+  cv::Mat normals(1, 4, CV_32FC3), reference(1, 4, CV_32FC3);
+  normals.at<cv::Vec3f>(0, 0) = tilted(2.0);   // noise on the plane
+  normals.at<cv::Vec3f>(0, 1) = tilted(40.0);  // real structure (a bump's flank)
+  normals.at<cv::Vec3f>(0, 2) = cv::Vec3f(1, 0, 0);  // a box side face standing on the plane
+  normals.at<cv::Vec3f>(0, 3) = tilted(2.0);   // no reference here
+  for (int i = 0; i < 3; ++i) reference.at<cv::Vec3f>(0, i) = plane;
+  reference.at<cv::Vec3f>(0, 3) = cv::Vec3f(0, 0, 0);
+  NormalBlendingOptions o;
+  o.exponent = 12.0f;
+  const cv::Mat out = blendNormals(normals, reference, o);
+  // w = cos(2 deg)^12 = 0.9927: the result lies at (1 - w)-ish of the way, below 0.02 deg.
+  EXPECT_LT(angleDeg(cv::Vec3d(out.at<cv::Vec3f>(0, 0)), cv::Vec3d(plane)), 0.02);
+  // w = cos(40 deg)^12 = 0.041: the structure normal moves by under 2 deg.
+  EXPECT_LT(angleDeg(cv::Vec3d(out.at<cv::Vec3f>(0, 1)), cv::Vec3d(tilted(40.0))), 2.0);
+  EXPECT_EQ(out.at<cv::Vec3f>(0, 2), cv::Vec3f(1, 0, 0));  // w = 0: unchanged
+  EXPECT_EQ(out.at<cv::Vec3f>(0, 3), normals.at<cv::Vec3f>(0, 3));
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(cv::norm(out.at<cv::Vec3f>(0, i)), 1.0, 1e-5);
+  o.mode = BlendMode::None;
+  EXPECT_EQ(cv::norm(blendNormals(normals, reference, o), normals, cv::NORM_INF), 0.0);
+  EXPECT_THROW(blendNormals(normals, cv::Mat(1, 3, CV_32FC3), o), PreconditionError);
+  o.exponent = -1.0f;
+  EXPECT_THROW(blendNormals(normals, reference, o), PreconditionError);
+}
+
+TEST(NormalBlending, RnmMovesTheLocalMeanOntoTheReferenceAndKeepsDetail) {
+  // A uniformly tilted patch (mean = its normal) with one detail pixel tilted 10 deg more.
+  const auto tilted = [](double deg) {
+    const double a = deg * kPi / 180.0;
+    return cv::Vec3f(static_cast<float>(std::sin(a)), 0.0f, static_cast<float>(-std::cos(a)));
+  };
+  cv::Mat normals(21, 21, CV_32FC3, cv::Scalar::all(0)), reference(21, 21, CV_32FC3);
+  normals.setTo(cv::Scalar(tilted(5.0)[0], tilted(5.0)[1], tilted(5.0)[2]));
+  normals.at<cv::Vec3f>(10, 10) = tilted(15.0);
+  reference.setTo(cv::Scalar(0, 0, -1));
+  NormalBlendingOptions o;
+  o.mode = BlendMode::Rnm;
+  o.rnmRadius = 10;
+  const cv::Mat out = blendNormals(normals, reference, o);
+  EXPECT_LT(angleDeg(cv::Vec3d(out.at<cv::Vec3f>(0, 0)), {0, 0, -1}), 0.6);
+  // The detail keeps its ~10 deg relative to the (nearly exact) base.
+  EXPECT_NEAR(angleDeg(cv::Vec3d(out.at<cv::Vec3f>(10, 10)), {0, 0, -1}), 10.0, 0.6);
+}
+
+TEST(NormalBlending, ProxyMeshGivesItsFaceNormalWhereTheDepthAgrees) {
+  const CameraIntrinsics k = camera(64, 48);
+  // A quad at z = 1 m facing the camera, covering the image centre.
+  ProxyMesh mesh;
+  mesh.vertices = {{-0.2f, -0.2f, 1.0f}, {0.2f, -0.2f, 1.0f}, {0.2f, 0.2f, 1.0f},
+                   {-0.2f, 0.2f, 1.0f}};
+  mesh.triangles = {{0, 1, 2}, {0, 2, 3}};
+  cv::Mat depth(k.height, k.width, CV_32FC1, cv::Scalar(1.005f));
+  depth(cv::Rect(0, 0, 32, 48)).setTo(1.5f);  // left half: something else, 0.5 m behind
+  const cv::Mat ref = proxyMeshNormalImage(mesh, depth, k, RigidTransform::identity(), 0.02);
+  EXPECT_EQ(ref.at<cv::Vec3f>(24, 36), cv::Vec3f(0, 0, -1));  // inside, depth agrees
+  EXPECT_EQ(ref.at<cv::Vec3f>(24, 28), cv::Vec3f(0, 0, 0));   // inside, depth disagrees
+  EXPECT_EQ(ref.at<cv::Vec3f>(2, 2), cv::Vec3f(0, 0, 0));     // outside
+  mesh.triangles.push_back({0, 1, 9});
+  EXPECT_THROW(proxyMeshNormalImage(mesh, depth, k, RigidTransform::identity()), InputError);
+}
+
+}  // namespace
+}  // namespace geomr
