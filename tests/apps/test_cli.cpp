@@ -131,7 +131,7 @@ TEST(CliErrors, UsageErrors) {
 }
 
 TEST(CliHelp, EverySubcommandHasHelp) {
-  for (const char* cmd : {"info", "condition", "demo"}) {
+  for (const char* cmd : {"info", "condition", "demo", "synth", "normals-eval"}) {
     const auto r = runCli({cmd, "--help"});
     EXPECT_EQ(r.exitCode, 0) << cmd;
     EXPECT_THAT(r.out, HasSubstr("Usage")) << cmd;
@@ -209,6 +209,147 @@ TEST(CliCondition, ConfigErrorsNameTheKey) {
   EXPECT_THAT(
       runCli({"condition", test::sevenScenesDir(), "--out", dir / "o", "--frames", "5:2"}).err,
       HasSubstr("end before start"));
+}
+
+}  // namespace
+}  // namespace geomr
+
+namespace geomr {
+namespace {
+
+void expectStats(const nlohmann::json& s, const std::string& what) {
+  ASSERT_TRUE(s.is_object()) << what;
+  for (const char* key : {"mean_deg", "median_deg", "rms_deg", "p95_deg", "within_5deg"}) {
+    ASSERT_TRUE(s.contains(key)) << what << " " << key;
+    if (s["pixels"].get<std::size_t>() == 0) {
+      EXPECT_TRUE(s[key].is_null()) << what << " " << key;
+    } else {
+      ASSERT_TRUE(s[key].is_number()) << what << " " << key;  // JSON has no NaN: never a string
+    }
+  }
+  ASSERT_TRUE(s["pixels"].is_number_unsigned()) << what;
+  if (s["pixels"].get<std::size_t>() > 0) {
+    EXPECT_GE(s["within_5deg"].get<double>(), 0.0);
+    EXPECT_LE(s["within_5deg"].get<double>(), 1.0);
+    EXPECT_LE(s["median_deg"].get<double>(), s["p95_deg"].get<double>() + 1e-9) << what;
+    EXPECT_LE(s["mean_deg"].get<double>(), s["rms_deg"].get<double>() + 1e-9) << what;
+  }
+}
+
+TEST(CliNormalsEval, SyntheticSequenceReportHasTheSchemaAndPictures) {
+  test::TempDir dir;
+  auto r = runCli({"synth", "--out", dir / "s", "--frames", "3", "--width", "320", "--height",
+                   "240", "--focal", "292.5", "--seed", "4"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir / "s/normals_000002.exr"));
+  EXPECT_TRUE(fs::exists(dir / "s/planes_000002.png"));
+  EXPECT_TRUE(fs::exists(dir / "s/frame-000002.pose.txt"));
+  // Same seed, same bytes: deterministic.
+  r = runCli({"synth", "--out", dir / "t", "--frames", "3", "--width", "320", "--height", "240",
+              "--focal", "292.5", "--seed", "4"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  const cv::Mat a = cv::imread(dir / "s/frame-000001.depth.png", cv::IMREAD_UNCHANGED);
+  const cv::Mat b = cv::imread(dir / "t/frame-000001.depth.png", cv::IMREAD_UNCHANGED);
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0);
+
+  r = runCli({"normals-eval", dir / "s", "--out", dir / "e", "--heatmap-every", "2"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  std::ifstream in(dir / "e/report.json");
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["frames"], 3);
+  EXPECT_EQ(j["ground_truth"], true);
+  const std::vector<std::string> methods = {"raw",         "gif",           "blended",
+                                            "blended_rnm", "pcl_covariance", "pcl_gradient",
+                                            "opencv_fals", "opencv_sri"};
+  ASSERT_EQ(j["methods"].size(), methods.size());
+  for (const std::string& m : methods) {
+    const auto& e = j["methods"][m];
+    expectStats(e["plane"], m + ".plane");
+    expectStats(e["structure"], m + ".structure");
+    EXPECT_GT(e["plane"]["pixels"].get<std::size_t>(), 10000u) << m;
+    EXPECT_TRUE(e["temporal_deg"].is_number()) << m;
+    EXPECT_GT(e["ms_per_frame"].get<double>(), 0.0) << m;
+    EXPECT_TRUE(fs::exists(dir / ("e/heatmap_" + m + "_000000.png"))) << m;
+    EXPECT_TRUE(fs::exists(dir / ("e/heatmap_" + m + "_000002.png"))) << m;
+    EXPECT_FALSE(fs::exists(dir / ("e/heatmap_" + m + "_000001.png"))) << m;
+    EXPECT_TRUE(fs::exists(dir / ("e/histogram_" + m + ".png"))) << m;
+  }
+  // Blending reduces the plane error of the guided-filtered normals.
+  EXPECT_LT(j["methods"]["blended"]["plane"]["median_deg"].get<double>(),
+            j["methods"]["gif"]["plane"]["median_deg"].get<double>());
+  std::ifstream csv(dir / "e/report.csv");
+  std::string line;
+  int rows = 0;
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 1 + 2 * 8);  // header + plane and structure per method
+  std::ifstream html(dir / "e/index.html");
+  const std::string page((std::istreambuf_iterator<char>(html)), std::istreambuf_iterator<char>());
+  EXPECT_THAT(page, HasSubstr("heatmap_blended_000002.png"));
+  EXPECT_THAT(page, HasSubstr("histogram_opencv_sri.png"));
+}
+
+TEST(CliNormalsEval, RealDataWithoutPlanesOrDepthGivesClearAnswers) {
+  test::TempDir dir;
+  // Real frames: the plane reference comes from fits on raw points; no structure category.
+  auto r = runCli({"normals-eval", test::sevenScenesDir(), "--out", dir / "e", "--frames", "0:2",
+                   "--methods", "gif,blended"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  std::ifstream in(dir / "e/report.json");
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["ground_truth"], false);
+  EXPECT_TRUE(j["methods"]["gif"]["structure"].is_null());
+  expectStats(j["methods"]["blended"]["plane"], "blended.plane");
+  EXPECT_GT(j["methods"]["blended"]["plane"]["pixels"].get<std::size_t>(), 10000u);
+
+  // All-invalid depth: the frames are evaluated, no planes are found, the report says so.
+  test::copySevenScenes(dir / "z", 2);
+  for (int i = 0; i < 2; ++i) {
+    const std::string depth = dir / ("z/" + test::frameName(i, "depth.png"));
+    cv::imwrite(depth, cv::Mat(480, 640, CV_16UC1, cv::Scalar(0)));
+  }
+  r = runCli({"normals-eval", dir / "z", "--out", dir / "ez"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("no plane pixels"));
+  std::ifstream inz(dir / "ez/report.json");
+  const auto jz = nlohmann::json::parse(inz);
+  for (const auto& [name, m] : jz["methods"].items()) {
+    expectStats(m["plane"], name);
+    EXPECT_EQ(m["plane"]["pixels"], 0) << name;
+  }
+
+  r = runCli({"normals-eval", test::sevenScenesDir(), "--out", dir / "x", "--methods", "sobel"});
+  EXPECT_EQ(r.exitCode, 1);
+  EXPECT_THAT(r.err, HasSubstr("unknown normal method 'sobel'"));
+}
+
+TEST(CliCondition, WritesBlendedNormalsAndPlanes) {
+  test::TempDir dir;
+  const auto r = runCli({"condition", test::sevenScenesDir(), "--out", dir / "c", "--frames", "0:1"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 1);
+  cv::Mat bgr = cv::imread(dir / "c/normals_000000.exr", cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(bgr.type(), CV_32FC3);
+  const cv::Mat depth = cv::imread(dir / "c/depth_000000.png", cv::IMREAD_UNCHANGED);
+  int unit = 0, valid = 0;
+  for (int v = 0; v < bgr.rows; v += 4) {
+    for (int u = 0; u < bgr.cols; u += 4) {
+      const cv::Vec3f n = bgr.at<cv::Vec3f>(v, u);  // B, G, R = z, y, x
+      if (n.dot(n) == 0.0f) continue;
+      ++valid;
+      if (std::abs(std::sqrt(n.dot(n)) - 1.0f) < 1e-4f && n[0] < 0.0f) ++unit;  // z < 0: faces us
+    }
+  }
+  EXPECT_GT(valid, 10000);
+  EXPECT_GT(unit, 0.95 * valid);
+  std::ifstream in(dir / "c/planes_000000.json");
+  const auto j = nlohmann::json::parse(in);
+  ASSERT_GE(j["planes"].size(), 1u);
+  const auto& p = j["planes"][0];
+  double len = 0;
+  for (double c : p["normal"]) len += c * c;
+  EXPECT_NEAR(len, 1.0, 1e-9);
+  EXPECT_GT(p["offset"].get<double>(), 0.0);
+  EXPECT_GT(p["inliers"].get<int>(), 1000);
 }
 
 }  // namespace
