@@ -64,6 +64,18 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
 
   if (options.mode == BlendMode::AngleWeighted) {
     const float exponent = options.exponent;
+    // Integer exponents by repeated squaring (std::pow was most of the blending time).
+    const bool integer = exponent == std::floor(exponent) && exponent <= 64.0f;
+    const int power = static_cast<int>(exponent);
+    const auto weight = [&](float c) {
+      if (!integer) return std::pow(c, exponent);
+      float result = 1.0f, base = c;
+      for (int e = power; e > 0; e >>= 1) {
+        if (e & 1) result *= base;
+        base *= base;
+      }
+      return result;
+    };
     cv::parallel_for_(cv::Range(0, normals.rows), [&](const cv::Range& rows) {
       for (int v = rows.start; v < rows.end; ++v) {
         const cv::Vec3f* r = reference.ptr<cv::Vec3f>(v);
@@ -72,7 +84,7 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
           if (!isSet(o[u]) || !isSet(r[u])) continue;
           const float cosine = o[u].dot(r[u]);
           if (cosine <= 0.0f) continue;
-          const float w = std::pow(cosine, exponent);
+          const float w = weight(cosine);
           o[u] = normalised(r[u] * w + o[u] * (1.0f - w));
         }
       }

@@ -218,43 +218,73 @@ void leastSquaresRows(const cv::Mat& depth, const Rays& rays, const NormalEstima
   }
 }
 
-/// Central differences of box-averaged points: P(u) is the mean of the valid back-projected
-/// points of the (2 s + 1)^2 window. Near depth edges (the window mean departs from the centre by
-/// more than the jump threshold) the pixel falls back to the unsmoothed point.
-void smoothedDifferenceRows(const cv::Mat& depth, const cv::Mat& sums, const Rays& rays,
-                            const NormalEstimationOptions& o, cv::Mat& normals, int v0, int v1) {
-  const int w = depth.cols, h = depth.rows, r = o.radius;
-  const auto point = [&](int u, int v, cv::Vec3f& p) {
-    const float z = depth.ptr<float>(v)[u];
-    if (!validDepth(z)) return false;
-    const cv::Vec4f& s = sums.ptr<cv::Vec4f>(v)[u];
-    const float thr = o.jumpBase + o.jumpPerMetre * z;
-    if (s[3] >= 1.0f && std::abs(s[2] / s[3] - z) <= thr) {
-      p = cv::Vec3f(s[0], s[1], s[2]) * (1.0f / s[3]);
-    } else {
-      p = cv::Vec3f(rays.xs[u] * z, rays.ys[v] * z, z);
-    }
-    return true;
-  };
+/// Central differences of box-averaged points: `points` holds per pixel the mean of the valid
+/// back-projected points of its (2 s + 1)^2 window (or its own point near depth edges, where the
+/// window mean departs from the centre by more than the jump threshold), z = 0 where invalid.
+void smoothedDifferenceRows(const cv::Mat& points, const NormalEstimationOptions& o,
+                            cv::Mat& normals, int v0, int v1) {
+  const int w = points.cols, h = points.rows, r = o.radius;
+  const float scale = static_cast<float>(r);
   for (int v = v0; v < v1; ++v) {
+    const cv::Vec3f* p0 = points.ptr<cv::Vec3f>(v);
+    const cv::Vec3f* pm = v - r >= 0 ? points.ptr<cv::Vec3f>(v - r) : nullptr;
+    const cv::Vec3f* pp = v + r < h ? points.ptr<cv::Vec3f>(v + r) : nullptr;
     cv::Vec3f* out = normals.ptr<cv::Vec3f>(v);
     for (int u = 0; u < w; ++u) {
       out[u] = cv::Vec3f(0.0f, 0.0f, 0.0f);
-      cv::Vec3f c;
-      if (!point(u, v, c)) continue;
-      const float thr = (o.jumpBase + o.jumpPerMetre * c[2]) * static_cast<float>(r);
-      cv::Vec3f l, rr, t, b;
-      const bool left = u - r >= 0 && point(u - r, v, l) && std::abs(l[2] - c[2]) <= thr;
-      const bool right = u + r < w && point(u + r, v, rr) && std::abs(rr[2] - c[2]) <= thr;
-      const bool up = v - r >= 0 && point(u, v - r, t) && std::abs(t[2] - c[2]) <= thr;
-      const bool down = v + r < h && point(u, v + r, b) && std::abs(b[2] - c[2]) <= thr;
+      const cv::Vec3f& c = p0[u];
+      if (!(c[2] > 0.0f)) continue;
+      const float thr = (o.jumpBase + o.jumpPerMetre * c[2]) * scale;
+      auto linked = [&](const cv::Vec3f& q) { return q[2] > 0.0f && std::abs(q[2] - c[2]) <= thr; };
+      const bool left = u - r >= 0 && linked(p0[u - r]);
+      const bool right = u + r < w && linked(p0[u + r]);
+      const bool up = pm != nullptr && linked(pm[u]);
+      const bool down = pp != nullptr && linked(pp[u]);
       if (!(left || right) || !(up || down)) continue;
-      const cv::Vec3f a = (right ? rr : c) - (left ? l : c);
-      const cv::Vec3f bb = (down ? b : c) - (up ? t : c);
-      const cv::Vec3f n = bb.cross(a);
-      store(out[u], n[0], n[1], n[2], c[0], c[1], c[2]);
+      const cv::Vec3f a = (right ? p0[u + r] : c) - (left ? p0[u - r] : c);
+      const cv::Vec3f b = (down ? pp[u] : c) - (up ? pm[u] : c);
+      store(out[u], b[1] * a[2] - b[2] * a[1], b[2] * a[0] - b[0] * a[2], b[0] * a[1] - b[1] * a[0],
+            c[0], c[1], c[2]);
     }
   }
+}
+
+/// The smoothed point image of smoothedDifferenceRows().
+cv::Mat smoothedPoints(const cv::Mat& depth, const Rays& rays, const NormalEstimationOptions& o) {
+  cv::Mat points(depth.size(), CV_32FC4);
+  for (int v = 0; v < depth.rows; ++v) {
+    const float* d = depth.ptr<float>(v);
+    cv::Vec4f* p = points.ptr<cv::Vec4f>(v);
+    for (int u = 0; u < depth.cols; ++u) {
+      const float z = d[u];
+      p[u] = validDepth(z) ? cv::Vec4f(rays.xs[u] * z, rays.ys[v] * z, z, 1.0f)
+                           : cv::Vec4f(0.0f, 0.0f, 0.0f, 0.0f);
+    }
+  }
+  cv::Mat sums;
+  const int size = 2 * o.smoothing + 1;
+  cv::boxFilter(points, sums, CV_32F, cv::Size(size, size), cv::Point(-1, -1), false,
+                cv::BORDER_CONSTANT);
+  cv::Mat out(depth.size(), CV_32FC3);
+  for (int v = 0; v < depth.rows; ++v) {
+    const float* d = depth.ptr<float>(v);
+    const cv::Vec4f* p = points.ptr<cv::Vec4f>(v);
+    const cv::Vec4f* s = sums.ptr<cv::Vec4f>(v);
+    cv::Vec3f* q = out.ptr<cv::Vec3f>(v);
+    for (int u = 0; u < depth.cols; ++u) {
+      const float z = d[u];
+      if (!validDepth(z)) {
+        q[u] = cv::Vec3f(0.0f, 0.0f, 0.0f);
+        continue;
+      }
+      const float inv = 1.0f / s[u][3];
+      const float meanZ = s[u][2] * inv;
+      q[u] = std::abs(meanZ - z) <= o.jumpBase + o.jumpPerMetre * z
+                 ? cv::Vec3f(s[u][0] * inv, s[u][1] * inv, meanZ)
+                 : cv::Vec3f(p[u][0], p[u][1], p[u][2]);
+    }
+  }
+  return out;
 }
 
 }  // namespace
@@ -266,28 +296,13 @@ cv::Mat estimateNormals(const cv::Mat& depth, const CameraIntrinsics& k,
   const Rays rays(k);
   cv::Mat normals(depth.size(), CV_32FC3);
   const bool ls = options.method == NormalMethod::LeastSquares;
-  cv::Mat sums;
-  if (!ls && options.smoothing > 0) {
-    // Window sums of (x, y, z, 1) over valid pixels.
-    cv::Mat points(depth.size(), CV_32FC4);
-    for (int v = 0; v < depth.rows; ++v) {
-      const float* d = depth.ptr<float>(v);
-      cv::Vec4f* p = points.ptr<cv::Vec4f>(v);
-      for (int u = 0; u < depth.cols; ++u) {
-        const float z = d[u];
-        p[u] = validDepth(z) ? cv::Vec4f(rays.xs[u] * z, rays.ys[v] * z, z, 1.0f)
-                             : cv::Vec4f(0.0f, 0.0f, 0.0f, 0.0f);
-      }
-    }
-    const int size = 2 * options.smoothing + 1;
-    cv::boxFilter(points, sums, CV_32F, cv::Size(size, size), cv::Point(-1, -1), false,
-                  cv::BORDER_CONSTANT);
-  }
+  const cv::Mat points =
+      !ls && options.smoothing > 0 ? smoothedPoints(depth, rays, options) : cv::Mat();
   cv::parallel_for_(cv::Range(0, depth.rows), [&](const cv::Range& rows) {
     if (ls) {
       leastSquaresRows(depth, rays, options, normals, rows.start, rows.end);
-    } else if (!sums.empty()) {
-      smoothedDifferenceRows(depth, sums, rays, options, normals, rows.start, rows.end);
+    } else if (!points.empty()) {
+      smoothedDifferenceRows(points, options, normals, rows.start, rows.end);
     } else {
       centralDifferenceRows(depth, rays, options, normals, rows.start, rows.end);
     }

@@ -59,8 +59,11 @@ struct Moments {
 
   void add(const cv::Vec3d& p, double weight = 1.0) {
     n += weight;
-    sum += p * weight;
-    outer += (p * weight) * p.t();
+    const double wx = weight * p[0], wy = weight * p[1], wz = weight * p[2];
+    sum[0] += wx, sum[1] += wy, sum[2] += wz;
+    outer(0, 0) += wx * p[0], outer(0, 1) += wx * p[1], outer(0, 2) += wx * p[2];
+    outer(1, 1) += wy * p[1], outer(1, 2) += wy * p[2], outer(2, 2) += wz * p[2];
+    outer(1, 0) = outer(0, 1), outer(2, 0) = outer(0, 2), outer(2, 1) = outer(1, 2);
   }
   Moments& operator+=(const Moments& o) {
     n += o.n;
@@ -212,35 +215,47 @@ cv::Mat labelPlanes(const cv::Mat& depth, const CameraIntrinsics& k, std::vector
   std::vector<std::vector<std::size_t>> counts(stripes, std::vector<std::size_t>(count, 0));
   const float huber = static_cast<float>(options.lossScale) * 0.5f;
   cv::parallel_for_(cv::Range(0, stripes), [&](const cv::Range& range) {
+    // Row buffers: points, the best distance so far and its plane. The plane-outer loop over a
+    // row is branch-free and vectorises (one plane per pass instead of a plane loop per pixel).
+    const int w = depth.cols;
+    std::vector<float> xs(w), ys(w), zs(w), best(w);
+    std::vector<int> index(w);
     for (int s = range.start; s < range.end; ++s) {
       const int v0 = depth.rows * s / stripes, v1 = depth.rows * (s + 1) / stripes;
       for (int v = v0; v < v1; ++v) {
         const float* d = depth.ptr<float>(v);
         int* l = labels.ptr<int>(v);
         const float y = rays.ys[v];
-        for (int u = 0; u < depth.cols; ++u) {
+        for (int u = 0; u < w; ++u) {
           const float z = d[u];
-          if (!(z > 0.0f) || !std::isfinite(z)) continue;
-          const float x = rays.xs[u] * z, yz = y * z;
-          float best = base + perZ2 * z * z;
-          int bestIndex = -1;
-          for (int i = 0; i < count; ++i) {
-            const cv::Vec4f& c = coeffs[i];
-            const float dist = std::abs(c[0] * x + c[1] * yz + c[2] * z + c[3]);
-            if (dist < best) {
-              best = dist;
-              bestIndex = i;
-            }
+          const bool valid = z > 0.0f && z < std::numeric_limits<float>::infinity();
+          const float zv = valid ? z : 0.0f;
+          xs[u] = rays.xs[u] * zv;
+          ys[u] = y * zv;
+          zs[u] = zv;
+          best[u] = valid ? base + perZ2 * zv * zv : -1.0f;  // -1: never beaten
+          index[u] = -1;
+        }
+        for (int i = 0; i < count; ++i) {
+          const float a = coeffs[i][0], b = coeffs[i][1], c = coeffs[i][2], e = coeffs[i][3];
+          for (int u = 0; u < w; ++u) {
+            const float dist = std::abs(a * xs[u] + b * ys[u] + c * zs[u] + e);
+            const bool nearer = dist < best[u];
+            best[u] = nearer ? dist : best[u];
+            index[u] = nearer ? i : index[u];
           }
+        }
+        for (int u = 0; u < w; ++u) {
+          const int bestIndex = index[u];
           l[u] = bestIndex;
-          if (bestIndex >= 0) {
-            // One step of iteratively reweighted least squares with Huber weights: the refit
-            // ignores most of what stands on the plane within the band (clutter, bumps).
-            const double w = best <= huber ? 1.0 : huber / best;
-            moments[s][bestIndex].add(cv::Vec3d(x, yz, z), w);
-            counts[s][bestIndex] += 1;
-            sq[s][bestIndex] += static_cast<double>(best) * best;
-          }
+          if (bestIndex < 0) continue;
+          // One step of iteratively reweighted least squares with Huber weights: the refit
+          // ignores most of what stands on the plane within the band (clutter, bumps).
+          const float dist = best[u];
+          const double weight = dist <= huber ? 1.0 : huber / dist;
+          moments[s][bestIndex].add(cv::Vec3d(xs[u], ys[u], zs[u]), weight);
+          counts[s][bestIndex] += 1;
+          sq[s][bestIndex] += static_cast<double>(dist) * dist;
         }
       }
     }

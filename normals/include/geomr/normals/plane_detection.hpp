@@ -69,7 +69,7 @@ struct PlaneDetectionOptions {
   double labelBase = 0.008;
   double labelPerMetre2 = 0.004;
 
-  std::size_t maxPlanes = 32;  ///< the largest planes are kept
+  std::size_t maxPlanes = 16;  ///< the largest planes are kept
 
   void validate() const;  ///< throws PreconditionError for out-of-range options
 };
