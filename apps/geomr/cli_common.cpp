@@ -1,5 +1,6 @@
 #include "cli_common.hpp"
 
+#include <algorithm>
 #include <cstdlib>
 
 #include "geomr/reconstruction/error.hpp"
@@ -67,6 +68,12 @@ void parseFrameRange(const std::string& text, ReadOptions& options) {
   if (options.last && *options.last < options.first) {
     throw InputError("frame range '" + text + "': end before start");
   }
+}
+
+std::optional<std::size_t> framesToRead(const SourceInfo& info, const ReadOptions& read) {
+  if (!info.frameCount) return std::nullopt;
+  const std::size_t end = std::min(read.last.value_or(*info.frameCount), *info.frameCount);
+  return end > read.first ? end - read.first : 0;
 }
 
 nlohmann::json toJson(const CameraIntrinsics& k) {

@@ -31,6 +31,9 @@ struct SourceArgs {
 /// Parses "A:B" (half-open, 0-based; either side may be empty) into ReadOptions::first / last.
 void parseFrameRange(const std::string& text, ReadOptions& options);
 
+/// Frames `read` will visit in a source of known length (progress totals); empty when unknown.
+std::optional<std::size_t> framesToRead(const SourceInfo& info, const ReadOptions& read);
+
 nlohmann::json toJson(const CameraIntrinsics& k);
 /// {"map", "crop", "fill", "filter", "total"} in milliseconds.
 nlohmann::json toJson(const ConditioningTimings& t);

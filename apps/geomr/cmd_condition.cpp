@@ -151,12 +151,7 @@ void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
   const fs::path out(args.out);
   fs::create_directories(out);
 
-  std::optional<std::size_t> total;
-  if (source->info().frameCount) {
-    const std::size_t end =
-        std::min(read.last.value_or(*source->info().frameCount), *source->info().frameCount);
-    total = end > read.first ? end - read.first : 0;
-  }
+  const std::optional<std::size_t> total = framesToRead(source->info(), read);
   Progress progress("condition", total, global.quiet);
   ConditioningTimings sum;
   PlaneBlendedNormals normals;

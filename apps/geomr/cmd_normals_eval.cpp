@@ -153,12 +153,7 @@ void runNormalsEval(const NormalsEvalArgs& args, const GlobalArgs& global) {
   ReadOptions read;
   read.skipBadFrames = args.source.skipBadFrames;
   if (!args.frames.empty()) parseFrameRange(args.frames, read);
-  std::optional<std::size_t> total;
-  if (source->info().frameCount) {
-    const std::size_t end =
-        std::min(read.last.value_or(*source->info().frameCount), *source->info().frameCount);
-    total = end > read.first ? end - read.first : 0;
-  }
+  const std::optional<std::size_t> total = framesToRead(source->info(), read);
   // Heatmaps of about five frames unless asked otherwise.
   const std::size_t every =
       args.heatmapEvery > 0 ? static_cast<std::size_t>(args.heatmapEvery)
