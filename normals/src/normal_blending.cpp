@@ -29,6 +29,38 @@ inline cv::Vec3f rotateShortestArc(const cv::Vec3f& from, const cv::Vec3f& to, c
   return x * c + v.cross(x) + v * (v.dot(x) / (1.0f + c));
 }
 
+/// Angle-weighted blending in place: `rowReference(v)` returns a callable giving the reference
+/// normal of pixel u of row v ((0, 0, 0) for none).
+template <typename RowReference>
+void angleWeighted(cv::Mat& out, float exponent, const RowReference& rowReference) {
+  // Integer exponents by repeated squaring (std::pow was most of the blending time).
+  const bool integer = exponent == std::floor(exponent) && exponent <= 64.0f;
+  const int power = static_cast<int>(exponent);
+  const auto weight = [&](float c) {
+    if (!integer) return std::pow(c, exponent);
+    float result = 1.0f, base = c;
+    for (int e = power; e > 0; e >>= 1) {
+      if (e & 1) result *= base;
+      base *= base;
+    }
+    return result;
+  };
+  cv::parallel_for_(cv::Range(0, out.rows), [&](const cv::Range& rows) {
+    for (int v = rows.start; v < rows.end; ++v) {
+      const auto reference = rowReference(v);
+      cv::Vec3f* o = out.ptr<cv::Vec3f>(v);
+      for (int u = 0; u < out.cols; ++u) {
+        const cv::Vec3f r = reference(u);
+        if (!isSet(o[u]) || !isSet(r)) continue;
+        const float cosine = o[u].dot(r);
+        if (cosine <= 0.0f) continue;
+        const float w = weight(cosine);
+        o[u] = normalised(r * w + o[u] * (1.0f - w));
+      }
+    }
+  });
+}
+
 }  // namespace
 
 void NormalBlendingOptions::validate() const {
@@ -63,31 +95,9 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
   if (options.mode == BlendMode::None) return out;
 
   if (options.mode == BlendMode::AngleWeighted) {
-    const float exponent = options.exponent;
-    // Integer exponents by repeated squaring (std::pow was most of the blending time).
-    const bool integer = exponent == std::floor(exponent) && exponent <= 64.0f;
-    const int power = static_cast<int>(exponent);
-    const auto weight = [&](float c) {
-      if (!integer) return std::pow(c, exponent);
-      float result = 1.0f, base = c;
-      for (int e = power; e > 0; e >>= 1) {
-        if (e & 1) result *= base;
-        base *= base;
-      }
-      return result;
-    };
-    cv::parallel_for_(cv::Range(0, normals.rows), [&](const cv::Range& rows) {
-      for (int v = rows.start; v < rows.end; ++v) {
-        const cv::Vec3f* r = reference.ptr<cv::Vec3f>(v);
-        cv::Vec3f* o = out.ptr<cv::Vec3f>(v);
-        for (int u = 0; u < normals.cols; ++u) {
-          if (!isSet(o[u]) || !isSet(r[u])) continue;
-          const float cosine = o[u].dot(r[u]);
-          if (cosine <= 0.0f) continue;
-          const float w = weight(cosine);
-          o[u] = normalised(r[u] * w + o[u] * (1.0f - w));
-        }
-      }
+    angleWeighted(out, options.exponent, [&](int v) {
+      const cv::Vec3f* r = reference.ptr<cv::Vec3f>(v);
+      return [r](int u) { return r[u]; };
     });
     return out;
   }
@@ -109,6 +119,27 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
         o[u] = normalised(rotateShortestArc(base, r[u], o[u]));
       }
     }
+  });
+  return out;
+}
+
+cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels, const std::vector<Plane>& planes,
+                     const NormalBlendingOptions& options) {
+  options.validate();
+  if (labels.type() != CV_32SC1 || normals.type() != CV_32FC3 || labels.size() != normals.size()) {
+    throw PreconditionError("blendNormals: CV_32FC3 normals and CV_32SC1 labels of one size");
+  }
+  if (options.mode != BlendMode::AngleWeighted) {
+    return blendNormals(normals, planeNormalImage(labels, planes), options);
+  }
+  std::vector<cv::Vec3f> table(planes.size() + 1, cv::Vec3f(0.0f, 0.0f, 0.0f));
+  for (std::size_t i = 0; i < planes.size(); ++i) table[i + 1] = cv::Vec3f(planes[i].normal);
+  const int count = static_cast<int>(planes.size());
+  cv::Mat out = normals.clone();
+  angleWeighted(out, options.exponent, [&](int v) {
+    const int* l = labels.ptr<int>(v);
+    const cv::Vec3f* t = table.data();
+    return [l, t, count](int u) { return t[(l[u] >= 0 && l[u] < count) ? l[u] + 1 : 0]; };
   });
   return out;
 }

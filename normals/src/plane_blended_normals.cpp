@@ -28,8 +28,7 @@ PlaneBlendedNormals::Result PlaneBlendedNormals::process(
   r.planes = mTracker.update(depth, k, cameraToWorld);
   r.planesMs = msSince(start);
   start = Clock::now();
-  r.normals = blendNormals(r.depthNormals, planeNormalImage(r.planes.labels, r.planes.planes),
-                           mOptions.blending);
+  r.normals = blendNormals(r.depthNormals, r.planes.labels, r.planes.planes, mOptions.blending);
   r.blendMs = msSince(start);
   return r;
 }

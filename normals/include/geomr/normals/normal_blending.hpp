@@ -9,6 +9,7 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "geomr/normals/plane_detection.hpp"
 #include "geomr/reconstruction/camera.hpp"
 #include "geomr/reconstruction/rigid_transform.hpp"
 
@@ -40,6 +41,11 @@ struct NormalBlendingOptions {
 /// the depth normal is returned unchanged. The result is unit length and keeps zeros where
 /// `normals` has zeros. Throws PreconditionError for mismatched inputs or bad options.
 cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
+                     const NormalBlendingOptions& options = {});
+
+/// The same with the reference given as plane labels (CV_32SC1 indices into `planes`, -1 none,
+/// as PlaneDetection holds them): saves building the reference image.
+cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels, const std::vector<Plane>& planes,
                      const NormalBlendingOptions& options = {});
 
 /// A triangle mesh approximating real geometry (e.g. a low-polygon proxy of a table).
