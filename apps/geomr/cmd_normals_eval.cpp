@@ -37,6 +37,7 @@ struct NormalsEvalArgs {
   int normalRadius = NormalEstimationOptions{}.radius;
   int normalSmoothing = NormalEstimationOptions{}.smoothing;
   float exponent = NormalBlendingOptions{}.exponent;
+  int snapNearEdges = NormalBlendingOptions{}.snapNearEdges;
 };
 
 json statsJson(const AngularErrorStats& s) {
@@ -136,6 +137,7 @@ void runNormalsEval(const NormalsEvalArgs& args, const GlobalArgs& global) {
   options.baselinesOnRawDepth = args.baselineInput == "raw";
   options.planes.detectEvery = args.detectEvery;
   options.blending.exponent = args.exponent;
+  options.blending.snapNearEdges = args.snapNearEdges;
   options.normals.radius = args.normalRadius;
   options.normals.smoothing = args.normalSmoothing;
   try {
@@ -286,6 +288,10 @@ void addNormalsEvalCommand(CLI::App& app, const GlobalArgs& global) {
       ->capture_default_str();
   cmd->add_option("--blend-exponent", args->exponent,
                   "Exponent of the angle-weighted blending weight dot(n, n_plane)^k")
+      ->capture_default_str();
+  cmd->add_option("--snap-edges", args->snapNearEdges,
+                  "Plane pixels within this many pixels of a depth edge take the plane normal "
+                  "(-1: the normals' support; 0: off)")
       ->capture_default_str();
   cmd->callback([args, &global] { runNormalsEval(*args, global); });
 }

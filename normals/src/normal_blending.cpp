@@ -71,6 +71,10 @@ void NormalBlendingOptions::validate() const {
     throw PreconditionError("NormalBlendingOptions: exponent " + std::to_string(exponent) +
                             " (expected finite and > 0)");
   }
+  if (snapNearEdges < -1 || snapNearEdges > 64) {
+    throw PreconditionError("NormalBlendingOptions: snapNearEdges " + std::to_string(snapNearEdges) +
+                            " (expected -1..64 pixels)");
+  }
   if (rnmRadius < 1 || rnmRadius > 31) {
     throw PreconditionError("NormalBlendingOptions: rnmRadius " + std::to_string(rnmRadius) +
                             " (expected 1..31 pixels)");
@@ -124,7 +128,10 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
 }
 
 cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels, const std::vector<Plane>& planes,
-                     const NormalBlendingOptions& options) {
+                     const NormalBlendingOptions& options, const cv::Mat& snap) {
+  if (!snap.empty() && (snap.type() != CV_8UC1 || snap.size() != labels.size())) {
+    throw PreconditionError("blendNormals: the snap mask must be CV_8UC1 of the labels' size");
+  }
   options.validate();
   if (labels.type() != CV_32SC1 || normals.type() != CV_32FC3 || labels.size() != normals.size()) {
     throw PreconditionError("blendNormals: CV_32FC3 normals and CV_32SC1 labels of one size");
@@ -136,6 +143,16 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels, const std::v
   for (std::size_t i = 0; i < planes.size(); ++i) table[i + 1] = cv::Vec3f(planes[i].normal);
   const int count = static_cast<int>(planes.size());
   cv::Mat out = normals.clone();
+  if (!snap.empty()) {
+    for (int v = 0; v < out.rows; ++v) {
+      const int* l = labels.ptr<int>(v);
+      const std::uint8_t* m = snap.ptr<std::uint8_t>(v);
+      cv::Vec3f* o = out.ptr<cv::Vec3f>(v);
+      for (int u = 0; u < out.cols; ++u) {
+        if (m[u] && l[u] >= 0 && l[u] < count && isSet(o[u])) o[u] = table[l[u] + 1];
+      }
+    }
+  }
   angleWeighted(out, options.exponent, [&](int v) {
     const int* l = labels.ptr<int>(v);
     const cv::Vec3f* t = table.data();

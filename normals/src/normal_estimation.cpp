@@ -310,4 +310,33 @@ cv::Mat estimateNormals(const cv::Mat& depth, const CameraIntrinsics& k,
   return normals;
 }
 
+cv::Mat depthEdgeMask(const cv::Mat& depth, const NormalEstimationOptions& options, int radius) {
+  if (depth.type() != CV_32FC1 || depth.empty()) {
+    throw PreconditionError("depthEdgeMask: the depth must be a non-empty CV_32FC1 image");
+  }
+  options.validate();
+  if (radius < 0) throw PreconditionError("depthEdgeMask: radius must be >= 0");
+  cv::Mat edges(depth.size(), CV_8UC1, cv::Scalar(0));
+  const auto jump = [&](float a, float b) {
+    const bool va = validDepth(a), vb = validDepth(b);
+    if (va != vb) return true;
+    return va && std::abs(a - b) > options.jumpBase + options.jumpPerMetre * std::min(a, b);
+  };
+  for (int v = 0; v < depth.rows; ++v) {
+    const float* d = depth.ptr<float>(v);
+    const float* next = v + 1 < depth.rows ? depth.ptr<float>(v + 1) : nullptr;
+    std::uint8_t* e = edges.ptr<std::uint8_t>(v);
+    std::uint8_t* en = next ? edges.ptr<std::uint8_t>(v + 1) : nullptr;
+    for (int u = 0; u < depth.cols; ++u) {
+      if (u + 1 < depth.cols && jump(d[u], d[u + 1])) e[u] = e[u + 1] = 255;
+      if (next && jump(d[u], next[u])) e[u] = en[u] = 255;
+    }
+  }
+  if (radius > 0) {
+    cv::dilate(edges, edges, cv::getStructuringElement(cv::MORPH_RECT,
+                                                       cv::Size(2 * radius + 1, 2 * radius + 1)));
+  }
+  return edges;
+}
+
 }  // namespace geomr

@@ -59,15 +59,15 @@ TEST(AngularErrorMap, AnglesOfKnownNormals) {
   EXPECT_EQ(parseEvalMethod("blended_rnm"), EvalMethod::BlendedRnm);
 }
 
-/// Three frames of the synthetic table scene at 320 x 240 through the evaluator.
+/// Three frames of the synthetic table scene at 640 x 480 (the test bed's resolution: the
+/// quality goals are stated there) through the evaluator.
 std::map<EvalMethod, MethodEvaluation> evaluateSynthetic(bool noise) {
-  const CameraIntrinsics k = CameraIntrinsics::fromFocal(320, 240, 292.5, 292.5, 160, 120);
+  const CameraIntrinsics k = CameraIntrinsics::fromFocal(640, 480, 585, 585, 320, 240);
   KinectNoiseModel model;
   model.enabled = noise;
   const SyntheticScene scene = SyntheticScene::tableScene();
   NormalEvaluationOptions o;
   o.methods = {EvalMethod::Raw, EvalMethod::Gif, EvalMethod::Blended, EvalMethod::PclGradient};
-  o.planes.detection.minInliers = 1500;
   NormalEvaluator evaluator(o);
   for (int i = 0; i < 3; ++i) {
     const RigidTransform pose = lookAt({0.1 * i, -1.5, -1.8}, SyntheticScene::tableTarget());

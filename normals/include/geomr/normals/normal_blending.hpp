@@ -33,6 +33,9 @@ struct NormalBlendingOptions {
   BlendMode mode = BlendMode::AngleWeighted;
   float exponent = 12.0f;  ///< AngleWeighted: > 0; higher keeps more structure
   int rnmRadius = 7;       ///< Rnm: pixels, 1..31
+  /// PlaneBlendedNormals: plane pixels within this many pixels of a depth edge snap to their
+  /// plane (-1: the normals' support, radius + smoothing; 0: off).
+  int snapNearEdges = -1;
 
   void validate() const;  ///< throws PreconditionError
 };
@@ -44,9 +47,11 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
                      const NormalBlendingOptions& options = {});
 
 /// The same with the reference given as plane labels (CV_32SC1 indices into `planes`, -1 none,
-/// as PlaneDetection holds them): saves building the reference image.
+/// as PlaneDetection holds them): saves building the reference image. Where `snap` (CV_8UC1,
+/// optional) is set, a labelled pixel takes its plane's normal outright: used for pixels whose
+/// depth normal mixes surfaces (depthEdgeMask()), which the angle weight cannot tell from shape.
 cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels, const std::vector<Plane>& planes,
-                     const NormalBlendingOptions& options = {});
+                     const NormalBlendingOptions& options = {}, const cv::Mat& snap = {});
 
 /// A triangle mesh approximating real geometry (e.g. a low-polygon proxy of a table).
 struct ProxyMesh {

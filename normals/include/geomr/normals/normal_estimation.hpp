@@ -61,4 +61,10 @@ struct NormalEstimationOptions {
 cv::Mat estimateNormals(const cv::Mat& depth, const CameraIntrinsics& k,
                         const NormalEstimationOptions& options = {});
 
+/// CV_8UC1 mask, 255 within `radius` pixels (square window) of a depth discontinuity: a pair of
+/// horizontally or vertically adjacent pixels, both valid, differing by more than the options'
+/// jump threshold, or a valid pixel next to an invalid one. There the normals of
+/// estimateNormals() mix surfaces (their support reaches radius + smoothing pixels).
+cv::Mat depthEdgeMask(const cv::Mat& depth, const NormalEstimationOptions& options, int radius);
+
 }  // namespace geomr
