@@ -35,3 +35,6 @@ target_link_libraries(test_normals PRIVATE geomr::normals)
 geomr_test(test_cli apps/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_cli geomr)
+
+geomr_test(test_ibl lighting/test_ibl.cpp)
+target_link_libraries(test_ibl PRIVATE geomr::lighting)

@@ -1,0 +1,77 @@
+#pragma once
+// One front end over the environment methods of SPEC section 9 (1-3 and their combination), as
+// `geomr env` and the renderer use them: camera frames in, a world-frame HDR cube map out.
+
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <opencv2/core/mat.hpp>
+
+#include "geomr/environment/lookup_texture.hpp"
+#include "geomr/environment/single_image.hpp"
+#include "geomr/environment/stitching.hpp"
+#include "geomr/environment/tone_mapping.hpp"
+#include "geomr/lighting/cubemap.hpp"
+#include "geomr/reconstruction/rgbd_frame.hpp"
+
+namespace geomr {
+
+enum class EnvironmentMethod {
+  SingleImage,  ///< 9.1, latest frame only
+  Lut,          ///< 9.2, latest frame only
+  Stitch,       ///< 9.3, all frames; needs poses; unseen texels stay black
+  StitchLut,    ///< 9.3 with the LUT of the latest frame filling what stitching has not seen
+};
+
+/// "single", "lut", "stitch", "stitch+lut"; throws InputError for anything else.
+EnvironmentMethod parseEnvironmentMethod(const std::string& name);
+const char* toString(EnvironmentMethod method);
+
+struct EnvironmentOptions {
+  EnvironmentMethod method = EnvironmentMethod::StitchLut;
+  int faceSize = 256;        ///< output face size; also the single-image / LUT face size
+  ToneCurve camera;          ///< inverse tone mapping of the camera images
+  StitchingOptions stitching;  ///< its faceSize is replaced by faceSize
+  double centreFraction = 0.0;  ///< SingleImageOptions::centreFraction
+  std::string lutCacheDir;   ///< where LUT files are kept (empty: not cached)
+  /// Throws PreconditionError for invalid settings.
+  void validate() const;
+};
+
+class EnvironmentEstimator {
+ public:
+  explicit EnvironmentEstimator(const EnvironmentOptions& options);
+  ~EnvironmentEstimator();
+
+  /// Adds one camera image (CV_8UC3 RGB, sRGB) with its intrinsics and pose (camera-to-world;
+  /// required by the stitching methods, optional otherwise: without one the camera frame is the
+  /// world frame). Throws InputError when a stitching method gets no pose.
+  void add(const cv::Mat& colorRgb8, const CameraIntrinsics& intrinsics,
+           const std::optional<RigidTransform>& cameraToWorld);
+  void add(const RgbdFrame& frame);
+
+  /// The current estimate: world-frame linear radiance, CV_32FC3, faceSize texels per face.
+  Cubemap environment() const;
+  /// What the camera has seen, CV_32FC1 in [0, 1]: the stitching alpha, or 1 everywhere for
+  /// single / lut (which fill every texel by construction).
+  Cubemap coverage() const;
+  std::size_t frames() const { return mFrames; }
+  /// True when the LUT came from the cache file (lut and stitch+lut, after the first frame).
+  bool lutFromCache() const { return mLutFromCache; }
+  /// Mean time of add() per frame without image decoding, milliseconds.
+  double meanMillisecondsPerFrame() const;
+
+ private:
+  const LookupTexture& lutFor(cv::Size imageSize);
+
+  EnvironmentOptions mOptions;
+  std::unique_ptr<Stitcher> mStitcher;
+  std::unique_ptr<LookupTexture> mLut;
+  Cubemap mLatest;  // single / lut: world frame; stitch+lut: the fill of the latest frame
+  std::size_t mFrames = 0;
+  bool mLutFromCache = false;
+  double mTotalMs = 0.0;
+};
+
+}  // namespace geomr

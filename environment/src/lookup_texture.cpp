@@ -1,0 +1,163 @@
+#include "geomr/environment/lookup_texture.hpp"
+
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "geomr/reconstruction/error.hpp"
+
+namespace geomr {
+
+namespace {
+namespace fs = std::filesystem;
+
+constexpr char kMagic[8] = {'G', 'E', 'O', 'M', 'R', 'L', 'U', 'T'};
+constexpr std::uint32_t kVersion = 1;
+
+struct Header {
+  char magic[8];
+  std::uint32_t version;
+  std::int32_t width, height, faceSize;
+  double centreFraction;
+};
+
+}  // namespace
+
+LookupTexture LookupTexture::build(cv::Size imageSize, const SingleImageOptions& o) {
+  LookupTexture lut;
+  lut.mImageSize = imageSize;
+  lut.mCentreFraction = o.resolveCentreFraction(imageSize);
+  SingleImageOptions fixed = o;
+  fixed.centreFraction = lut.mCentreFraction;
+  lut.mCoordinates = Cubemap::create(o.faceSize, CV_32FC2, cv::Scalar::all(-1));
+  for (const SingleImageRegion& r : singleImageRegions(imageSize, fixed)) {
+    for (int y = r.roi.y; y < r.roi.y + r.roi.height; ++y) {
+      cv::Vec2f* row = lut.mCoordinates.faces[r.face].ptr<cv::Vec2f>(y);
+      for (int x = r.roi.x; x < r.roi.x + r.roi.width; ++x) {
+        const cv::Vec3d p = r.faceToImage * cv::Vec3d(x, y, 1.0);
+        row[x] = cv::Vec2f(static_cast<float>((p[0] / p[2] + 0.5) / imageSize.width),
+                           static_cast<float>((p[1] / p[2] + 0.5) / imageSize.height));
+      }
+    }
+  }
+  lut.prepareMaps();
+  return lut;
+}
+
+void LookupTexture::prepareMaps() {
+  const float w = static_cast<float>(mImageSize.width), h = static_cast<float>(mImageSize.height);
+  for (int f = 0; f < 6; ++f) {
+    cv::Mat pixels(mCoordinates.faces[f].size(), CV_32FC2);
+    mCoordinates.faces[f].forEach<cv::Vec2f>([&](const cv::Vec2f& st, const int* pos) {
+      pixels.at<cv::Vec2f>(pos[0], pos[1]) = cv::Vec2f(st[0] * w - 0.5f, st[1] * h - 0.5f);
+    });
+    cv::convertMaps(pixels, cv::noArray(), mMap1[f], mMap2[f], CV_16SC2);
+  }
+}
+
+std::string LookupTexture::cacheFileName(cv::Size imageSize, const SingleImageOptions& o) {
+  char name[128];
+  std::snprintf(name, sizeof name, "lut-%dx%d-f%.4f-%d.geomrlut", imageSize.width,
+                imageSize.height, o.resolveCentreFraction(imageSize), o.faceSize);
+  return name;
+}
+
+void LookupTexture::save(const std::string& path) const {
+  Header h{};
+  std::memcpy(h.magic, kMagic, sizeof kMagic);
+  h.version = kVersion;
+  h.width = mImageSize.width;
+  h.height = mImageSize.height;
+  h.faceSize = faceSize();
+  h.centreFraction = mCentreFraction;
+  const fs::path p(path);
+  const fs::path tmp = p.parent_path() / ("." + p.filename().string() + ".tmp");
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out.write(reinterpret_cast<const char*>(&h), sizeof h);
+    for (const cv::Mat& face : mCoordinates.faces) {
+      for (int y = 0; y < face.rows; ++y) {
+        out.write(reinterpret_cast<const char*>(face.ptr<float>(y)), face.cols * 2 * sizeof(float));
+      }
+    }
+    if (!out) throw InputError("cannot write lookup texture '" + path + "'");
+  }
+  std::error_code ec;
+  fs::rename(tmp, p, ec);
+  if (ec) throw InputError("cannot rename '" + tmp.string() + "' to '" + path + "': " + ec.message());
+}
+
+LookupTexture LookupTexture::load(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError("lookup texture '" + path + "' cannot be opened");
+  Header h{};
+  in.read(reinterpret_cast<char*>(&h), sizeof h);
+  if (!in || std::memcmp(h.magic, kMagic, sizeof kMagic) != 0 || h.version != kVersion) {
+    throw InputError("'" + path + "' is not a GeoMR lookup texture (version " +
+                     std::to_string(kVersion) + ")");
+  }
+  if (h.width <= 1 || h.height <= 1 || h.faceSize <= 0 || h.faceSize > 8192) {
+    throw InputError("lookup texture '" + path + "': implausible header");
+  }
+  LookupTexture lut;
+  lut.mImageSize = cv::Size(h.width, h.height);
+  lut.mCentreFraction = h.centreFraction;
+  lut.mCoordinates = Cubemap::create(h.faceSize, CV_32FC2);
+  for (cv::Mat& face : lut.mCoordinates.faces) {
+    for (int y = 0; y < face.rows; ++y) {
+      in.read(reinterpret_cast<char*>(face.ptr<float>(y)), face.cols * 2 * sizeof(float));
+    }
+  }
+  if (!in) throw InputError("lookup texture '" + path + "' is truncated");
+  lut.prepareMaps();
+  return lut;
+}
+
+LookupTexture LookupTexture::loadOrBuild(cv::Size imageSize, const SingleImageOptions& o,
+                                         const std::string& cacheDir, bool* loaded) {
+  if (loaded) *loaded = false;
+  if (cacheDir.empty()) return build(imageSize, o);
+  const fs::path file = fs::path(cacheDir) / cacheFileName(imageSize, o);
+  std::error_code ec;
+  if (fs::is_regular_file(file, ec)) {
+    try {
+      LookupTexture lut = load(file.string());
+      if (lut.imageSize() == imageSize && lut.faceSize() == o.faceSize &&
+          std::abs(lut.centreFraction() - o.resolveCentreFraction(imageSize)) < 1e-9) {
+        if (loaded) *loaded = true;
+        return lut;
+      }
+    } catch (const InputError&) {
+      // A damaged or foreign file is rebuilt and replaced below.
+    }
+  }
+  LookupTexture lut = build(imageSize, o);
+  fs::create_directories(cacheDir, ec);
+  if (ec) throw InputError("cannot create LUT cache folder '" + cacheDir + "': " + ec.message());
+  lut.save(file.string());
+  return lut;
+}
+
+void LookupTexture::apply(const cv::Mat& image, Cubemap& out) const {
+  if (image.size() != mImageSize || (image.type() != CV_32FC3 && image.type() != CV_8UC3)) {
+    throw PreconditionError("LookupTexture::apply: expected a CV_32FC3 or CV_8UC3 image of " +
+                            std::to_string(mImageSize.width) + " x " +
+                            std::to_string(mImageSize.height));
+  }
+  for (int f = 0; f < 6; ++f) {
+    cv::remap(image, out.faces[f], mMap1[f], mMap2[f], cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  }
+}
+
+Cubemap LookupTexture::apply(const cv::Mat& image) const {
+  Cubemap out;
+  apply(image, out);
+  return out;
+}
+
+}  // namespace geomr

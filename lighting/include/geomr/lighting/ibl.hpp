@@ -1,0 +1,147 @@
+#pragma once
+// Image-based lighting on the CPU (SPEC section 8): the split-sum DFG table, the GGX-prefiltered
+// specular probe, the diffuse probe (2nd-order spherical harmonics) and box parallax correction.
+// This is the reference implementation the GL path is tested against (cf. Filament libs/ibl).
+//
+// BRDF (SPEC section 7): GGX D, Schlick F, height-correlated Smith visibility (Lagarde and de
+// Rousiers 2014), alpha = perceptual roughness^2. Directions are in the world frame (cubemap.hpp);
+// radiance is linear RGB.
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "geomr/lighting/cubemap.hpp"
+
+namespace geomr {
+
+/// Everything the lighting pass needs from one light probe.
+struct PrefilteredEnvironment {
+  /// GGX-prefiltered radiance: mip i <-> perceptual roughness i / (n - 1), mip 0 = 256 px (the
+  /// environment itself, roughness 0), each mip half the size of the one before.
+  std::vector<Cubemap> specular;
+  /// Diffuse probe, 128 px: irradiance divided by pi, E(n) / pi, so that a Lambertian surface of
+  /// albedo rho reflects rho * irradiance(n) (a constant environment of radiance L gives L).
+  Cubemap irradiance;
+  /// 128 x 128 CV_32FC3 split-sum table (computeDfg()).
+  cv::Mat dfg;
+};
+
+// --- BRDF terms (public so tests and the GL port share one definition) -------------------------
+
+/// GGX normal distribution D(h) = a^2 / (pi ((n.h)^2 (a^2 - 1) + 1)^2), 1/sr; a = alpha.
+float distributionGgx(float NoH, float alpha);
+/// Height-correlated Smith visibility V = G / (4 n.l n.v) (Lagarde and de Rousiers 2014, eq. 99).
+float visibilitySmithGgxCorrelated(float NoV, float NoL, float alpha);
+/// Burley (Disney 2012) diffuse without the 1/pi: (1 + (F90 - 1)(1 - n.l)^5)(1 + (F90 - 1)(1 - n.v)^5)
+/// with F90 = 0.5 + 2 r (l.h)^2, r = perceptual roughness (Burley's "roughness" parameter).
+float burleyDiffuseFactor(float NoV, float NoL, float LoH, float perceptualRoughness);
+/// Point i of the n-point Hammersley set in [0, 1)^2 (radical inverse base 2).
+cv::Vec2f hammersley(std::uint32_t i, std::uint32_t n);
+/// Smith masking G1(v) of GGX, 2 n.v / (n.v + sqrt(a^2 + (1 - a^2) (n.v)^2)).
+float smithG1Ggx(float NoV, float alpha);
+/// A GGX normal visible from unit `v` (tangent space, z = normal, v.z > 0) for uniform u in
+/// [0, 1)^2 (Heitz 2018): pdf(h) = G1(v) max(0, v.h) D(h) / (n.v).
+cv::Vec3f sampleVisibleNormalGgx(const cv::Vec3f& v, const cv::Vec2f& u, float alpha);
+/// GGX half vector in tangent space (z = normal) for uniform u in [0, 1)^2: pdf(h) = D(h) (n.h).
+cv::Vec3f importanceSampleGgx(const cv::Vec2f& u, float alpha);
+
+// --- DFG ------------------------------------------------------------------------------------------
+
+/// The split-sum table (Karis 2013), `size` x `size` CV_32FC3. Texel (column i, row j) is for
+/// n.v = (i + 0.5) / size and perceptual roughness r = (j + 0.5) / size (alpha = r^2):
+///  - R = A, G = B of E(f0) = f0 * A + B, the directional albedo of the GGX specular lobe with
+///    Schlick Fresnel, by importance sampling the GGX visible normals (Heitz 2018; the weights
+///    F G2 / G1 stay bounded, so grazing n.v converges like the rest) with `samples` Hammersley
+///    points;
+///  - B = the Burley diffuse directional albedo (1/pi) integral of burleyDiffuseFactor * n.l over
+///    the hemisphere, by cosine importance sampling; multiply with the Lambert irradiance
+///    (PrefilteredEnvironment::irradiance) and the albedo.
+cv::Mat computeDfg(int size = 128, int samples = 1024);
+/// The table entry at n.v and perceptual roughness, bilinear with clamp-to-edge.
+cv::Vec3f sampleDfg(const cv::Mat& dfg, float NoV, float perceptualRoughness);
+
+// --- Specular probe -----------------------------------------------------------------------------
+
+struct SpecularOptions {
+  int size = 256;     ///< mip 0 face size, texels
+  int levels = 7;     ///< mips (256 .. 4 px); level i is for perceptual roughness i / (levels - 1)
+  int samples = 32;   ///< GGX samples per texel (thesis default)
+  float lodBias = 1.0f;  ///< filtered importance sampling bias (Krivanek and Colbert 2008: +1)
+  /// Throws PreconditionError unless size is a power of two >= 2^(levels - 1), levels >= 2,
+  /// samples >= 1.
+  void validate() const;
+};
+
+/// Box-filtered mip chain of a cube map (face size halves down to 1 texel; size a power of two).
+std::vector<Cubemap> buildMipChain(const Cubemap& cube);
+
+/// One specular level: every texel holds the GGX-weighted radiance around its direction
+/// (n = v = r, Karis 2013) sum L(l) (n.l) / sum (n.l) over `samples` GGX samples, each fetched from
+/// `sourceMips` (buildMipChain of the environment) at the level of filtered importance sampling,
+/// lod = 0.5 log2(omega_s / omega_p) + bias. alpha = perceptualRoughness^2; at alpha = 0 the
+/// result is the environment resampled to `size`.
+Cubemap prefilterSpecularLevel(const std::vector<Cubemap>& sourceMips, float perceptualRoughness,
+                               int size, int samples = 32, float lodBias = 1.0f);
+/// All levels of SpecularOptions; mip 0 is the environment resampled to `size` (a copy when the
+/// sizes match).
+std::vector<Cubemap> prefilterSpecular(const Cubemap& environment, const SpecularOptions& o = {});
+
+// --- Diffuse probe: 2nd-order spherical harmonics (Ramamoorthi and Hanrahan 2001) ----------------
+
+/// Nine real SH coefficients per colour channel (bands 0..2) of radiance, in the order
+/// Y00, Y1-1, Y10, Y11, Y2-2, Y2-1, Y20, Y21, Y22 over world (x, y, z).
+struct SphericalHarmonics {
+  std::array<cv::Vec3f, 9> coefficients{};
+  /// The real SH basis at unit direction d.
+  static std::array<float, 9> basis(const cv::Vec3f& d);
+  /// Irradiance over pi, E(n) / pi, at unit normal n: sum A_l L_lm Y_lm(n) / pi with
+  /// A_0 = pi, A_1 = 2 pi / 3, A_2 = pi / 4. Negative results (ringing of strong lights) clamp to 0.
+  cv::Vec3f irradiance(const cv::Vec3f& n) const;
+};
+
+/// Projects a radiance cube map onto SH bands 0..2, weighting every texel by its exact solid angle.
+SphericalHarmonics projectSphericalHarmonics(const Cubemap& radiance);
+/// The diffuse probe: SphericalHarmonics::irradiance at every texel direction of `size` px faces.
+Cubemap irradianceCubemap(const SphericalHarmonics& sh, int size = 128);
+
+// --- Whole probe -----------------------------------------------------------------------------------
+
+struct PrefilterOptions {
+  SpecularOptions specular;
+  int irradianceSize = 128;  ///< diffuse probe face size, texels
+  int dfgSize = 128;         ///< 0: leave PrefilteredEnvironment::dfg empty
+  int dfgSamples = 1024;
+};
+
+/// Prefilters `environment` (linear radiance, CV_32FC3) into a complete probe. The DFG table
+/// does not depend on the environment: refilter with refilterEnvironment() to keep it.
+PrefilteredEnvironment prefilterEnvironment(const Cubemap& environment,
+                                            const PrefilterOptions& options = {});
+/// Replaces the specular and diffuse probes of `probe` (environment changed), keeping its DFG.
+void refilterEnvironment(PrefilteredEnvironment& probe, const Cubemap& environment,
+                         const PrefilterOptions& options = {});
+
+/// Prefiltered specular radiance along `r` at perceptual roughness in [0, 1]: trilinear over
+/// the mips (lod = roughness * (levels - 1)), as the shader samples it.
+cv::Vec3f sampleSpecular(const PrefilteredEnvironment& probe, const cv::Vec3f& r,
+                         float perceptualRoughness);
+
+// --- Parallax correction (Lagarde and Zanuttini 2012, "Local image-based lighting with
+// parallax-corrected cubemaps") ---------------------------------------------------------------------
+
+/// An axis-aligned box proxy of the room around a probe, world frame, metres.
+struct BoxProxy {
+  cv::Vec3f min{-1.0f, -1.0f, -1.0f};
+  cv::Vec3f max{1.0f, 1.0f, 1.0f};
+  cv::Vec3f probePosition{0.0f, 0.0f, 0.0f};  ///< where the probe was captured (inside the box)
+};
+
+/// The direction to sample the probe with for a surface point `position` (inside the box) that
+/// reflects along `r` (non-zero): r is traced to the box wall it leaves through, and the result is
+/// the unit direction from the probe position to that hit point.
+cv::Vec3f parallaxCorrect(const cv::Vec3f& position, const cv::Vec3f& r, const BoxProxy& box);
+
+}  // namespace geomr

@@ -1,0 +1,315 @@
+#include "geomr/lighting/cubemap.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "geomr/reconstruction/error.hpp"
+
+namespace geomr {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+/// Texel (x, y) of `face`, `channels` floats.
+inline const float* texel(const Cubemap& cube, int face, int x, int y) {
+  return cube.faces[face].ptr<float>(y) + static_cast<std::ptrdiff_t>(x) * cube.faces[face].channels();
+}
+
+/// Area of the spherical projection of the face rectangle [0, x] x [0, y] (cube face at
+/// distance 1, coordinates in [-1, 1]): the usual closed form for texel solid angles.
+inline double areaElement(double x, double y) {
+  return std::atan2(x * y, std::sqrt(x * x + y * y + 1.0));
+}
+
+}  // namespace
+
+Cubemap Cubemap::create(int size, int type, const cv::Scalar& value) {
+  if (size <= 0) throw PreconditionError("Cubemap::create: size " + std::to_string(size) + " <= 0");
+  Cubemap c;
+  for (auto& f : c.faces) f = cv::Mat(size, size, type, value);
+  return c;
+}
+
+Cubemap Cubemap::clone() const {
+  Cubemap c;
+  for (int i = 0; i < 6; ++i) c.faces[i] = faces[i].clone();
+  return c;
+}
+
+void Cubemap::validate(const char* what) const {
+  const int n = faces[0].cols;
+  for (int i = 0; i < 6; ++i) {
+    const cv::Mat& f = faces[i];
+    if (f.empty() || f.rows != n || f.cols != n || f.type() != faces[0].type() ||
+        f.depth() != CV_32F) {
+      throw PreconditionError(std::string(what) + ": cube face " + std::to_string(i) +
+                              " is not a non-empty square CV_32F image like face 0");
+    }
+  }
+}
+
+cv::Vec3f cubeFaceDirection(int face, float s, float t) {
+  const float sc = 2.0f * s - 1.0f, tc = 2.0f * t - 1.0f;
+  switch (face) {
+    case kPosX: return {1.0f, -tc, -sc};
+    case kNegX: return {-1.0f, -tc, sc};
+    case kPosY: return {sc, 1.0f, tc};
+    case kNegY: return {sc, -1.0f, -tc};
+    case kPosZ: return {sc, -tc, 1.0f};
+    default: return {-sc, -tc, -1.0f};
+  }
+}
+
+cv::Vec3f cubeTexelDirection(int face, int x, int y, int size) {
+  return cv::normalize(cubeFaceDirection(face, (x + 0.5f) / size, (y + 0.5f) / size));
+}
+
+void cubeFaceCoords(const cv::Vec3f& d, int& face, float& s, float& t) {
+  const float ax = std::abs(d[0]), ay = std::abs(d[1]), az = std::abs(d[2]);
+  float sc, tc, ma;
+  if (ax >= ay && ax >= az) {
+    ma = ax;
+    face = d[0] > 0 ? kPosX : kNegX;
+    sc = d[0] > 0 ? -d[2] : d[2];
+    tc = -d[1];
+  } else if (ay >= az) {
+    ma = ay;
+    face = d[1] > 0 ? kPosY : kNegY;
+    sc = d[0];
+    tc = d[1] > 0 ? d[2] : -d[2];
+  } else {
+    ma = az;
+    face = d[2] > 0 ? kPosZ : kNegZ;
+    sc = d[2] > 0 ? d[0] : -d[0];
+    tc = -d[1];
+  }
+  s = 0.5f * (sc / ma + 1.0f);
+  t = 0.5f * (tc / ma + 1.0f);
+}
+
+double cubeTexelSolidAngle(int x, int y, int size) {
+  const double x0 = 2.0 * x / size - 1.0, x1 = 2.0 * (x + 1) / size - 1.0;
+  const double y0 = 2.0 * y / size - 1.0, y1 = 2.0 * (y + 1) / size - 1.0;
+  return areaElement(x0, y0) - areaElement(x0, y1) - areaElement(x1, y0) + areaElement(x1, y1);
+}
+
+void cubeNearestTexel(const cv::Vec3f& d, int size, int& face, int& x, int& y) {
+  float s, t;
+  cubeFaceCoords(d, face, s, t);
+  x = std::clamp(static_cast<int>(s * size), 0, size - 1);
+  y = std::clamp(static_cast<int>(t * size), 0, size - 1);
+}
+
+namespace {
+
+/// Bilinear on one face with texel coordinates clamped into it (used for neighbours across an
+/// edge, whose extrapolated centres land inside the adjacent face).
+void sampleFaceClamped(const Cubemap& cube, int face, float fx, float fy, int channels, float* out) {
+  const int n = cube.size();
+  fx = std::clamp(fx, 0.0f, n - 1.0f);
+  fy = std::clamp(fy, 0.0f, n - 1.0f);
+  const int x0 = std::min(static_cast<int>(fx), std::max(n - 2, 0));
+  const int y0 = std::min(static_cast<int>(fy), std::max(n - 2, 0));
+  const int x1 = std::min(x0 + 1, n - 1), y1 = std::min(y0 + 1, n - 1);
+  const float wx = fx - x0, wy = fy - y0;
+  const float* p00 = texel(cube, face, x0, y0);
+  const float* p10 = texel(cube, face, x1, y0);
+  const float* p01 = texel(cube, face, x0, y1);
+  const float* p11 = texel(cube, face, x1, y1);
+  for (int c = 0; c < channels; ++c) {
+    out[c] = (1 - wy) * ((1 - wx) * p00[c] + wx * p10[c]) + wy * ((1 - wx) * p01[c] + wx * p11[c]);
+  }
+}
+
+}  // namespace
+
+void sampleCubemap(const Cubemap& cube, const cv::Vec3f& d, float* out) {
+  const int n = cube.size();
+  const int channels = cube.faces[0].channels();
+  int face;
+  float s, t;
+  cubeFaceCoords(d, face, s, t);
+  const float fx = s * n - 0.5f, fy = t * n - 0.5f;
+  const int x0 = static_cast<int>(std::floor(fx)), y0 = static_cast<int>(std::floor(fy));
+  const float wx = fx - x0, wy = fy - y0;
+  if (x0 >= 0 && y0 >= 0 && x0 + 1 < n && y0 + 1 < n) {
+    sampleFaceClamped(cube, face, fx, fy, channels, out);
+    return;
+  }
+  // A neighbour outside the face: follow its extrapolated texel centre onto the face it points
+  // into and interpolate there, so values continue smoothly across edges and corners.
+  const float w[4] = {(1 - wx) * (1 - wy), wx * (1 - wy), (1 - wx) * wy, wx * wy};
+  float v[4][4];
+  for (int k = 0; k < 4; ++k) {
+    const int xi = x0 + (k & 1), yi = y0 + (k >> 1);
+    if (xi >= 0 && yi >= 0 && xi < n && yi < n) {
+      const float* p = texel(cube, face, xi, yi);
+      for (int c = 0; c < channels; ++c) v[k][c] = p[c];
+    } else {
+      int f2;
+      float s2, t2;
+      cubeFaceCoords(cubeFaceDirection(face, (xi + 0.5f) / n, (yi + 0.5f) / n), f2, s2, t2);
+      sampleFaceClamped(cube, f2, s2 * n - 0.5f, t2 * n - 0.5f, channels, v[k]);
+    }
+  }
+  for (int c = 0; c < channels; ++c) {
+    out[c] = w[0] * v[0][c] + w[1] * v[1][c] + w[2] * v[2][c] + w[3] * v[3][c];
+  }
+}
+
+cv::Vec3f sampleCubemap(const Cubemap& cube, const cv::Vec3f& d) {
+  cv::Vec3f v;
+  sampleCubemap(cube, d, v.val);
+  return v;
+}
+
+cv::Vec3f equirectDirection(double u, double v, int width, int height) {
+  const double phi = 2.0 * kPi * (u + 0.5) / width - kPi;
+  const double theta = kPi / 2.0 - kPi * (v + 0.5) / height;
+  const double c = std::cos(theta);
+  return {static_cast<float>(c * std::sin(phi)), static_cast<float>(-std::sin(theta)),
+          static_cast<float>(c * std::cos(phi))};
+}
+
+void equirectCoords(const cv::Vec3f& d, int width, int height, double& u, double& v) {
+  const double len = std::sqrt(double(d[0]) * d[0] + double(d[1]) * d[1] + double(d[2]) * d[2]);
+  const double theta = std::asin(std::clamp(-d[1] / len, -1.0, 1.0));
+  const double phi = std::atan2(double(d[0]), double(d[2]));
+  u = (phi + kPi) * width / (2.0 * kPi) - 0.5;
+  v = (kPi / 2.0 - theta) * height / kPi - 0.5;
+}
+
+cv::Vec3f sampleEquirect(const cv::Mat& pano, double u, double v) {
+  const int w = pano.cols, h = pano.rows;
+  const int x0 = static_cast<int>(std::floor(u)), y0 = static_cast<int>(std::floor(v));
+  const float wx = static_cast<float>(u - x0), wy = static_cast<float>(v - y0);
+  auto at = [&](int x, int y) -> const cv::Vec3f& {
+    if (y < 0) {
+      y = -1 - y;
+      x += w / 2;
+    } else if (y >= h) {
+      y = 2 * h - 1 - y;
+      x += w / 2;
+    }
+    x %= w;
+    if (x < 0) x += w;
+    return pano.at<cv::Vec3f>(y, x);
+  };
+  return (1 - wx) * (1 - wy) * at(x0, y0) + wx * (1 - wy) * at(x0 + 1, y0) +
+         (1 - wx) * wy * at(x0, y0 + 1) + wx * wy * at(x0 + 1, y0 + 1);
+}
+
+Cubemap equirectToCubemap(const cv::Mat& pano, int size, int supersample) {
+  if (pano.empty() || pano.type() != CV_32FC3 || pano.cols != 2 * pano.rows) {
+    throw PreconditionError("equirectToCubemap: expected a CV_32FC3 panorama of 2H x H");
+  }
+  if (supersample < 1) throw PreconditionError("equirectToCubemap: supersample < 1");
+  Cubemap cube = Cubemap::create(size);
+  const float inv = 1.0f / (supersample * supersample);
+  cv::parallel_for_(cv::Range(0, 6 * size), [&](const cv::Range& r) {
+    for (int row = r.start; row < r.end; ++row) {
+      const int f = row / size, y = row % size;
+      cv::Vec3f* out = cube.faces[f].ptr<cv::Vec3f>(y);
+      for (int x = 0; x < size; ++x) {
+        cv::Vec3f sum(0, 0, 0);
+        for (int j = 0; j < supersample; ++j) {
+          for (int i = 0; i < supersample; ++i) {
+            const float s = (x + (i + 0.5f) / supersample) / size;
+            const float t = (y + (j + 0.5f) / supersample) / size;
+            double u, v;
+            equirectCoords(cubeFaceDirection(f, s, t), pano.cols, pano.rows, u, v);
+            sum += sampleEquirect(pano, u, v);
+          }
+        }
+        out[x] = sum * inv;
+      }
+    }
+  });
+  return cube;
+}
+
+cv::Mat cubemapToEquirect(const Cubemap& cube, int width) {
+  cube.validate("cubemapToEquirect");
+  if (width < 2 || width % 2) throw PreconditionError("cubemapToEquirect: width must be even");
+  const int height = width / 2, channels = cube.faces[0].channels();
+  cv::Mat pano(height, width, CV_32FC(channels));
+  cv::parallel_for_(cv::Range(0, height), [&](const cv::Range& r) {
+    for (int v = r.start; v < r.end; ++v) {
+      float* out = pano.ptr<float>(v);
+      for (int u = 0; u < width; ++u) {
+        sampleCubemap(cube, equirectDirection(u, v, width, height), out + u * channels);
+      }
+    }
+  });
+  return pano;
+}
+
+Cubemap rotateCubemap(const Cubemap& cube, const cv::Matx33f& sourceFromResult) {
+  cube.validate("rotateCubemap");
+  const int n = cube.size();
+  Cubemap out = Cubemap::create(n, cube.type());
+  cv::parallel_for_(cv::Range(0, 6 * n), [&](const cv::Range& r) {
+    for (int row = r.start; row < r.end; ++row) {
+      const int f = row / n, y = row % n;
+      float* dst = out.faces[f].ptr<float>(y);
+      for (int x = 0; x < n; ++x) {
+        const cv::Vec3f d = cubeFaceDirection(f, (x + 0.5f) / n, (y + 0.5f) / n);
+        sampleCubemap(cube, sourceFromResult * d, dst + x * cube.faces[0].channels());
+      }
+    }
+  });
+  return out;
+}
+
+}  // namespace geomr
+
+#include <cstdlib>
+#include <filesystem>
+
+#include <opencv2/imgcodecs.hpp>
+
+namespace geomr {
+
+cv::Mat readPanorama(const std::string& path) {
+  if (!std::filesystem::is_regular_file(path)) {
+    throw InputError("panorama '" + path + "' does not exist or is not a file");
+  }
+  // Debian's OpenCV decodes EXR only when this is set before the first read.
+  ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
+  cv::Mat bgr;
+  try {
+    bgr = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {
+    throw InputError("panorama '" + path + "' cannot be decoded: " + e.what());
+  }
+  if (bgr.empty()) throw InputError("panorama '" + path + "' cannot be decoded");
+  if (bgr.depth() != CV_8U && bgr.depth() != CV_32F) bgr.convertTo(bgr, CV_32F);
+  if (bgr.cols != 2 * bgr.rows) {
+    throw InputError("panorama '" + path + "' is " + std::to_string(bgr.cols) + " x " +
+                     std::to_string(bgr.rows) + "; expected an equirectangular 2H x H image");
+  }
+  cv::Mat rgb;
+  if (bgr.depth() == CV_8U) {
+    // 8-bit pictures are sRGB encoded: decode to linear (IEC 61966-2-1).
+    cv::Mat table(1, 256, CV_32FC1);
+    for (int i = 0; i < 256; ++i) {
+      const double c = i / 255.0;
+      table.at<float>(i) = static_cast<float>(c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4));
+    }
+    rgb.create(bgr.size(), CV_32FC3);
+    bgr.forEach<cv::Vec3b>([&](const cv::Vec3b& p, const int* pos) {
+      rgb.at<cv::Vec3f>(pos[0], pos[1]) =
+          cv::Vec3f(table.at<float>(p[0]), table.at<float>(p[1]), table.at<float>(p[2]));
+    });
+  } else {
+    bgr.convertTo(rgb, CV_32F);
+  }
+  cv::cvtColor(rgb, rgb, cv::COLOR_BGR2RGB);
+  return rgb;
+}
+
+}  // namespace geomr
