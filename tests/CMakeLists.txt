@@ -38,3 +38,7 @@ add_dependencies(test_cli geomr)
 
 geomr_test(test_ibl lighting/test_ibl.cpp)
 target_link_libraries(test_ibl PRIVATE geomr::lighting)
+
+geomr_test(test_environment environment/test_environment_estimation.cpp)
+target_link_libraries(test_environment PRIVATE geomr::environment opencv_imgcodecs opencv_imgproc)
+add_dependencies(test_environment geomr)

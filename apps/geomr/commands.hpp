@@ -13,5 +13,7 @@ struct GlobalArgs {
 void addInfoCommand(CLI::App& app, const GlobalArgs& global);
 void addDemoCommand(CLI::App& app, const GlobalArgs& global);
 void addConditionCommand(CLI::App& app, const GlobalArgs& global);
+void addIblCommand(CLI::App& app, const GlobalArgs& global);
+void addEnvCommand(CLI::App& app, const GlobalArgs& global);  // env and env-eval
 
 }  // namespace geomr::cli

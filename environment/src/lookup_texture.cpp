@@ -35,13 +35,22 @@ LookupTexture LookupTexture::build(cv::Size imageSize, const SingleImageOptions&
   SingleImageOptions fixed = o;
   fixed.centreFraction = lut.mCentreFraction;
   lut.mCoordinates = Cubemap::create(o.faceSize, CV_32FC2, cv::Scalar::all(-1));
+  // Pixel coordinates as cv::warpPerspective computes them (double, snapped to 1/32 px, the
+  // sub-pixel grid of OpenCV's bilinear remap; GL filtering has 1/256), back regions in the
+  // flipped copy and then mirrored: so the LUT reproduces estimateSingleImage exactly.
+  const cv::Matx33d flip(-1, 0, imageSize.width - 1.0, 0, 1, 0, 0, 0, 1);
   for (const SingleImageRegion& r : singleImageRegions(imageSize, fixed)) {
+    const cv::Matx33d m = r.back ? flip * r.faceToImage : r.faceToImage;
     for (int y = r.roi.y; y < r.roi.y + r.roi.height; ++y) {
       cv::Vec2f* row = lut.mCoordinates.faces[r.face].ptr<cv::Vec2f>(y);
       for (int x = r.roi.x; x < r.roi.x + r.roi.width; ++x) {
-        const cv::Vec3d p = r.faceToImage * cv::Vec3d(x, y, 1.0);
-        row[x] = cv::Vec2f(static_cast<float>((p[0] / p[2] + 0.5) / imageSize.width),
-                           static_cast<float>((p[1] / p[2] + 0.5) / imageSize.height));
+        const double w = m(2, 0) * x + m(2, 1) * y + m(2, 2);
+        const double scale = w != 0.0 ? cv::INTER_TAB_SIZE / w : 0.0;
+        double u = cvRound((m(0, 0) * x + m(0, 1) * y + m(0, 2)) * scale) / double(cv::INTER_TAB_SIZE);
+        const double v = cvRound((m(1, 0) * x + m(1, 1) * y + m(1, 2)) * scale) / double(cv::INTER_TAB_SIZE);
+        if (r.back) u = imageSize.width - 1.0 - u;
+        row[x] = cv::Vec2f(static_cast<float>((u + 0.5) / imageSize.width),
+                           static_cast<float>((v + 0.5) / imageSize.height));
       }
     }
   }

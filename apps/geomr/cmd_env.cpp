@@ -1,0 +1,325 @@
+// geomr env SOURCE --method single|lut|stitch|stitch+lut --out DIR [--frames A:B] [--size N]
+//                  [--every K]
+// geomr env-eval PANORAMA... --out DIR: synthetic camera paths through real panoramas, every method
+// scored against the truth.
+
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "cli_common.hpp"
+#include "commands.hpp"
+#include "geomr/environment/environment_estimator.hpp"
+#include "geomr/environment/evaluation.hpp"
+#include "geomr/lighting/cubemap.hpp"
+#include "geomr/reconstruction/error.hpp"
+#include "geomr/reconstruction/image_io.hpp"
+#include "progress.hpp"
+
+namespace geomr::cli {
+
+namespace {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+constexpr double kPi = 3.14159265358979323846;
+
+/// $XDG_CACHE_HOME/geomr or ~/.cache/geomr (empty when neither is set).
+std::string defaultCacheDir() {
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return (fs::path(x) / "geomr").string();
+  if (const char* h = std::getenv("HOME"); h && *h) return (fs::path(h) / ".cache" / "geomr").string();
+  return {};
+}
+
+struct EnvArgs {
+  SourceArgs source;
+  std::string method = "stitch+lut";
+  std::string out;
+  std::string frames;
+  int size = 0;
+  int every = 0;
+  float exposure = 1.0f;
+  float white = 8.0f;
+  double centreFraction = 0.0;
+  std::string lutCache = defaultCacheDir();
+};
+
+/// Coverage of a cube map as an equirectangular 8-bit picture, 255 = fully seen.
+cv::Mat coveragePicture(const Cubemap& coverage, int width) {
+  cv::Mat c = cubemapToEquirect(coverage, width), out;
+  c.convertTo(out, CV_8U, 255.0);
+  return out;
+}
+
+void writeOutputs(const fs::path& dir, const std::string& suffix, const EnvironmentEstimator& est,
+                  int width, const ToneCurve& display, bool exr) {
+  const cv::Mat pano = cubemapToEquirect(est.environment(), width);
+  // writeImageAtomic turns RGB into OpenCV's BGR, so the EXR's R, G, B channels are R, G, B.
+  if (exr) writeImageAtomic((dir / ("panorama" + suffix + ".exr")).string(), pano, true);
+  writeImageAtomic((dir / ("panorama" + suffix + ".png")).string(), toneMap(pano, display));
+  writeImageAtomic((dir / ("coverage" + suffix + ".png")).string(), coveragePicture(est.coverage(), width), false);
+}
+
+void runEnv(const EnvArgs& a, const GlobalArgs& global) {
+  EnvironmentOptions o;
+  o.method = parseEnvironmentMethod(a.method);
+  const bool lutOnly = o.method == EnvironmentMethod::SingleImage || o.method == EnvironmentMethod::Lut;
+  o.faceSize = a.size > 0 ? a.size : (lutOnly ? 512 : 256);
+  o.camera = ToneCurve{a.exposure, a.white};
+  o.centreFraction = a.centreFraction;
+  o.lutCacheDir = a.lutCache;
+  try {
+    o.validate();
+  } catch (const PreconditionError& e) {
+    throw InputError(std::string("env options: ") + e.what());
+  }
+  if (a.every < 0) throw InputError("--every must be >= 0");
+  std::unique_ptr<FrameSource> source = a.source.open();
+  ReadOptions read;
+  read.skipBadFrames = a.source.skipBadFrames;
+  if (!a.frames.empty()) parseFrameRange(a.frames, read);
+  const bool stitching = !lutOnly;
+  if (stitching && !source->info().hasPoses) {
+    throw InputError("source '" + a.source.spec + "' has no camera poses; method '" + a.method +
+                     "' needs them (single and lut do not)");
+  }
+  const fs::path out(a.out);
+  fs::create_directories(out);
+  if (a.every > 0) fs::create_directories(out / "snapshots");
+
+  std::optional<std::size_t> total;
+  if (source->info().frameCount) {
+    const std::size_t end = std::min(read.last.value_or(*source->info().frameCount), *source->info().frameCount);
+    total = end > read.first ? end - read.first : 0;
+  }
+  Progress progress("env", total, global.quiet);
+  EnvironmentEstimator est(o);
+  const int width = 2 * o.faceSize;
+  std::size_t done = 0;
+  const ReadSummary summary = readFrames(
+      *source, read,
+      [&](const RgbdFrame& frame) {
+        est.add(frame);
+        ++done;
+        if (a.every > 0 && done % a.every == 0) {
+          char suffix[32];
+          std::snprintf(suffix, sizeof suffix, "_%06zu", frame.index);
+          writeOutputs(out / "snapshots", suffix, est, width, o.camera, false);
+        }
+        progress.update(done);
+        return true;
+      },
+      [&](const FrameError& e) {
+        if (!global.quiet) std::cerr << "warning: skipped " << e.what() << "\n";
+      });
+  progress.finish();
+  if (est.frames() == 0) throw InputError("no frame of '" + a.source.spec + "' could be used");
+  writeOutputs(out, "", est, width, o.camera, true);
+
+  // Solid-angle share seen (coverage >= 0.5).
+  const Cubemap cov = est.coverage();
+  double seen = 0, all = 0;
+  for (int f = 0; f < 6; ++f)
+    for (int y = 0; y < cov.size(); ++y)
+      for (int x = 0; x < cov.size(); ++x) {
+        const double w = cubeTexelSolidAngle(x, y, cov.size());
+        all += w;
+        if (cov.faces[f].at<float>(y, x) >= 0.5f) seen += w;
+      }
+  json stats = {{"method", a.method},
+                {"face_size", o.faceSize},
+                {"panorama_size", {width, width / 2}},
+                {"frames", summary.framesRead},
+                {"frames_skipped", summary.framesSkipped},
+                {"ms_per_frame", est.meanMillisecondsPerFrame()},
+                {"coverage", seen / all},
+                {"inverse_tone_mapping", {{"exposure", a.exposure}, {"white", a.white}}},
+                {"lut_from_cache", est.lutFromCache()}};
+  writeTextAtomic((out / "stats.json").string(), stats.dump(2) + "\n");
+  if (!global.quiet) {
+    std::cerr << "env: " << summary.framesRead << " frames, " << est.meanMillisecondsPerFrame()
+              << " ms per frame, coverage " << seen / all << "\n";
+  }
+}
+
+// --- env-eval -------------------------------------------------------------------------------------
+
+struct EvalArgs {
+  std::vector<std::string> panoramas;
+  std::string out;
+  double fovDegrees = 60.0;
+  int width = 320;
+  int height = 240;
+  int size = 128;
+  int frames = 40;
+  double roomRadius = 3.0;
+};
+
+/// Labels a tile (in place) in its top-left corner.
+void label(cv::Mat& tile, const std::string& text) {
+  cv::putText(tile, text, {6, 18}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 0, 0}, 3, cv::LINE_AA);
+  cv::putText(tile, text, {6, 18}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {255, 255, 255}, 1, cv::LINE_AA);
+}
+
+std::vector<std::string> expandPanoramas(const std::vector<std::string>& in) {
+  std::vector<std::string> files;
+  for (const std::string& p : in) {
+    if (fs::is_directory(p)) {
+      std::vector<std::string> found;
+      for (const auto& e : fs::directory_iterator(p)) {
+        const std::string ext = e.path().extension().string();
+        if (ext == ".hdr" || ext == ".exr") found.push_back(e.path().string());
+      }
+      std::sort(found.begin(), found.end());
+      files.insert(files.end(), found.begin(), found.end());
+    } else {
+      files.push_back(p);
+    }
+  }
+  if (files.empty()) throw InputError("env-eval: no .hdr or .exr panoramas given");
+  return files;
+}
+
+void runEval(const EvalArgs& a, const GlobalArgs& global) {
+  if (a.size < 4 || a.size % 2 || a.frames < 1 || a.width < 8 || a.height < 8 || !(a.fovDegrees > 1 && a.fovDegrees < 170)) {
+    throw InputError("env-eval: --size (even, >= 4), --frames, --width, --height and --fov (1..170) out of range");
+  }
+  const std::vector<std::string> files = expandPanoramas(a.panoramas);
+  const fs::path out(a.out);
+  fs::create_directories(out);
+  const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(a.width, a.height, a.fovDegrees * kPi / 180.0);
+  const CameraPath paths[3] = {CameraPath::Rotation, CameraPath::RotationTranslation, CameraPath::HandHeld};
+  const EnvironmentMethod methods[4] = {EnvironmentMethod::Stitch, EnvironmentMethod::StitchLut,
+                                        EnvironmentMethod::Lut, EnvironmentMethod::SingleImage};
+  const int pw = 2 * a.size;
+  json report = {{"camera", {{"width", a.width}, {"height", a.height}, {"hfov_degrees", a.fovDegrees}}},
+                 {"face_size", a.size},
+                 {"frames_per_path", a.frames},
+                 {"room_radius_m", a.roomRadius},
+                 {"metric", "PSNR (dB) and SSIM on tone-mapped sRGB [0,1], solid-angle weighted, over "
+                            "texels with coverage >= 0.5; *_all over the whole sphere"},
+                 {"results", json::array()}};
+  Progress progress("env-eval", files.size() * 3, global.quiet, 1);
+  std::size_t done = 0;
+  std::string html = "<!doctype html><meta charset=utf-8><title>geomr env-eval</title><body>"
+                     "<h1>Environment estimation against real panoramas</h1><p>Tiles: truth, "
+                     "stitch, stitch+lut, lut, single, stitching coverage.</p>";
+  for (const std::string& file : files) {
+    const cv::Mat pano = readPanorama(file);
+    const std::string name = fs::path(file).stem().string();
+    const ToneCurve curve{autoExposure(pano), 8.0f};  // camera and display share one exposure
+    cv::Mat truth;
+    cv::resize(pano, truth, cv::Size(pw, pw / 2), 0, 0, cv::INTER_AREA);
+    for (CameraPath path : paths) {
+      std::vector<std::unique_ptr<EnvironmentEstimator>> ests;
+      for (EnvironmentMethod m : methods) {
+        EnvironmentOptions o;
+        o.method = m;
+        o.faceSize = a.size;
+        o.camera = curve;
+        ests.push_back(std::make_unique<EnvironmentEstimator>(o));
+      }
+      for (const RigidTransform& pose : makeCameraPath(path, a.frames)) {
+        const cv::Mat image = renderCameraView(pano, k, pose, curve, a.roomRadius);
+        for (auto& e : ests) e->add(image, k, pose);
+      }
+      std::vector<cv::Mat> tiles{toneMap(truth, curve)};
+      label(tiles[0], name + " / " + toString(path) + ": truth");
+      json entry = {{"panorama", name}, {"path", toString(path)}, {"methods", json::object()}};
+      for (std::size_t i = 0; i < ests.size(); ++i) {
+        const cv::Mat est = cubemapToEquirect(ests[i]->environment(), pw);
+        cv::Mat cov;
+        cv::extractChannel(cubemapToEquirect(ests[i]->coverage(), pw), cov, 0);
+        const PanoramaComparison c = comparePanoramas(est, truth, cov, curve);
+        const PanoramaComparison all = comparePanoramas(est, truth, cv::Mat(), curve);
+        entry["methods"][toString(methods[i])] = {{"coverage", c.coverage},     {"psnr", c.psnr},
+                                                  {"ssim", c.ssim},             {"psnr_all", all.psnr},
+                                                  {"ssim_all", all.ssim},
+                                                  {"ms_per_frame", ests[i]->meanMillisecondsPerFrame()}};
+        tiles.push_back(toneMap(est, curve));
+        char text[96];
+        std::snprintf(text, sizeof text, "%s %.1f dB", toString(methods[i]), c.psnr);
+        label(tiles.back(), text);
+      }
+      cv::Mat cov8 = coveragePicture(ests[0]->coverage(), pw), cov3;
+      cv::cvtColor(cov8, cov3, cv::COLOR_GRAY2RGB);
+      label(cov3, "coverage");
+      tiles.push_back(cov3);
+      cv::Mat top, bottom, grid;
+      cv::hconcat(std::vector<cv::Mat>(tiles.begin(), tiles.begin() + 3), top);
+      cv::hconcat(std::vector<cv::Mat>(tiles.begin() + 3, tiles.end()), bottom);
+      cv::vconcat(top, bottom, grid);
+      const std::string picture = name + "_" + toString(path) + ".png";
+      writeImageAtomic((out / picture).string(), grid);
+      entry["picture"] = picture;
+      html += "<h2>" + name + " / " + toString(path) + "</h2><img src=\"" + picture + "\"><pre>" +
+              entry["methods"].dump(1) + "</pre>";
+      report["results"].push_back(entry);
+      progress.update(++done);
+    }
+  }
+  progress.finish();
+  // Means over panoramas per path and method.
+  json summary = json::object();
+  for (CameraPath path : paths) {
+    for (EnvironmentMethod m : methods) {
+      double psnr = 0, ssim = 0, cov = 0;
+      int n = 0;
+      for (const json& r : report["results"]) {
+        if (r["path"] != toString(path)) continue;
+        const json& v = r["methods"][toString(m)];
+        psnr += v["psnr"].get<double>();
+        ssim += v["ssim"].get<double>();
+        cov += v["coverage"].get<double>();
+        ++n;
+      }
+      summary[toString(path)][toString(m)] = {{"psnr", psnr / n}, {"ssim", ssim / n}, {"coverage", cov / n}};
+    }
+  }
+  report["mean"] = summary;
+  writeTextAtomic((out / "report.json").string(), report.dump(2) + "\n");
+  writeTextAtomic((out / "index.html").string(), html + "<h2>Means</h2><pre>" + summary.dump(2) + "</pre></body>\n");
+  if (!global.quiet) std::cerr << "env-eval: " << summary.dump() << "\n";
+}
+
+}  // namespace
+
+void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
+  auto args = std::make_shared<EnvArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "env", "Estimate the environment from the camera (SPEC 9): DIR/panorama.exr (linear, "
+             "equirectangular 2N x N), panorama.png (tone-mapped), coverage.png, stats.json");
+  args->source.addTo(*cmd);
+  cmd->add_option("--method", args->method, "single | lut | stitch | stitch+lut (default)");
+  cmd->add_option("--out", args->out, "Output folder")->required();
+  cmd->add_option("--frames", args->frames, "Half-open 0-based frame range A:B (default: all)");
+  cmd->add_option("--size", args->size, "Cube face size N (default 512 for single/lut, 256 otherwise)");
+  cmd->add_option("--every", args->every, "Also write snapshots/ every K frames");
+  cmd->add_option("--exposure", args->exposure, "Inverse tone mapping: radiance = T^-1(c) / exposure");
+  cmd->add_option("--white", args->white, "Inverse tone mapping: radiance of a saturated pixel (default 8)");
+  cmd->add_option("--centre-fraction", args->centreFraction, "Single image / LUT f (default: thesis formula)");
+  cmd->add_option("--lut-cache", args->lutCache, "Folder for cached LUT files ('' to disable)");
+  cmd->callback([args, &global] { runEnv(*args, global); });
+
+  auto eval = std::make_shared<EvalArgs>();
+  CLI::App* ev = app.add_subcommand(
+      "env-eval", "Synthesise camera paths (rotation, translation <= 0.5 m, hand-held) through real "
+                  "panoramas, run every method, score coverage and PSNR/SSIM: report.json, "
+                  "index.html, one picture per panorama and path");
+  ev->add_option("PANORAMA", eval->panoramas, "Equirectangular .hdr/.exr files or folders")->required();
+  ev->add_option("--out", eval->out, "Output folder")->required();
+  ev->add_option("--fov", eval->fovDegrees, "Horizontal field of view, degrees (default 60)");
+  ev->add_option("--width", eval->width, "Camera width, pixels (default 320)");
+  ev->add_option("--height", eval->height, "Camera height, pixels (default 240)");
+  ev->add_option("--size", eval->size, "Cube face size (default 128)");
+  ev->add_option("--frames", eval->frames, "Frames per path (default 40)");
+  ev->add_option("--room-radius", eval->roomRadius, "Radius of the sphere carrying the panorama, m (default 3)");
+  ev->callback([eval, &global] { runEval(*eval, global); });
+}
+
+}  // namespace geomr::cli

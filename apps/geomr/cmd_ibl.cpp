@@ -1,0 +1,175 @@
+// geomr ibl dfg --size N --out FILE.exr
+// geomr ibl prefilter PANORAMA --out DIR [--format faces|panorama] (like Filament's cmgen)
+
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "commands.hpp"
+#include "geomr/environment/evaluation.hpp"
+#include "geomr/environment/tone_mapping.hpp"
+#include "geomr/lighting/cubemap.hpp"
+#include "geomr/lighting/ibl.hpp"
+#include "geomr/reconstruction/error.hpp"
+#include "geomr/reconstruction/image_io.hpp"
+
+namespace geomr::cli {
+
+namespace {
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double msSince(Clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
+}
+
+struct DfgArgs {
+  int size = 128;
+  int samples = 1024;
+  std::string out;
+};
+
+struct PrefilterArgs {
+  std::string panorama;
+  std::string out;
+  std::string format = "faces";
+  int size = 256;
+  int levels = 7;
+  int samples = 32;
+  int irradianceSize = 128;
+};
+
+const char* kFaceNames[6] = {"px", "nx", "py", "ny", "pz", "nz"};
+
+void requireExr(const std::string& path) {
+  if (fs::path(path).extension() != ".exr") {
+    throw InputError("output '" + path + "': expected a .exr file name");
+  }
+}
+
+void runDfg(const DfgArgs& a, const GlobalArgs& global) {
+  requireExr(a.out);
+  if (a.size < 1 || a.samples < 1) throw InputError("--size and --samples must be >= 1");
+  const auto start = Clock::now();
+  const cv::Mat dfg = computeDfg(a.size, a.samples);
+  const double ms = msSince(start);
+  // writeImageAtomic converts RGB to OpenCV's BGR: the file's R, G, B hold A, B, diffuse.
+  writeImageAtomic(a.out, dfg, true);
+  if (!global.quiet) std::cerr << "ibl dfg: " << a.size << " x " << a.size << ", " << ms << " ms\n";
+}
+
+/// Writes one cube map as six faces or one panorama (4 x face wide), EXR, R G B in file order.
+void writeCube(const fs::path& dir, const std::string& stem, const Cubemap& cube, bool faces) {
+  if (faces) {
+    for (int f = 0; f < 6; ++f) {
+      writeImageAtomic((dir / (stem + "_" + kFaceNames[f] + ".exr")).string(), cube.faces[f], true);
+    }
+  } else {
+    writeImageAtomic((dir / (stem + ".exr")).string(), cubemapToEquirect(cube, 4 * cube.size()), true);
+  }
+}
+
+void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
+  if (a.format != "faces" && a.format != "panorama") {
+    throw InputError("--format '" + a.format + "': expected faces or panorama");
+  }
+  const cv::Mat pano = readPanorama(a.panorama);
+  PrefilterOptions o;
+  o.specular.size = a.size;
+  o.specular.levels = a.levels;
+  o.specular.samples = a.samples;
+  o.irradianceSize = a.irradianceSize;
+  o.dfgSize = 0;
+  try {
+    o.specular.validate();
+  } catch (const PreconditionError& e) {
+    throw InputError(std::string("prefilter options: ") + e.what());
+  }
+  const fs::path out(a.out);
+  fs::create_directories(out);
+  auto t0 = Clock::now();
+  // The environment at the specular base size (or finer), supersampled when the panorama is finer.
+  const int envSize = a.size;
+  const int supersample = std::max(1, pano.rows / envSize);
+  const Cubemap env = equirectToCubemap(pano, envSize, std::min(supersample, 4));
+  const double convertMs = msSince(t0);
+  t0 = Clock::now();
+  const std::vector<Cubemap> specular = prefilterSpecular(env, o.specular);
+  const double specularMs = msSince(t0);
+  t0 = Clock::now();
+  const SphericalHarmonics sh = projectSphericalHarmonics(env);
+  const Cubemap irradiance = irradianceCubemap(sh, o.irradianceSize);
+  const double diffuseMs = msSince(t0);
+
+  const bool faces = a.format == "faces";
+  nlohmann::json j;
+  j["panorama"] = a.panorama;
+  j["format"] = a.format;
+  j["specular"] = nlohmann::json::array();
+  for (std::size_t i = 0; i < specular.size(); ++i) {
+    char stem[32];
+    std::snprintf(stem, sizeof stem, "specular_m%zu", i);
+    writeCube(out, stem, specular[i], faces);
+    j["specular"].push_back({{"mip", i},
+                             {"size", specular[i].size()},
+                             {"perceptual_roughness", static_cast<double>(i) / (specular.size() - 1)},
+                             {"file", std::string(stem) + (faces ? "_{px,nx,py,ny,pz,nz}.exr" : ".exr")}});
+  }
+  writeCube(out, "irradiance", irradiance, faces);
+  j["irradiance"] = {{"size", irradiance.size()}, {"method", "sh2"}, {"stores", "E(n)/pi"}};
+  nlohmann::json coeffs = nlohmann::json::array();
+  for (const cv::Vec3f& c : sh.coefficients) coeffs.push_back({c[0], c[1], c[2]});
+  j["sh_radiance_coefficients"] = coeffs;
+  j["timings_ms"] = {{"equirect_to_cube", convertMs}, {"specular", specularMs}, {"diffuse", diffuseMs}};
+  j["samples"] = a.samples;
+
+  // A picture to look at: every mip and the irradiance as panoramas, one exposure.
+  const ToneCurve display{autoExposure(pano), 8.0f};
+  const int w = 512;
+  std::vector<cv::Mat> rows;
+  for (const Cubemap& c : specular) rows.push_back(toneMap(cubemapToEquirect(c, w), display));
+  rows.push_back(toneMap(cubemapToEquirect(irradiance, w), display));
+  cv::Mat preview;
+  cv::vconcat(rows, preview);
+  writeImageAtomic((out / "preview.png").string(), preview);
+  writeTextAtomic((out / "probe.json").string(), j.dump(2) + "\n");
+  if (!global.quiet) {
+    std::cerr << "ibl prefilter: " << specular.size() << " specular mips (" << specularMs
+              << " ms), SH2 diffuse (" << diffuseMs << " ms)\n";
+  }
+}
+
+}  // namespace
+
+void addIblCommand(CLI::App& app, const GlobalArgs& global) {
+  CLI::App* ibl = app.add_subcommand("ibl", "Image-based lighting tables and probes as files");
+  ibl->require_subcommand(1);
+
+  auto dfg = std::make_shared<DfgArgs>();
+  CLI::App* d = ibl->add_subcommand(
+      "dfg", "Split-sum DFG table: texel (i, j) for n.v = (i + 0.5)/N, roughness = (j + 0.5)/N; "
+             "EXR R = A, G = B (E = f0 A + B), B = Burley diffuse albedo");
+  d->add_option("--size", dfg->size, "Table size N (default 128)");
+  d->add_option("--samples", dfg->samples, "Samples per texel (default 1024)");
+  d->add_option("--out", dfg->out, "Output .exr")->required();
+  d->callback([dfg, &global] { runDfg(*dfg, global); });
+
+  auto pre = std::make_shared<PrefilterArgs>();
+  CLI::App* p = ibl->add_subcommand(
+      "prefilter", "GGX specular mips and SH2 diffuse probe of an equirectangular panorama: "
+                   "specular_mI*.exr, irradiance*.exr, probe.json, preview.png");
+  p->add_option("PANORAMA", pre->panorama, "Equirectangular .hdr or .exr (linear)")->required();
+  p->add_option("--out", pre->out, "Output folder")->required();
+  p->add_option("--format", pre->format, "faces (six EXR per cube map) or panorama (one EXR)");
+  p->add_option("--size", pre->size, "Specular mip 0 face size (default 256)");
+  p->add_option("--levels", pre->levels, "Specular mips, mip i = roughness i/(levels-1) (default 7)");
+  p->add_option("--samples", pre->samples, "GGX samples per texel (default 32)");
+  p->add_option("--irradiance-size", pre->irradianceSize, "Diffuse face size (default 128)");
+  p->callback([pre, &global] { runPrefilter(*pre, global); });
+}
+
+}  // namespace geomr::cli

@@ -1,0 +1,326 @@
+// Environment estimation (SPEC section 9): tone curve, single image vs LUT, LUT cache,
+// stitching against a real panorama, orientation through the estimator and `geomr env`.
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "geomr/environment/environment_estimator.hpp"
+#include "geomr/environment/evaluation.hpp"
+#include "geomr/environment/lookup_texture.hpp"
+#include "geomr/environment/single_image.hpp"
+#include "geomr/environment/stitching.hpp"
+#include "geomr/environment/tone_mapping.hpp"
+#include "geomr/lighting/cubemap.hpp"
+#include "geomr/reconstruction/error.hpp"
+#include "geomr/reconstruction/image_io.hpp"
+#include "test_support.hpp"
+
+namespace geomr {
+namespace {
+namespace fs = std::filesystem;
+using test::TempDir;
+
+constexpr double kPi = 3.14159265358979323846;
+
+cv::Mat bundledPanorama() { return readPanorama(test::dataPath("panoramas/st_fagans_interior_512.hdr")); }
+
+/// A dark panorama with a bright red disk of `radius` radians around direction m.
+cv::Mat markerPanorama(int w, const cv::Vec3f& m, double radius = 0.08) {
+  cv::Mat pano(w / 2, w, CV_32FC3, cv::Scalar(0.05, 0.05, 0.05));
+  for (int v = 0; v < pano.rows; ++v)
+    for (int u = 0; u < w; ++u)
+      if (equirectDirection(u, v, w, w / 2).dot(m) > std::cos(radius)) pano.at<cv::Vec3f>(v, u) = {4, 0, 0};
+  return pano;
+}
+
+/// Centroid (pixels) of the red marker in an equirectangular panorama: pixels with red above
+/// half the peak and red > 4 blue (the marker is flat-topped, so the first maximum would sit at its
+/// edge), only in the hemisphere around `forward` (the single-image methods mirror the marker
+/// onto the back). The marker must not straddle the u wrap-around.
+cv::Point2d markerCentroid(const cv::Mat& pano, const cv::Vec3f& forward = {0, 0, 0}) {
+  cv::Mat red;
+  cv::extractChannel(pano, red, 0);
+  double peak;
+  cv::minMaxLoc(red, nullptr, &peak);
+  double su = 0, sv = 0, n = 0;
+  for (int v = 0; v < pano.rows; ++v)
+    for (int u = 0; u < pano.cols; ++u) {
+      const cv::Vec3f p = pano.at<cv::Vec3f>(v, u);
+      if (p[0] > 0.5 * peak && p[0] > 4 * p[2] &&
+          equirectDirection(u, v, pano.cols, pano.rows).dot(forward) >= 0) {
+        su += u;
+        sv += v;
+        n += 1;
+      }
+    }
+  return {su / n, sv / n};
+}
+
+/// Yaw and pitch (yawPitchRotation) of a camera whose optical axis is the unit direction d.
+void aimAt(const cv::Vec3f& d, double& yaw, double& pitch) {
+  pitch = std::asin(-d[1]);
+  yaw = std::atan2(d[0], d[2]);
+}
+
+TEST(ToneCurve, InverseUndoesForward) {
+  const ToneCurve c{1.0f, 8.0f};
+  EXPECT_NEAR(c.forward(8.0f), 1.0f, 1e-6);
+  EXPECT_NEAR(c.inverse(1.0f), 8.0f, 1e-5);
+  EXPECT_NEAR(c.forward(0.0f), 0.0f, 1e-7);
+  for (float l : {0.001f, 0.1f, 0.5f, 1.0f, 3.0f, 7.9f}) EXPECT_NEAR(c.inverse(c.forward(l)), l, 1e-4 * (1 + l));
+  const ToneCurve e{4.0f, 8.0f};
+  EXPECT_NEAR(e.inverse(e.forward(0.7f)), 0.7f, 1e-5);
+  for (int i = 0; i < 256; ++i) {
+    const float s = i / 255.0f;
+    EXPECT_NEAR(linearToSrgb(srgbToLinear(s)), s, 1e-5);
+  }
+  // An 8-bit picture survives inverse tone mapping and tone mapping unchanged.
+  cv::Mat ramp(1, 256, CV_8UC3);
+  for (int i = 0; i < 256; ++i) ramp.at<cv::Vec3b>(0, i) = cv::Vec3b(i, 255 - i, i / 2);
+  EXPECT_EQ(cv::norm(toneMap(inverseToneMap(ramp, c), c), ramp, cv::NORM_INF), 0.0);
+}
+
+TEST(SingleImage, RegionsFollowTheGeometry) {
+  const cv::Size image(640, 480);
+  SingleImageOptions o;
+  o.faceSize = 64;
+  o.centreFraction = 0.8;
+  const LookupTexture lut = LookupTexture::build(image, o);
+  // Every texel gets a coordinate inside the image.
+  for (const cv::Mat& f : lut.coordinates().faces) {
+    double lo, hi;
+    cv::minMaxLoc(f.reshape(1), &lo, &hi);
+    EXPECT_GE(lo, 0.0);
+    EXPECT_LE(hi, 1.0);
+  }
+  auto st = [&](const cv::Vec3f& d) {
+    int face, x, y;
+    cubeNearestTexel(d, 64, face, x, y);
+    return lut.coordinates().faces[face].at<cv::Vec2f>(y, x);
+  };
+  // The front face is the centre rectangle [1 - f, f]^2, linearly: direction (a, b, 1) -> 0.5 + 0.3 (a, b).
+  const float a = (10 + 0.5f) / 32 - 1, b = (40 + 0.5f) / 32 - 1;  // a texel centre of +Z
+  const cv::Vec2f c = st({a, -b, 1});
+  EXPECT_NEAR(c[0], 0.5 + 0.3 * a, 1e-4);
+  EXPECT_NEAR(c[1], 0.5 - 0.3 * b, 1e-4);
+  // 90 degrees right, level: the right image border, middle row; straight up: the top border.
+  EXPECT_NEAR(st({1, 0, 0.01f})[0], 1.0, 0.02);
+  EXPECT_NEAR(st({1, 0, 0.01f})[1], 0.5, 0.02);
+  EXPECT_NEAR(st({0, -1, 0.01f})[1], 0.0, 0.02);
+  // The back is the mirrored front: (x, y, -z) samples where (x, y, z) does.
+  for (const cv::Vec3f& d : {cv::Vec3f(0.3f, 0.2f, 1), cv::Vec3f(1, 0.5f, 0.4f), cv::Vec3f(-0.2f, -1, 0.5f)}) {
+    const cv::Vec2f f = st(d), k = st({d[0], d[1], -d[2]});
+    EXPECT_NEAR(f[0], k[0], 0.02);
+    EXPECT_NEAR(f[1], k[1], 0.02);
+  }
+  // The thesis formula: f = 1 - (480 - 256) / 2 / 480 for 256 px faces.
+  SingleImageOptions automatic;
+  automatic.faceSize = 256;
+  EXPECT_NEAR(automatic.resolveCentreFraction(image), 1.0 - 224.0 / 960.0, 1e-12);
+  automatic.faceSize = 512;  // 1.033 by the formula: clamped
+  EXPECT_EQ(automatic.resolveCentreFraction(image), kMaxCentreFraction);
+}
+
+TEST(SingleImage, LutGivesTheSameCubemap) {
+  const cv::Mat color = readColorImage(test::dataPath("rgbd/7scenes-redkitchen/frame-000000.color.jpg"));
+  const ToneCurve curve;
+  const cv::Mat hdr = inverseToneMap(color, curve);
+  SingleImageOptions o;
+  o.faceSize = 256;
+  const Cubemap single = estimateSingleImage(hdr, o);
+  const Cubemap lut = LookupTexture::build(color.size(), o).apply(hdr);
+  double worst = 0;
+  for (int f = 0; f < 6; ++f) {
+    worst = std::max(worst, cv::norm(toneMapFloat(single.faces[f], curve), toneMapFloat(lut.faces[f], curve), cv::NORM_INF));
+  }
+  EXPECT_LE(worst, 1.0 / 255.0);
+  RecordProperty("max_difference_tone_mapped", std::to_string(worst));
+}
+
+TEST(LookupTexture, CachedInAFileKeyedByItsParameters) {
+  TempDir dir;
+  SingleImageOptions o;
+  o.faceSize = 32;
+  bool loaded = true;
+  const LookupTexture a = LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &loaded);
+  EXPECT_FALSE(loaded);
+  const fs::path file = fs::path(dir / "cache") / LookupTexture::cacheFileName({320, 240}, o);
+  ASSERT_TRUE(fs::exists(file));
+  const LookupTexture b = LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &loaded);
+  EXPECT_TRUE(loaded);
+  for (int f = 0; f < 6; ++f) EXPECT_EQ(cv::norm(a.coordinates().faces[f], b.coordinates().faces[f], cv::NORM_INF), 0.0);
+  // Other parameters, other file.
+  o.faceSize = 16;
+  LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &loaded);
+  EXPECT_FALSE(loaded);
+  // A damaged file is rebuilt, not trusted.
+  test::copyBytes(file.string(), file.string() + ".part", 100);
+  fs::rename(file.string() + ".part", file);
+  o.faceSize = 32;
+  const LookupTexture c = LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &loaded);
+  EXPECT_FALSE(loaded);
+  EXPECT_EQ(c.faceSize(), 32);
+  EXPECT_THROW(LookupTexture::load(dir / "missing.geomrlut"), InputError);
+}
+
+TEST(Stitching, RotationOnlyReproducesThePanorama) {
+  const cv::Mat pano = bundledPanorama();
+  const ToneCurve camera{autoExposure(pano), 8.0f};
+  const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(160, 120, 60.0 * kPi / 180.0);
+  StitchingOptions so;
+  so.faceSize = 128;
+  Stitcher stitcher(so);
+  for (const RigidTransform& pose : makeCameraPath(CameraPath::Rotation, 40)) {
+    stitcher.add(inverseToneMap(renderCameraView(pano, k, pose, camera), camera), k, pose);
+  }
+  cv::Mat truth;
+  cv::resize(pano, truth, cv::Size(256, 128), 0, 0, cv::INTER_AREA);
+  const cv::Mat estimate = cubemapToEquirect(stitcher.radiance(), 256);
+  cv::Mat coverage;
+  cv::extractChannel(cubemapToEquirect(stitcher.coverage(), 256), coverage, 0);
+  const PanoramaComparison c = comparePanoramas(estimate, truth, coverage, camera);
+  EXPECT_GT(c.coverage, 0.85);
+  EXPECT_GT(c.psnr, 30.0);
+  EXPECT_GT(c.ssim, 0.85);
+  RecordProperty("psnr_db", std::to_string(c.psnr));
+  RecordProperty("ssim", std::to_string(c.ssim));
+  RecordProperty("coverage", std::to_string(c.coverage));
+}
+
+TEST(Stitching, AlphaFollowsTheBias) {
+  // One frame looking along +Z: the image centre is fully written (A = min(1, 1.4) clamped to 1),
+  // a texel at R = V.V = 0.5 gets A = 0.5 * 1.4 = 0.7, the image corners nothing.
+  const CameraIntrinsics k = CameraIntrinsics::fromFocal(64, 64, 32, 32, 31.5, 31.5);  // 90 degrees
+  StitchingOptions so;
+  so.faceSize = 64;
+  so.prefilterImage = false;
+  Stitcher s(so);
+  s.add(cv::Mat(64, 64, CV_32FC3, cv::Scalar::all(2.0)), k, RigidTransform::identity());
+  EXPECT_NEAR(s.coverage().faces[kPosZ].at<float>(32, 32), 1.0f, 1e-6);
+  // Texel centre x = 32 + 22.5 (s = 0.8594) on +Z: V.x = 2 s - 1 = 0.71875 -> R = 0.5166.
+  const float vx = 2.0f * (32 + 22 + 0.5f) / 64 - 1;
+  EXPECT_NEAR(s.coverage().faces[kPosZ].at<float>(32, 54), (1 - vx * vx - std::pow(2 * 32.5f / 64 - 1, 2)) * 1.4f, 1e-4);
+  EXPECT_EQ(s.coverage().faces[kPosZ].at<float>(0, 0), 0.0f);
+  EXPECT_EQ(s.coverage().faces[kNegZ].at<float>(32, 32), 0.0f);
+  EXPECT_NEAR(s.radiance().faces[kPosZ].at<cv::Vec3f>(32, 54)[0], 2.0f, 1e-5);
+}
+
+TEST(Orientation, MarkerThroughEveryMethodLandsAtItsDirection) {
+  const int w = 256;
+  const cv::Vec3f m = equirectDirection(80, 40, w, w / 2);  // left of forward, above the horizon
+  const cv::Mat pano = markerPanorama(w, m);
+  const ToneCurve curve;
+  const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(160, 120, 60.0 * kPi / 180.0);
+  double yaw, pitch;
+  aimAt(m, yaw, pitch);
+  // Aim off the marker so that a mirrored image or a wrong rotation would put it elsewhere.
+  const RigidTransform pose(yawPitchRotation(yaw + 0.15, pitch - 0.1), Eigen::Vector3d::Zero());
+  const cv::Mat image = renderCameraView(pano, k, pose, curve);
+
+  // Where each method must put the marker. Stitching is geometric: at m. The single-image mapping
+  // is not: the centre rectangle [1 - f, f]^2 of the image spans the whole front face, so image
+  // point (xn, yn) lands at camera-frame direction ((xn - 0.5), (yn - 0.5), f - 0.5), rotated by
+  // the pose.
+  const Eigen::Vector3d mc = pose.rotation().transpose() * Eigen::Vector3d(m[0], m[1], m[2]);
+  const double xn = (k.fx * mc[0] / mc[2] + k.cx + 0.5) / k.width;
+  const double yn = (k.fy * mc[1] / mc[2] + k.cy + 0.5) / k.height;
+  SingleImageOptions so;
+  so.faceSize = 64;
+  const double f = so.resolveCentreFraction({k.width, k.height});
+  const Eigen::Vector3d sc = pose.rotation() * Eigen::Vector3d(xn - 0.5, yn - 0.5, f - 0.5);
+  const cv::Vec3f singleAt = cv::normalize(cv::Vec3f(float(sc[0]), float(sc[1]), float(sc[2])));
+  ASSERT_GT(std::acos(singleAt.dot(m)), 0.1);  // the two predictions differ
+
+  for (EnvironmentMethod method : {EnvironmentMethod::SingleImage, EnvironmentMethod::Lut,
+                                   EnvironmentMethod::Stitch, EnvironmentMethod::StitchLut}) {
+    EnvironmentOptions o;
+    o.method = method;
+    o.faceSize = 64;
+    EnvironmentEstimator est(o);
+    est.add(image, k, pose);
+    const Cubemap env = est.environment();
+    const bool geometric = method == EnvironmentMethod::Stitch || method == EnvironmentMethod::StitchLut;
+    const cv::Vec3f expected = geometric ? m : singleAt;
+    // The marker is at its expected direction ...
+    EXPECT_GT(sampleCubemap(env, expected)[0], 2.0f) << toString(method);
+    // ... and the red blob of the panorama is centred there (stitch+lut also shows the LUT's
+    // copy where stitching has not looked).
+    if (method == EnvironmentMethod::StitchLut) continue;
+    const Eigen::Vector3d fw = pose.rotation().col(2);
+    const cv::Point2d peak = markerCentroid(cubemapToEquirect(env, w), cv::Vec3f(float(fw[0]), float(fw[1]), float(fw[2])));
+    double u, v;
+    equirectCoords(expected, w, w / 2, u, v);
+    EXPECT_LE(std::abs(peak.x - u), 1.5) << toString(method);
+    EXPECT_LE(std::abs(peak.y - v), 1.5) << toString(method);
+  }
+}
+
+TEST(StitchLut, FillsWhatTheCameraHasNotSeen) {
+  const cv::Mat pano = bundledPanorama();
+  const ToneCurve camera{autoExposure(pano), 8.0f};
+  const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(160, 120, 60.0 * kPi / 180.0);
+  EnvironmentOptions o;
+  o.method = EnvironmentMethod::StitchLut;
+  o.faceSize = 32;
+  o.camera = camera;
+  EnvironmentEstimator est(o);
+  for (const RigidTransform& pose : makeCameraPath(CameraPath::HandHeld, 8)) {
+    est.add(renderCameraView(pano, k, pose, camera), k, pose);
+  }
+  const Cubemap cov = est.coverage();
+  const Cubemap env = est.environment();
+  EXPECT_LT(cov.faces[kNegY].at<float>(16, 16), 0.01f);  // the ceiling was never seen
+  EXPECT_GT(cv::norm(env.faces[kNegY], cv::NORM_L1), 0.0); // but it has light from the LUT
+  double lo;
+  for (const cv::Mat& f : env.faces) {
+    cv::minMaxLoc(f.reshape(1), &lo);
+    EXPECT_GE(lo, 0.0);
+  }
+  EXPECT_THROW(est.add(renderCameraView(pano, k, RigidTransform(), camera), k, std::nullopt), InputError);
+}
+
+TEST(GeomrEnv, WritesPanoramaExrInTheSpecOrientation) {
+  // A colour-only sequence with poses (7-Scenes layout) looking at a marker.
+  TempDir dir;
+  const int w = 256;
+  const cv::Vec3f m = equirectDirection(170, 50, w, w / 2);  // right of forward, slightly up
+  const cv::Mat pano = markerPanorama(w, m);
+  const CameraIntrinsics k = CameraIntrinsics::fromFocal(160, 120, 140, 140, 79.5, 59.5);
+  const fs::path seq = dir.path() / "seq";
+  fs::create_directories(seq);
+  test::writeText((seq / "camera-intrinsics.txt").string(), "140 0 79.5\n0 140 59.5\n0 0 1\n");
+  double yaw, pitch;
+  aimAt(m, yaw, pitch);
+  for (int i = 0; i < 3; ++i) {
+    const RigidTransform pose(yawPitchRotation(yaw + 0.1 * (i - 1), pitch + 0.05 * i), Eigen::Vector3d(0, 0, 0));
+    writeImageAtomic((seq / test::frameName(i, "color.png")).string(), renderCameraView(pano, k, pose, ToneCurve{}));
+    std::ofstream(seq / test::frameName(i, "pose.txt")) << pose.matrix() << "\n";
+  }
+  const fs::path out = dir.path() / "out";
+  const test::CliResult r = test::runCli({"env", seq.string(), "--method", "stitch", "--size", "64",
+                                          "--out", out.string(), "--quiet", "--lut-cache", (dir / "cache")});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  for (const char* name : {"panorama.exr", "panorama.png", "coverage.png", "stats.json"}) {
+    EXPECT_TRUE(fs::exists(out / name)) << name;
+  }
+  const cv::Mat exr = readPanorama((out / "panorama.exr").string());
+  ASSERT_EQ(exr.size(), cv::Size(128, 64));
+  // Channel 0 is the file's R (readPanorama converts from OpenCV's BGR).
+  const cv::Point2d peak = markerCentroid(exr);
+  double u, v;
+  equirectCoords(m, 128, 64, u, v);
+  EXPECT_LE(std::abs(peak.x - u), 1.0);
+  EXPECT_LE(std::abs(peak.y - v), 1.0);
+  const cv::Vec3f atMarker = exr.at<cv::Vec3f>(cvRound(peak.y), cvRound(peak.x));
+  EXPECT_GT(atMarker[0], 5 * atMarker[2]);  // red in R, not swapped into B
+}
+
+}  // namespace
+}  // namespace geomr
