@@ -229,7 +229,7 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
         for (auto& e : ests) e->add(image, k, pose);
       }
       std::vector<cv::Mat> tiles{toneMap(truth, curve)};
-      label(tiles[0], name + " / " + toString(path) + ": truth");
+      label(tiles[0], "truth");
       json entry = {{"panorama", name}, {"path", toString(path)}, {"methods", json::object()}};
       for (std::size_t i = 0; i < ests.size(); ++i) {
         const cv::Mat est = cubemapToEquirect(ests[i]->environment(), pw);

@@ -87,7 +87,8 @@ void EnvironmentEstimator::add(const cv::Mat& color, const CameraIntrinsics& k,
     } else {
       lutFor(hdr.size()).apply(hdr, camera);
     }
-    mLatest = pose ? rotateCubemap(camera, worldToCamera(*pose)) : camera;
+    mLatest = std::move(camera);
+    mLatestPose = pose;
   }
   if (mStitcher) mStitcher->add(hdr, k, *pose);
   ++mFrames;
@@ -100,11 +101,9 @@ void EnvironmentEstimator::add(const RgbdFrame& frame) {
 
 Cubemap EnvironmentEstimator::environment() const {
   if (mFrames == 0) return Cubemap::create(mOptions.faceSize);
-  switch (mOptions.method) {
-    case EnvironmentMethod::Stitch: return mStitcher->radiance();
-    case EnvironmentMethod::StitchLut: return mStitcher->composite(mLatest);
-    default: return mLatest;
-  }
+  if (mOptions.method == EnvironmentMethod::Stitch) return mStitcher->radiance();
+  const Cubemap world = mLatestPose ? rotateCubemap(mLatest, worldToCamera(*mLatestPose)) : mLatest;
+  return mOptions.method == EnvironmentMethod::StitchLut ? mStitcher->composite(world) : world;
 }
 
 Cubemap EnvironmentEstimator::coverage() const {

@@ -47,12 +47,13 @@ std::vector<RigidTransform> makeCameraPath(CameraPath path, int frames, std::uin
     }
     return poses;
   }
-  // Rings (pitch, share of frames): equator densest, poles with few views.
-  const double pitches[5] = {0.0, deg(45), deg(-45), deg(80), deg(-80)};
-  const double share[5] = {0.34, 0.23, 0.23, 0.10, 0.10};
+  // Rings of yaw at seven pitches (share of frames): 30 degrees apart, so that the part of each
+  // view with stitching alpha >= 0.5 (about 80 % of a 45-degree vertical field of view) overlaps.
+  const double pitches[7] = {0.0, deg(30), deg(-30), deg(60), deg(-60), deg(85), deg(-85)};
+  const double share[7] = {0.22, 0.18, 0.18, 0.13, 0.13, 0.08, 0.08};
   int done = 0;
-  for (int ring = 0; ring < 5; ++ring) {
-    const int count = ring == 4 ? frames - done : std::max(1, static_cast<int>(std::lround(share[ring] * frames)));
+  for (int ring = 0; ring < 7; ++ring) {
+    const int count = ring == 6 ? frames - done : std::max(1, static_cast<int>(std::lround(share[ring] * frames)));
     for (int i = 0; i < count && done < frames; ++i, ++done) {
       const double yaw = 2.0 * kPi * (i + 0.5 * (ring % 2)) / count;
       Eigen::Vector3d t = Eigen::Vector3d::Zero();
@@ -138,13 +139,22 @@ PanoramaComparison comparePanoramas(const cv::Mat& estimate, const cv::Mat& trut
     cv::GaussianBlur(m, o, cv::Size(11, 11), 1.5, 1.5, cv::BORDER_REFLECT);
     return o;
   };
-  const cv::Mat mu1 = blur(a), mu2 = blur(b);
-  const cv::Mat s11 = blur(a.mul(a)) - mu1.mul(mu1), s22 = blur(b.mul(b)) - mu2.mul(mu2),
-                s12 = blur(a.mul(b)) - mu1.mul(mu2);
-  cv::Mat num = (2 * mu1.mul(mu2) + c1).mul(2 * s12 + c2);
-  cv::Mat den = (mu1.mul(mu1) + mu2.mul(mu2) + c1).mul(s11 + s22 + c2);
+  // Per channel: MatExpr adds a scalar to the first channel only of a multi-channel matrix.
+  std::vector<cv::Mat> ca, cb, maps(3);
+  cv::split(a, ca);
+  cv::split(b, cb);
+  for (int ch = 0; ch < 3; ++ch) {
+    const cv::Mat& x = ca[ch];
+    const cv::Mat& y = cb[ch];
+    const cv::Mat mu1 = blur(x), mu2 = blur(y);
+    const cv::Mat s11 = blur(x.mul(x)) - mu1.mul(mu1), s22 = blur(y.mul(y)) - mu2.mul(mu2),
+                  s12 = blur(x.mul(y)) - mu1.mul(mu2);
+    const cv::Mat num = (2 * mu1.mul(mu2) + c1).mul(2 * s12 + c2);
+    const cv::Mat den = (mu1.mul(mu1) + mu2.mul(mu2) + c1).mul(s11 + s22 + c2);
+    cv::divide(num, den, maps[ch]);
+  }
   cv::Mat ssimMap;
-  cv::divide(num, den, ssimMap);
+  cv::merge(maps, ssimMap);
 
   double wAll = 0, wIn = 0, se = 0, ss = 0;
   for (int v = 0; v < truth.rows; ++v) {

@@ -52,6 +52,8 @@ class EnvironmentEstimator {
   void add(const RgbdFrame& frame);
 
   /// The current estimate: world-frame linear radiance, CV_32FC3, faceSize texels per face.
+  /// For single, lut and stitch+lut the latest frame's camera-frame cube map is rotated into the
+  /// world frame here, not in add() (a shader would sample it with the rotated direction instead).
   Cubemap environment() const;
   /// What the camera has seen, CV_32FC1 in [0, 1]: the stitching alpha, or 1 everywhere for
   /// single / lut (which fill every texel by construction).
@@ -59,7 +61,8 @@ class EnvironmentEstimator {
   std::size_t frames() const { return mFrames; }
   /// True when the LUT came from the cache file (lut and stitch+lut, after the first frame).
   bool lutFromCache() const { return mLutFromCache; }
-  /// Mean time of add() per frame without image decoding, milliseconds.
+  /// Mean time of add() per frame (inverse tone mapping + the method; not image decoding, not
+  /// environment()), milliseconds.
   double meanMillisecondsPerFrame() const;
 
  private:
@@ -68,7 +71,8 @@ class EnvironmentEstimator {
   EnvironmentOptions mOptions;
   std::unique_ptr<Stitcher> mStitcher;
   std::unique_ptr<LookupTexture> mLut;
-  Cubemap mLatest;  // single / lut: world frame; stitch+lut: the fill of the latest frame
+  Cubemap mLatest;  // single / lut / stitch+lut: camera-frame cube map of the latest frame
+  std::optional<RigidTransform> mLatestPose;
   std::size_t mFrames = 0;
   bool mLutFromCache = false;
   double mTotalMs = 0.0;

@@ -17,7 +17,7 @@ namespace geomr {
 
 /// What a synthetic camera looks at, as camera-to-world poses (world up = -Y).
 enum class CameraPath {
-  Rotation,             ///< camera at the origin; rings of yaw at five pitches cover the sphere
+  Rotation,             ///< camera at the origin; rings of yaw at seven pitches cover the sphere
   RotationTranslation,  ///< the same rotations while the camera wanders up to 0.5 m off the origin
   HandHeld,             ///< one 360-degree yaw sweep, pitch within +-15 degrees, 5 cm jitter:
                         ///< ceiling and floor stay unseen
