@@ -2,6 +2,7 @@
 // stitching against a real panorama, orientation through the estimator and `geomr env`.
 
 #include <chrono>
+#include <cstdlib>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -18,6 +19,7 @@
 #include "geomr/environment/stitching.hpp"
 #include "geomr/environment/tone_mapping.hpp"
 #include "geomr/lighting/cubemap.hpp"
+#include "geomr/lighting/ibl.hpp"
 #include "geomr/reconstruction/error.hpp"
 #include "geomr/reconstruction/image_io.hpp"
 #include "test_support.hpp"
@@ -320,6 +322,64 @@ TEST(GeomrEnv, WritesPanoramaExrInTheSpecOrientation) {
   EXPECT_LE(std::abs(peak.y - v), 1.0);
   const cv::Vec3f atMarker = exr.at<cv::Vec3f>(cvRound(peak.y), cvRound(peak.x));
   EXPECT_GT(atMarker[0], 5 * atMarker[2]);  // red in R, not swapped into B
+}
+
+}  // namespace
+}  // namespace geomr
+
+namespace geomr {
+namespace {
+
+TEST(GeomrIbl, DfgFileHoldsTheTableInRgbOrder) {
+  TempDir dir;
+  const test::CliResult r = test::runCli({"ibl", "dfg", "--size", "16", "--samples", "64", "--out", dir / "dfg.exr", "--quiet"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
+  const cv::Mat file = cv::imread(dir / "dfg.exr", cv::IMREAD_UNCHANGED);  // BGR as stored
+  ASSERT_EQ(file.size(), cv::Size(16, 16));
+  ASSERT_EQ(file.type(), CV_32FC3);
+  const cv::Mat dfg = computeDfg(16, 64);
+  for (int j = 0; j < 16; j += 5)
+    for (int i = 0; i < 16; i += 5) {
+      const cv::Vec3f f = file.at<cv::Vec3f>(j, i), t = dfg.at<cv::Vec3f>(j, i);
+      EXPECT_NEAR(f[2], t[0], 1e-6);  // file R = A
+      EXPECT_NEAR(f[1], t[1], 1e-6);  // file G = B
+      EXPECT_NEAR(f[0], t[2], 1e-6);  // file B = diffuse
+    }
+  EXPECT_NE(test::runCli({"ibl", "dfg", "--out", dir / "dfg.png"}).exitCode, 0);
+}
+
+TEST(GeomrIbl, PrefilterWritesEveryMipAsFaces) {
+  TempDir dir;
+  const test::CliResult r = test::runCli({"ibl", "prefilter", test::dataPath("panoramas/st_fagans_interior_512.hdr"),
+                                          "--out", dir / "probe", "--size", "32", "--levels", "3",
+                                          "--irradiance-size", "8", "--quiet"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  for (const char* face : {"px", "nx", "py", "ny", "pz", "nz"}) {
+    for (int mip = 0; mip < 3; ++mip) {
+      const fs::path p = dir.path() / "probe" / ("specular_m" + std::to_string(mip) + "_" + face + ".exr");
+      ASSERT_TRUE(fs::exists(p)) << p;
+    }
+    EXPECT_TRUE(fs::exists(dir.path() / "probe" / (std::string("irradiance_") + face + ".exr")));
+  }
+  const cv::Mat m2 = cv::imread((dir.path() / "probe" / "specular_m2_pz.exr").string(), cv::IMREAD_UNCHANGED);
+  EXPECT_EQ(m2.size(), cv::Size(8, 8));
+  EXPECT_TRUE(fs::exists(dir.path() / "probe" / "probe.json"));
+  EXPECT_NE(test::runCli({"ibl", "prefilter", dir / "missing.hdr", "--out", dir / "x"}).exitCode, 0);
+}
+
+TEST(GeomrEnv, SnapshotsAndErrors) {
+  TempDir dir;
+  test::copySevenScenes(dir / "seq", 4);
+  const test::CliResult r = test::runCli({"env", dir / "seq", "--method", "stitch+lut", "--size", "16",
+                                          "--every", "2", "--out", dir / "out", "--lut-cache", dir / "cache", "--quiet"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir.path() / "out" / "snapshots" / "panorama_000001.png"));
+  EXPECT_TRUE(fs::exists(dir.path() / "out" / "snapshots" / "coverage_000003.png"));
+  EXPECT_EQ(cv::imread(dir / "out/coverage.png", cv::IMREAD_UNCHANGED).size(), cv::Size(32, 16));
+  const test::CliResult bad = test::runCli({"env", dir / "seq", "--method", "nn", "--out", dir / "o2"});
+  EXPECT_EQ(bad.exitCode, 1);
+  EXPECT_NE(bad.err.find("stitch+lut"), std::string::npos) << bad.err;
 }
 
 }  // namespace
