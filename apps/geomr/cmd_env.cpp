@@ -47,6 +47,7 @@ struct EnvArgs {
   float white = 8.0f;
   double centreFraction = 0.0;
   std::string lutCache = defaultCacheDir();
+  std::vector<double> probe{0.0, 0.0, 0.0};
 };
 
 /// Coverage of a cube map as an equirectangular 8-bit picture, 255 = fully seen.
@@ -73,6 +74,7 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
   o.camera = ToneCurve{a.exposure, a.white};
   o.centreFraction = a.centreFraction;
   o.lutCacheDir = a.lutCache;
+  o.stitching.probePosition = cv::Vec3d(a.probe[0], a.probe[1], a.probe[2]);
   try {
     o.validate();
   } catch (const PreconditionError& e) {
@@ -139,6 +141,7 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
                 {"ms_per_frame", est.meanMillisecondsPerFrame()},
                 {"coverage", seen / all},
                 {"inverse_tone_mapping", {{"exposure", a.exposure}, {"white", a.white}}},
+                {"probe_position_m", a.probe},
                 {"lut_from_cache", est.lutFromCache()}};
   writeTextAtomic((out / "stats.json").string(), stats.dump(2) + "\n");
   if (!global.quiet) {
@@ -304,6 +307,8 @@ void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
   cmd->add_option("--white", args->white, "Inverse tone mapping: radiance of a saturated pixel (default 8)");
   cmd->add_option("--centre-fraction", args->centreFraction, "Single image / LUT f (default: thesis formula)");
   cmd->add_option("--lut-cache", args->lutCache, "Folder for cached LUT files ('' to disable)");
+  cmd->add_option("--probe", args->probe, "Probe position X Y Z, world frame, metres (default origin)")
+      ->expected(3);
   cmd->callback([args, &global] { runEnv(*args, global); });
 
   auto eval = std::make_shared<EvalArgs>();

@@ -1,5 +1,7 @@
 #include "geomr/environment/lookup_texture.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
@@ -59,13 +61,22 @@ LookupTexture LookupTexture::build(cv::Size imageSize, const SingleImageOptions&
 }
 
 void LookupTexture::prepareMaps() {
-  const float w = static_cast<float>(mImageSize.width), h = static_cast<float>(mImageSize.height);
+  // One tap per texel: the top-left pixel (float offset into a continuous W x H x 3 image) and the
+  // bilinear weights. Clamping the coordinates into [0, W - 1] x [0, H - 1] with x0 <= W - 2
+  // reproduces BORDER_REPLICATE for the half pixel outside the centres.
+  const int w = mImageSize.width, h = mImageSize.height;
   for (int f = 0; f < 6; ++f) {
-    cv::Mat pixels(mCoordinates.faces[f].size(), CV_32FC2);
-    mCoordinates.faces[f].forEach<cv::Vec2f>([&](const cv::Vec2f& st, const int* pos) {
-      pixels.at<cv::Vec2f>(pos[0], pos[1]) = cv::Vec2f(st[0] * w - 0.5f, st[1] * h - 0.5f);
-    });
-    cv::convertMaps(pixels, cv::noArray(), mMap1[f], mMap2[f], CV_16SC2);
+    const cv::Mat& c = mCoordinates.faces[f];
+    mTaps[f].resize(c.total());
+    for (int y = 0; y < c.rows; ++y) {
+      const cv::Vec2f* st = c.ptr<cv::Vec2f>(y);
+      for (int x = 0; x < c.cols; ++x) {
+        const float u = std::clamp(st[x][0] * w - 0.5f, 0.0f, w - 1.0f);
+        const float v = std::clamp(st[x][1] * h - 0.5f, 0.0f, h - 1.0f);
+        const int x0 = std::min(static_cast<int>(u), w - 2), y0 = std::min(static_cast<int>(v), h - 2);
+        mTaps[f][static_cast<std::size_t>(y) * c.cols + x] = {(y0 * w + x0) * 3, u - x0, v - y0};
+      }
+    }
   }
 }
 
@@ -153,14 +164,32 @@ LookupTexture LookupTexture::loadOrBuild(cv::Size imageSize, const SingleImageOp
 }
 
 void LookupTexture::apply(const cv::Mat& image, Cubemap& out) const {
-  if (image.size() != mImageSize || (image.type() != CV_32FC3 && image.type() != CV_8UC3)) {
-    throw PreconditionError("LookupTexture::apply: expected a CV_32FC3 or CV_8UC3 image of " +
+  if (image.size() != mImageSize || image.type() != CV_32FC3) {
+    throw PreconditionError("LookupTexture::apply: expected a CV_32FC3 image of " +
                             std::to_string(mImageSize.width) + " x " +
                             std::to_string(mImageSize.height));
   }
-  for (int f = 0; f < 6; ++f) {
-    cv::remap(image, out.faces[f], mMap1[f], mMap2[f], cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-  }
+  const cv::Mat src = image.isContinuous() ? image : image.clone();
+  const int n = faceSize();
+  if (out.empty() || out.size() != n || out.type() != CV_32FC3) out = Cubemap::create(n);
+  const float* base = src.ptr<float>();
+  const int row = 3 * mImageSize.width;
+  cv::parallel_for_(cv::Range(0, 6 * n), [&](const cv::Range& r) {
+    for (int i = r.start; i < r.end; ++i) {
+      const int f = i / n, y = i % n;
+      float* dst = out.faces[f].ptr<float>(y);
+      const Tap* tap = mTaps[f].data() + static_cast<std::size_t>(y) * n;
+      for (int x = 0; x < n; ++x) {
+        const Tap t = tap[x];
+        const float* p = base + t.offset;
+        const float* q = p + row;
+        const float a = 1.0f - t.wx, b = 1.0f - t.wy;
+        for (int c = 0; c < 3; ++c) {
+          dst[3 * x + c] = b * (a * p[c] + t.wx * p[3 + c]) + t.wy * (a * q[c] + t.wx * q[3 + c]);
+        }
+      }
+    }
+  });
 }
 
 Cubemap LookupTexture::apply(const cv::Mat& image) const {

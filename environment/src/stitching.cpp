@@ -49,13 +49,10 @@ void Stitcher::reset() {
 
 void Stitcher::add(const cv::Mat& input, const CameraIntrinsics& k0, const RigidTransform& pose) {
   if (input.empty() || input.cols != k0.width || input.rows != k0.height ||
-      (input.type() != CV_32FC3 && input.type() != CV_8UC3)) {
-    throw PreconditionError("Stitcher::add: expected a CV_32FC3 or CV_8UC3 image of the "
-                            "intrinsics' size");
+      input.type() != CV_32FC3) {
+    throw PreconditionError("Stitcher::add: expected a CV_32FC3 image of the intrinsics' size");
   }
-  cv::Mat image;
-  if (input.type() == CV_8UC3) input.convertTo(image, CV_32F, 1.0 / 255.0);
-  else image = input;
+  cv::Mat image = input;
   CameraIntrinsics k = k0;
   const int n = mOptions.faceSize;
   if (mOptions.prefilterImage) {

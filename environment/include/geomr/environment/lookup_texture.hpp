@@ -3,7 +3,9 @@
 // cube map of texture coordinates into the camera image; every frame is then one bilinear fetch
 // per texel. Same output as estimateSingleImage (same homographies, same bilinear weights).
 
+#include <array>
 #include <string>
+#include <vector>
 
 #include <opencv2/core/mat.hpp>
 
@@ -38,8 +40,8 @@ class LookupTexture {
   int faceSize() const { return mCoordinates.size(); }
   double centreFraction() const { return mCentreFraction; }
 
-  /// The camera-frame cube map of `image` (CV_32FC3 or CV_8UC3 of imageSize()): one bilinear fetch
-  /// per texel (cv::remap with fixed-point maps prepared once). `out` is reused when it fits.
+  /// The camera-frame cube map of `image` (CV_32FC3 of imageSize()): one bilinear fetch per texel
+  /// (pixel offset and weights prepared once; border replicated). `out` is reused when it fits.
   void apply(const cv::Mat& image, Cubemap& out) const;
   Cubemap apply(const cv::Mat& image) const;
 
@@ -49,7 +51,11 @@ class LookupTexture {
   Cubemap mCoordinates;
   cv::Size mImageSize;
   double mCentreFraction = 0.0;
-  std::array<cv::Mat, 6> mMap1, mMap2;  // cv::convertMaps output (CV_16SC2 + CV_16UC1)
+  struct Tap {
+    int offset;      // float index of the top-left pixel
+    float wx, wy;    // bilinear weights of the right / lower neighbours
+  };
+  std::array<std::vector<Tap>, 6> mTaps;
 };
 
 }  // namespace geomr

@@ -35,7 +35,7 @@ class Stitcher {
  public:
   explicit Stitcher(const StitchingOptions& options = {});
 
-  /// Blends one frame in. `image`: CV_32FC3 linear radiance (or CV_8UC3); `intrinsics` of the
+  /// Blends one frame in. `image`: CV_32FC3 linear radiance (inverseToneMap); `intrinsics` of the
   /// image (pinhole; distortion is ignored); `cameraToWorld` its pose. Throws PreconditionError
   /// when the image does not match the intrinsics.
   void add(const cv::Mat& image, const CameraIntrinsics& intrinsics,
