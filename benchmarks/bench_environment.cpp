@@ -68,7 +68,8 @@ BENCHMARK(BM_Lut512)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 
 void BM_LutBuild512(benchmark::State& state) {
   cv::setNumThreads(1);
-  for (auto _ : state) benchmark::DoNotOptimize(geomr::LookupTexture::build(hdr().size(), faces512()));
+  for (auto _ : state)
+    benchmark::DoNotOptimize(geomr::LookupTexture::build(hdr().size(), faces512()));
 }
 BENCHMARK(BM_LutBuild512)->Unit(benchmark::kMillisecond);
 
@@ -87,12 +88,15 @@ void BM_RefilterProbe(benchmark::State& state) {
   so.faceSize = 256;
   geomr::Stitcher stitcher(so);
   stitcher.add(hdr(), frame().colorIntrinsics, *frame().cameraToWorld);
-  const geomr::Cubemap env = stitcher.composite(geomr::rotateCubemap(
-      geomr::LookupTexture::build(hdr().size(), [] {
-        geomr::SingleImageOptions o;
-        o.faceSize = 256;
-        return o;
-      }()).apply(hdr()), cv::Matx33f::eye()));
+  const geomr::Cubemap env = stitcher.composite(
+      geomr::rotateCubemap(geomr::LookupTexture::build(hdr().size(),
+                                                       [] {
+                                                         geomr::SingleImageOptions o;
+                                                         o.faceSize = 256;
+                                                         return o;
+                                                       }())
+                               .apply(hdr()),
+                           cv::Matx33f::eye()));
   geomr::PrefilterOptions o;
   o.dfgSize = 0;
   geomr::PrefilteredEnvironment probe;

@@ -40,5 +40,6 @@ geomr_test(test_ibl lighting/test_ibl.cpp)
 target_link_libraries(test_ibl PRIVATE geomr::lighting)
 
 geomr_test(test_environment environment/test_environment_estimation.cpp)
-target_link_libraries(test_environment PRIVATE geomr::environment opencv_imgcodecs opencv_imgproc)
+target_link_libraries(test_environment PRIVATE geomr::environment opencv_imgcodecs opencv_imgproc
+                                               nlohmann_json::nlohmann_json)
 add_dependencies(test_environment geomr)

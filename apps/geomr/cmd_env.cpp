@@ -31,8 +31,10 @@ constexpr double kPi = 3.14159265358979323846;
 
 /// $XDG_CACHE_HOME/geomr or ~/.cache/geomr (empty when neither is set).
 std::string defaultCacheDir() {
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return (fs::path(x) / "geomr").string();
-  if (const char* h = std::getenv("HOME"); h && *h) return (fs::path(h) / ".cache" / "geomr").string();
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x)
+    return (fs::path(x) / "geomr").string();
+  if (const char* h = std::getenv("HOME"); h && *h)
+    return (fs::path(h) / ".cache" / "geomr").string();
   return {};
 }
 
@@ -63,13 +65,15 @@ void writeOutputs(const fs::path& dir, const std::string& suffix, const Environm
   // writeImageAtomic turns RGB into OpenCV's BGR, so the EXR's R, G, B channels are R, G, B.
   if (exr) writeImageAtomic((dir / ("panorama" + suffix + ".exr")).string(), pano, true);
   writeImageAtomic((dir / ("panorama" + suffix + ".png")).string(), toneMap(pano, display));
-  writeImageAtomic((dir / ("coverage" + suffix + ".png")).string(), coveragePicture(est.coverage(), width), false);
+  writeImageAtomic((dir / ("coverage" + suffix + ".png")).string(),
+                   coveragePicture(est.coverage(), width), false);
 }
 
 void runEnv(const EnvArgs& a, const GlobalArgs& global) {
   EnvironmentOptions o;
   o.method = parseEnvironmentMethod(a.method);
-  const bool lutOnly = o.method == EnvironmentMethod::SingleImage || o.method == EnvironmentMethod::Lut;
+  const bool lutOnly =
+      o.method == EnvironmentMethod::SingleImage || o.method == EnvironmentMethod::Lut;
   o.faceSize = a.size > 0 ? a.size : (lutOnly ? 512 : 256);
   o.camera = ToneCurve{a.exposure, a.white};
   o.centreFraction = a.centreFraction;
@@ -96,7 +100,8 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
 
   std::optional<std::size_t> total;
   if (source->info().frameCount) {
-    const std::size_t end = std::min(read.last.value_or(*source->info().frameCount), *source->info().frameCount);
+    const std::size_t end =
+        std::min(read.last.value_or(*source->info().frameCount), *source->info().frameCount);
     total = end > read.first ? end - read.first : 0;
   }
   Progress progress("env", total, global.quiet);
@@ -150,7 +155,8 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
   }
 }
 
-// --- env-eval -------------------------------------------------------------------------------------
+// --- env-eval
+// -------------------------------------------------------------------------------------
 
 struct EvalArgs {
   std::vector<std::string> panoramas;
@@ -189,29 +195,37 @@ std::vector<std::string> expandPanoramas(const std::vector<std::string>& in) {
 }
 
 void runEval(const EvalArgs& a, const GlobalArgs& global) {
-  if (a.size < 4 || a.size % 2 || a.frames < 1 || a.width < 8 || a.height < 8 || !(a.fovDegrees > 1 && a.fovDegrees < 170)) {
-    throw InputError("env-eval: --size (even, >= 4), --frames, --width, --height and --fov (1..170) out of range");
+  if (a.size < 4 || a.size % 2 || a.frames < 1 || a.width < 8 || a.height < 8 ||
+      !(a.fovDegrees > 1 && a.fovDegrees < 170)) {
+    throw InputError(
+        "env-eval: --size (even, >= 4), --frames, --width, --height and --fov (1..170) out of "
+        "range");
   }
   const std::vector<std::string> files = expandPanoramas(a.panoramas);
   const fs::path out(a.out);
   fs::create_directories(out);
-  const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(a.width, a.height, a.fovDegrees * kPi / 180.0);
-  const CameraPath paths[3] = {CameraPath::Rotation, CameraPath::RotationTranslation, CameraPath::HandHeld};
+  const CameraIntrinsics k =
+      CameraIntrinsics::fromHorizontalFov(a.width, a.height, a.fovDegrees * kPi / 180.0);
+  const CameraPath paths[3] = {CameraPath::Rotation, CameraPath::RotationTranslation,
+                               CameraPath::HandHeld};
   const EnvironmentMethod methods[4] = {EnvironmentMethod::Stitch, EnvironmentMethod::StitchLut,
                                         EnvironmentMethod::Lut, EnvironmentMethod::SingleImage};
   const int pw = 2 * a.size;
-  json report = {{"camera", {{"width", a.width}, {"height", a.height}, {"hfov_degrees", a.fovDegrees}}},
-                 {"face_size", a.size},
-                 {"frames_per_path", a.frames},
-                 {"room_radius_m", a.roomRadius},
-                 {"metric", "PSNR (dB) and SSIM on tone-mapped sRGB [0,1], solid-angle weighted, over "
-                            "texels with coverage >= 0.5; *_all over the whole sphere"},
-                 {"results", json::array()}};
+  json report = {
+      {"camera", {{"width", a.width}, {"height", a.height}, {"hfov_degrees", a.fovDegrees}}},
+      {"face_size", a.size},
+      {"frames_per_path", a.frames},
+      {"room_radius_m", a.roomRadius},
+      {"metric",
+       "PSNR (dB) and SSIM on tone-mapped sRGB [0,1], solid-angle weighted, over "
+       "texels with coverage >= 0.5; *_all over the whole sphere"},
+      {"results", json::array()}};
   Progress progress("env-eval", files.size() * 3, global.quiet, 1);
   std::size_t done = 0;
-  std::string html = "<!doctype html><meta charset=utf-8><title>geomr env-eval</title><body>"
-                     "<h1>Environment estimation against real panoramas</h1><p>Tiles: truth, "
-                     "stitch, stitch+lut, lut, single, stitching coverage.</p>";
+  std::string html =
+      "<!doctype html><meta charset=utf-8><title>geomr env-eval</title><body>"
+      "<h1>Environment estimation against real panoramas</h1><p>Tiles: truth, "
+      "stitch, stitch+lut, lut, single, stitching coverage.</p>";
   for (const std::string& file : files) {
     const cv::Mat pano = readPanorama(file);
     const std::string name = fs::path(file).stem().string();
@@ -240,10 +254,10 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
         cv::extractChannel(cubemapToEquirect(ests[i]->coverage(), pw), cov, 0);
         const PanoramaComparison c = comparePanoramas(est, truth, cov, curve);
         const PanoramaComparison all = comparePanoramas(est, truth, cv::Mat(), curve);
-        entry["methods"][toString(methods[i])] = {{"coverage", c.coverage},     {"psnr", c.psnr},
-                                                  {"ssim", c.ssim},             {"psnr_all", all.psnr},
-                                                  {"ssim_all", all.ssim},
-                                                  {"ms_per_frame", ests[i]->meanMillisecondsPerFrame()}};
+        entry["methods"][toString(methods[i])] = {
+            {"coverage", c.coverage}, {"psnr", c.psnr},
+            {"ssim", c.ssim},         {"psnr_all", all.psnr},
+            {"ssim_all", all.ssim},   {"ms_per_frame", ests[i]->meanMillisecondsPerFrame()}};
         tiles.push_back(toneMap(est, curve));
         char text[96];
         std::snprintf(text, sizeof text, "%s %.1f dB", toString(methods[i]), c.psnr);
@@ -281,12 +295,14 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
         cov += v["coverage"].get<double>();
         ++n;
       }
-      summary[toString(path)][toString(m)] = {{"psnr", psnr / n}, {"ssim", ssim / n}, {"coverage", cov / n}};
+      summary[toString(path)][toString(m)] = {
+          {"psnr", psnr / n}, {"ssim", ssim / n}, {"coverage", cov / n}};
     }
   }
   report["mean"] = summary;
   writeTextAtomic((out / "report.json").string(), report.dump(2) + "\n");
-  writeTextAtomic((out / "index.html").string(), html + "<h2>Means</h2><pre>" + summary.dump(2) + "</pre></body>\n");
+  writeTextAtomic((out / "index.html").string(),
+                  html + "<h2>Means</h2><pre>" + summary.dump(2) + "</pre></body>\n");
   if (!global.quiet) std::cerr << "env-eval: " << summary.dump() << "\n";
 }
 
@@ -295,35 +311,44 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
 void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
   auto args = std::make_shared<EnvArgs>();
   CLI::App* cmd = app.add_subcommand(
-      "env", "Estimate the environment from the camera (SPEC 9): DIR/panorama.exr (linear, "
-             "equirectangular 2N x N), panorama.png (tone-mapped), coverage.png, stats.json");
+      "env",
+      "Estimate the environment from the camera (SPEC 9): DIR/panorama.exr (linear, "
+      "equirectangular 2N x N), panorama.png (tone-mapped), coverage.png, stats.json");
   args->source.addTo(*cmd);
   cmd->add_option("--method", args->method, "single | lut | stitch | stitch+lut (default)");
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_option("--frames", args->frames, "Half-open 0-based frame range A:B (default: all)");
-  cmd->add_option("--size", args->size, "Cube face size N (default 512 for single/lut, 256 otherwise)");
+  cmd->add_option("--size", args->size,
+                  "Cube face size N (default 512 for single/lut, 256 otherwise)");
   cmd->add_option("--every", args->every, "Also write snapshots/ every K frames");
-  cmd->add_option("--exposure", args->exposure, "Inverse tone mapping: radiance = T^-1(c) / exposure");
-  cmd->add_option("--white", args->white, "Inverse tone mapping: radiance of a saturated pixel (default 8)");
-  cmd->add_option("--centre-fraction", args->centreFraction, "Single image / LUT f (default: thesis formula)");
+  cmd->add_option("--exposure", args->exposure,
+                  "Inverse tone mapping: radiance = T^-1(c) / exposure");
+  cmd->add_option("--white", args->white,
+                  "Inverse tone mapping: radiance of a saturated pixel (default 8)");
+  cmd->add_option("--centre-fraction", args->centreFraction,
+                  "Single image / LUT f (default: thesis formula)");
   cmd->add_option("--lut-cache", args->lutCache, "Folder for cached LUT files ('' to disable)");
-  cmd->add_option("--probe", args->probe, "Probe position X Y Z, world frame, metres (default origin)")
+  cmd->add_option("--probe", args->probe,
+                  "Probe position X Y Z, world frame, metres (default origin)")
       ->expected(3);
   cmd->callback([args, &global] { runEnv(*args, global); });
 
   auto eval = std::make_shared<EvalArgs>();
   CLI::App* ev = app.add_subcommand(
-      "env-eval", "Synthesise camera paths (rotation, translation <= 0.5 m, hand-held) through real "
-                  "panoramas, run every method, score coverage and PSNR/SSIM: report.json, "
-                  "index.html, one picture per panorama and path");
-  ev->add_option("PANORAMA", eval->panoramas, "Equirectangular .hdr/.exr files or folders")->required();
+      "env-eval",
+      "Synthesise camera paths (rotation, translation <= 0.5 m, hand-held) through real "
+      "panoramas, run every method, score coverage and PSNR/SSIM: report.json, "
+      "index.html, one picture per panorama and path");
+  ev->add_option("PANORAMA", eval->panoramas, "Equirectangular .hdr/.exr files or folders")
+      ->required();
   ev->add_option("--out", eval->out, "Output folder")->required();
   ev->add_option("--fov", eval->fovDegrees, "Horizontal field of view, degrees (default 60)");
   ev->add_option("--width", eval->width, "Camera width, pixels (default 320)");
   ev->add_option("--height", eval->height, "Camera height, pixels (default 240)");
   ev->add_option("--size", eval->size, "Cube face size (default 128)");
   ev->add_option("--frames", eval->frames, "Frames per path (default 40)");
-  ev->add_option("--room-radius", eval->roomRadius, "Radius of the sphere carrying the panorama, m (default 3)");
+  ev->add_option("--room-radius", eval->roomRadius,
+                 "Radius of the sphere carrying the panorama, m (default 3)");
   ev->callback([eval, &global] { runEval(*eval, global); });
 }
 

@@ -69,7 +69,8 @@ void writeCube(const fs::path& dir, const std::string& stem, const Cubemap& cube
       writeImageAtomic((dir / (stem + "_" + kFaceNames[f] + ".exr")).string(), cube.faces[f], true);
     }
   } else {
-    writeImageAtomic((dir / (stem + ".exr")).string(), cubemapToEquirect(cube, 4 * cube.size()), true);
+    writeImageAtomic((dir / (stem + ".exr")).string(), cubemapToEquirect(cube, 4 * cube.size()),
+                     true);
   }
 }
 
@@ -114,17 +115,19 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
     char stem[32];
     std::snprintf(stem, sizeof stem, "specular_m%zu", i);
     writeCube(out, stem, specular[i], faces);
-    j["specular"].push_back({{"mip", i},
-                             {"size", specular[i].size()},
-                             {"perceptual_roughness", static_cast<double>(i) / (specular.size() - 1)},
-                             {"file", std::string(stem) + (faces ? "_{px,nx,py,ny,pz,nz}.exr" : ".exr")}});
+    j["specular"].push_back(
+        {{"mip", i},
+         {"size", specular[i].size()},
+         {"perceptual_roughness", static_cast<double>(i) / (specular.size() - 1)},
+         {"file", std::string(stem) + (faces ? "_{px,nx,py,ny,pz,nz}.exr" : ".exr")}});
   }
   writeCube(out, "irradiance", irradiance, faces);
   j["irradiance"] = {{"size", irradiance.size()}, {"method", "sh2"}, {"stores", "E(n)/pi"}};
   nlohmann::json coeffs = nlohmann::json::array();
   for (const cv::Vec3f& c : sh.coefficients) coeffs.push_back({c[0], c[1], c[2]});
   j["sh_radiance_coefficients"] = coeffs;
-  j["timings_ms"] = {{"equirect_to_cube", convertMs}, {"specular", specularMs}, {"diffuse", diffuseMs}};
+  j["timings_ms"] = {
+      {"equirect_to_cube", convertMs}, {"specular", specularMs}, {"diffuse", diffuseMs}};
   j["samples"] = a.samples;
 
   // A picture to look at: every mip and the irradiance as panoramas, one exposure.
@@ -151,22 +154,25 @@ void addIblCommand(CLI::App& app, const GlobalArgs& global) {
 
   auto dfg = std::make_shared<DfgArgs>();
   CLI::App* d = ibl->add_subcommand(
-      "dfg", "Split-sum DFG table: texel (i, j) for n.v = (i + 0.5)/N, roughness = (j + 0.5)/N; "
-             "EXR R = A, G = B (E = f0 A + B), B = Burley diffuse albedo");
+      "dfg",
+      "Split-sum DFG table: texel (i, j) for n.v = (i + 0.5)/N, roughness = (j + 0.5)/N; "
+      "EXR R = A, G = B (E = f0 A + B), B = Burley diffuse albedo");
   d->add_option("--size", dfg->size, "Table size N (default 128)");
   d->add_option("--samples", dfg->samples, "Samples per texel (default 1024)");
   d->add_option("--out", dfg->out, "Output .exr")->required();
   d->callback([dfg, &global] { runDfg(*dfg, global); });
 
   auto pre = std::make_shared<PrefilterArgs>();
-  CLI::App* p = ibl->add_subcommand(
-      "prefilter", "GGX specular mips and SH2 diffuse probe of an equirectangular panorama: "
-                   "specular_mI*.exr, irradiance*.exr, probe.json, preview.png");
+  CLI::App* p =
+      ibl->add_subcommand("prefilter",
+                          "GGX specular mips and SH2 diffuse probe of an equirectangular panorama: "
+                          "specular_mI*.exr, irradiance*.exr, probe.json, preview.png");
   p->add_option("PANORAMA", pre->panorama, "Equirectangular .hdr or .exr (linear)")->required();
   p->add_option("--out", pre->out, "Output folder")->required();
   p->add_option("--format", pre->format, "faces (six EXR per cube map) or panorama (one EXR)");
   p->add_option("--size", pre->size, "Specular mip 0 face size (default 256)");
-  p->add_option("--levels", pre->levels, "Specular mips, mip i = roughness i/(levels-1) (default 7)");
+  p->add_option("--levels", pre->levels,
+                "Specular mips, mip i = roughness i/(levels-1) (default 7)");
   p->add_option("--samples", pre->samples, "GGX samples per texel (default 32)");
   p->add_option("--irradiance-size", pre->irradianceSize, "Diffuse face size (default 128)");
   p->callback([pre, &global] { runPrefilter(*pre, global); });

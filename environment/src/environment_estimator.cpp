@@ -29,10 +29,14 @@ EnvironmentMethod parseEnvironmentMethod(const std::string& name) {
 
 const char* toString(EnvironmentMethod m) {
   switch (m) {
-    case EnvironmentMethod::SingleImage: return "single";
-    case EnvironmentMethod::Lut: return "lut";
-    case EnvironmentMethod::Stitch: return "stitch";
-    default: return "stitch+lut";
+    case EnvironmentMethod::SingleImage:
+      return "single";
+    case EnvironmentMethod::Lut:
+      return "lut";
+    case EnvironmentMethod::Stitch:
+      return "stitch";
+    default:
+      return "stitch+lut";
   }
 }
 
@@ -50,7 +54,8 @@ void EnvironmentOptions::validate() const {
 EnvironmentEstimator::EnvironmentEstimator(const EnvironmentOptions& options) : mOptions(options) {
   mOptions.validate();
   mOptions.stitching.faceSize = mOptions.faceSize;
-  if (mOptions.method == EnvironmentMethod::Stitch || mOptions.method == EnvironmentMethod::StitchLut) {
+  if (mOptions.method == EnvironmentMethod::Stitch ||
+      mOptions.method == EnvironmentMethod::StitchLut) {
     mStitcher = std::make_unique<Stitcher>(mOptions.stitching);
   }
 }
@@ -92,7 +97,8 @@ void EnvironmentEstimator::add(const cv::Mat& color, const CameraIntrinsics& k,
   }
   if (mStitcher) mStitcher->add(hdr, k, *pose);
   ++mFrames;
-  mTotalMs += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  mTotalMs +=
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
 
 void EnvironmentEstimator::add(const RgbdFrame& frame) {

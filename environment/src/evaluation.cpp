@@ -19,9 +19,12 @@ double deg(double d) { return d * kPi / 180.0; }
 
 const char* toString(CameraPath p) {
   switch (p) {
-    case CameraPath::Rotation: return "rotation";
-    case CameraPath::RotationTranslation: return "translation";
-    default: return "handheld";
+    case CameraPath::Rotation:
+      return "rotation";
+    case CameraPath::RotationTranslation:
+      return "translation";
+    default:
+      return "handheld";
   }
 }
 
@@ -53,7 +56,8 @@ std::vector<RigidTransform> makeCameraPath(CameraPath path, int frames, std::uin
   const double share[7] = {0.22, 0.18, 0.18, 0.13, 0.13, 0.08, 0.08};
   int done = 0;
   for (int ring = 0; ring < 7; ++ring) {
-    const int count = ring == 6 ? frames - done : std::max(1, static_cast<int>(std::lround(share[ring] * frames)));
+    const int count = ring == 6 ? frames - done
+                                : std::max(1, static_cast<int>(std::lround(share[ring] * frames)));
     for (int i = 0; i < count && done < frames; ++i, ++done) {
       const double yaw = 2.0 * kPi * (i + 0.5 * (ring % 2)) / count;
       Eigen::Vector3d t = Eigen::Vector3d::Zero();
@@ -61,7 +65,8 @@ std::vector<RigidTransform> makeCameraPath(CameraPath path, int frames, std::uin
         const double s = static_cast<double>(done) / frames;
         // A smooth wander inside a 0.5 m ball.
         t = Eigen::Vector3d(std::sin(2 * kPi * s + 0.3), 0.6 * std::sin(4 * kPi * s),
-                            std::cos(6 * kPi * s)) * (0.5 / std::sqrt(2.36));
+                            std::cos(6 * kPi * s)) *
+            (0.5 / std::sqrt(2.36));
       }
       poses.emplace_back(yawPitchRotation(yaw, pitches[ring]), t);
     }
@@ -71,7 +76,8 @@ std::vector<RigidTransform> makeCameraPath(CameraPath path, int frames, std::uin
 
 cv::Mat renderCameraView(const cv::Mat& pano, const CameraIntrinsics& k, const RigidTransform& pose,
                          const ToneCurve& camera, double radius, int supersample) {
-  if (pano.empty() || pano.type() != CV_32FC3) throw PreconditionError("renderCameraView: expected CV_32FC3");
+  if (pano.empty() || pano.type() != CV_32FC3)
+    throw PreconditionError("renderCameraView: expected CV_32FC3");
   if (supersample < 1) throw PreconditionError("renderCameraView: supersample < 1");
   const Eigen::Matrix3d& r = pose.rotation();
   const Eigen::Vector3d& c = pose.translation();
@@ -85,7 +91,8 @@ cv::Mat renderCameraView(const cv::Mat& pano, const CameraIntrinsics& k, const R
         cv::Vec3f sum(0, 0, 0);
         for (int j = 0; j < supersample; ++j) {
           for (int i = 0; i < supersample; ++i) {
-            const double pu = u - 0.5 + (i + 0.5) / supersample, pv = v - 0.5 + (j + 0.5) / supersample;
+            const double pu = u - 0.5 + (i + 0.5) / supersample,
+                         pv = v - 0.5 + (j + 0.5) / supersample;
             Eigen::Vector3d d = r * Eigen::Vector3d((pu - k.cx) / k.fx, (pv - k.cy) / k.fy, 1.0);
             d.normalize();
             if (std::isfinite(radius)) {
@@ -94,7 +101,8 @@ cv::Mat renderCameraView(const cv::Mat& pano, const CameraIntrinsics& k, const R
               d = c + (-b + std::sqrt(b * b - q)) * d;
             }
             double x, y;
-            equirectCoords(cv::Vec3f(static_cast<float>(d[0]), static_cast<float>(d[1]), static_cast<float>(d[2])),
+            equirectCoords(cv::Vec3f(static_cast<float>(d[0]), static_cast<float>(d[1]),
+                                     static_cast<float>(d[2])),
                            pano.cols, pano.rows, x, y);
             sum += sampleEquirect(pano, x, y);
           }

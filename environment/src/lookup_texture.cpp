@@ -48,8 +48,10 @@ LookupTexture LookupTexture::build(cv::Size imageSize, const SingleImageOptions&
       for (int x = r.roi.x; x < r.roi.x + r.roi.width; ++x) {
         const double w = m(2, 0) * x + m(2, 1) * y + m(2, 2);
         const double scale = w != 0.0 ? cv::INTER_TAB_SIZE / w : 0.0;
-        double u = cvRound((m(0, 0) * x + m(0, 1) * y + m(0, 2)) * scale) / double(cv::INTER_TAB_SIZE);
-        const double v = cvRound((m(1, 0) * x + m(1, 1) * y + m(1, 2)) * scale) / double(cv::INTER_TAB_SIZE);
+        double u =
+            cvRound((m(0, 0) * x + m(0, 1) * y + m(0, 2)) * scale) / double(cv::INTER_TAB_SIZE);
+        const double v =
+            cvRound((m(1, 0) * x + m(1, 1) * y + m(1, 2)) * scale) / double(cv::INTER_TAB_SIZE);
         if (r.back) u = imageSize.width - 1.0 - u;
         row[x] = cv::Vec2f(static_cast<float>((u + 0.5) / imageSize.width),
                            static_cast<float>((v + 0.5) / imageSize.height));
@@ -73,7 +75,8 @@ void LookupTexture::prepareMaps() {
       for (int x = 0; x < c.cols; ++x) {
         const float u = std::clamp(st[x][0] * w - 0.5f, 0.0f, w - 1.0f);
         const float v = std::clamp(st[x][1] * h - 0.5f, 0.0f, h - 1.0f);
-        const int x0 = std::min(static_cast<int>(u), w - 2), y0 = std::min(static_cast<int>(v), h - 2);
+        const int x0 = std::min(static_cast<int>(u), w - 2),
+                  y0 = std::min(static_cast<int>(v), h - 2);
         mTaps[f][static_cast<std::size_t>(y) * c.cols + x] = {(y0 * w + x0) * 3, u - x0, v - y0};
       }
     }
@@ -82,8 +85,8 @@ void LookupTexture::prepareMaps() {
 
 std::string LookupTexture::cacheFileName(cv::Size imageSize, const SingleImageOptions& o) {
   char name[128];
-  std::snprintf(name, sizeof name, "lut-%dx%d-f%.4f-%d.geomrlut", imageSize.width,
-                imageSize.height, o.resolveCentreFraction(imageSize), o.faceSize);
+  std::snprintf(name, sizeof name, "lut-%dx%d-f%.4f-%d.geomrlut", imageSize.width, imageSize.height,
+                o.resolveCentreFraction(imageSize), o.faceSize);
   return name;
 }
 
@@ -109,7 +112,8 @@ void LookupTexture::save(const std::string& path) const {
   }
   std::error_code ec;
   fs::rename(tmp, p, ec);
-  if (ec) throw InputError("cannot rename '" + tmp.string() + "' to '" + path + "': " + ec.message());
+  if (ec)
+    throw InputError("cannot rename '" + tmp.string() + "' to '" + path + "': " + ec.message());
 }
 
 LookupTexture LookupTexture::load(const std::string& path) {

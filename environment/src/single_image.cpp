@@ -17,14 +17,33 @@ namespace {
 cv::Point2f faceTexel(int face, const cv::Vec3d& d, int n) {
   double sc = 0, tc = 0;
   switch (face) {
-    case kPosX: sc = -d[2] / d[0]; tc = -d[1] / d[0]; break;
-    case kNegX: sc = d[2] / -d[0]; tc = -d[1] / -d[0]; break;
-    case kPosY: sc = d[0] / d[1]; tc = d[2] / d[1]; break;
-    case kNegY: sc = d[0] / -d[1]; tc = -d[2] / -d[1]; break;
-    case kPosZ: sc = d[0] / d[2]; tc = -d[1] / d[2]; break;
-    default: sc = -d[0] / -d[2]; tc = -d[1] / -d[2]; break;
+    case kPosX:
+      sc = -d[2] / d[0];
+      tc = -d[1] / d[0];
+      break;
+    case kNegX:
+      sc = d[2] / -d[0];
+      tc = -d[1] / -d[0];
+      break;
+    case kPosY:
+      sc = d[0] / d[1];
+      tc = d[2] / d[1];
+      break;
+    case kNegY:
+      sc = d[0] / -d[1];
+      tc = -d[2] / -d[1];
+      break;
+    case kPosZ:
+      sc = d[0] / d[2];
+      tc = -d[1] / d[2];
+      break;
+    default:
+      sc = -d[0] / -d[2];
+      tc = -d[1] / -d[2];
+      break;
   }
-  return {static_cast<float>(0.5 * (sc + 1.0) * n - 0.5), static_cast<float>(0.5 * (tc + 1.0) * n - 0.5)};
+  return {static_cast<float>(0.5 * (sc + 1.0) * n - 0.5),
+          static_cast<float>(0.5 * (tc + 1.0) * n - 0.5)};
 }
 
 }  // namespace
@@ -49,7 +68,8 @@ double SingleImageOptions::resolveCentreFraction(cv::Size image) const {
 
 std::vector<SingleImageRegion> singleImageRegions(cv::Size image, const SingleImageOptions& o) {
   o.validate();
-  if (image.width < 2 || image.height < 2) throw PreconditionError("singleImageRegions: image too small");
+  if (image.width < 2 || image.height < 2)
+    throw PreconditionError("singleImageRegions: image too small");
   const int n = o.faceSize, h = n / 2;
   const double f = o.resolveCentreFraction(image), g = 1.0 - f;
   struct Spec {
@@ -60,16 +80,31 @@ std::vector<SingleImageRegion> singleImageRegions(cv::Size image, const SingleIm
   };
   // Corner correspondences, camera frame (x right, y down, z forward): derivation in the header.
   const Spec specs[5] = {
-      {kPosZ, {0, 0, n, n}, {0, 0, n, n},
-       {{-1, -1, 1}, {1, -1, 1}, {1, 1, 1}, {-1, 1, 1}}, {{g, g}, {f, g}, {f, f}, {g, f}}},
-      {kPosX, {0, 0, h, n}, {h, 0, h, n},
-       {{1, -1, 1}, {1, -1, 0}, {1, 1, 0}, {1, 1, 1}}, {{f, g}, {1, 0}, {1, 1}, {f, f}}},
-      {kNegX, {h, 0, h, n}, {0, 0, h, n},
-       {{-1, -1, 1}, {-1, -1, 0}, {-1, 1, 0}, {-1, 1, 1}}, {{g, g}, {0, 0}, {0, 1}, {g, f}}},
-      {kNegY, {0, 0, n, h}, {0, h, n, h},
-       {{-1, -1, 1}, {1, -1, 1}, {1, -1, 0}, {-1, -1, 0}}, {{g, g}, {f, g}, {1, 0}, {0, 0}}},
-      {kPosY, {0, h, n, h}, {0, 0, n, h},
-       {{-1, 1, 1}, {1, 1, 1}, {1, 1, 0}, {-1, 1, 0}}, {{g, f}, {f, f}, {1, 1}, {0, 1}}},
+      {kPosZ,
+       {0, 0, n, n},
+       {0, 0, n, n},
+       {{-1, -1, 1}, {1, -1, 1}, {1, 1, 1}, {-1, 1, 1}},
+       {{g, g}, {f, g}, {f, f}, {g, f}}},
+      {kPosX,
+       {0, 0, h, n},
+       {h, 0, h, n},
+       {{1, -1, 1}, {1, -1, 0}, {1, 1, 0}, {1, 1, 1}},
+       {{f, g}, {1, 0}, {1, 1}, {f, f}}},
+      {kNegX,
+       {h, 0, h, n},
+       {0, 0, h, n},
+       {{-1, -1, 1}, {-1, -1, 0}, {-1, 1, 0}, {-1, 1, 1}},
+       {{g, g}, {0, 0}, {0, 1}, {g, f}}},
+      {kNegY,
+       {0, 0, n, h},
+       {0, h, n, h},
+       {{-1, -1, 1}, {1, -1, 1}, {1, -1, 0}, {-1, -1, 0}},
+       {{g, g}, {f, g}, {1, 0}, {0, 0}}},
+      {kPosY,
+       {0, h, n, h},
+       {0, 0, n, h},
+       {{-1, 1, 1}, {1, 1, 1}, {1, 1, 0}, {-1, 1, 0}},
+       {{g, f}, {f, f}, {1, 1}, {0, 1}}},
   };
   std::vector<SingleImageRegion> regions;
   for (bool back : {false, true}) {
@@ -83,7 +118,8 @@ std::vector<SingleImageRegion> singleImageRegions(cv::Size image, const SingleIm
         dst[k] = cv::Point2f(static_cast<float>(s.img[k].x * image.width - 0.5),
                              static_cast<float>(s.img[k].y * image.height - 0.5));
       }
-      regions.push_back({face, back ? s.back : s.front, cv::Matx33d(cv::getPerspectiveTransform(src, dst)), back});
+      regions.push_back({face, back ? s.back : s.front,
+                         cv::Matx33d(cv::getPerspectiveTransform(src, dst)), back});
     }
   }
   return regions;

@@ -19,11 +19,13 @@ constexpr double kPi = 3.14159265358979323846;
 inline cv::Vec3f bilinear(const cv::Mat& img, float u, float v) {
   u = std::clamp(u, 0.0f, img.cols - 1.0f);
   v = std::clamp(v, 0.0f, img.rows - 1.0f);
-  const int x0 = std::min(static_cast<int>(u), img.cols - 2), y0 = std::min(static_cast<int>(v), img.rows - 2);
+  const int x0 = std::min(static_cast<int>(u), img.cols - 2),
+            y0 = std::min(static_cast<int>(v), img.rows - 2);
   const float wx = u - x0, wy = v - y0;
   const cv::Vec3f* r0 = img.ptr<cv::Vec3f>(y0);
   const cv::Vec3f* r1 = img.ptr<cv::Vec3f>(y0 + 1);
-  return (1 - wy) * ((1 - wx) * r0[x0] + wx * r0[x0 + 1]) + wy * ((1 - wx) * r1[x0] + wx * r1[x0 + 1]);
+  return (1 - wy) * ((1 - wx) * r0[x0] + wx * r0[x0 + 1]) +
+         wy * ((1 - wx) * r1[x0] + wx * r1[x0 + 1]);
 }
 
 }  // namespace
@@ -66,10 +68,12 @@ void Stitcher::add(const cv::Mat& input, const CameraIntrinsics& k0, const Rigid
 
   // Far plane: points P (world) with forward . (P - c) = far, c the camera centre.
   const Eigen::Matrix3d& r = pose.rotation();
-  const cv::Matx33f rt(static_cast<float>(r(0, 0)), static_cast<float>(r(1, 0)), static_cast<float>(r(2, 0)),
-                       static_cast<float>(r(0, 1)), static_cast<float>(r(1, 1)), static_cast<float>(r(2, 1)),
-                       static_cast<float>(r(0, 2)), static_cast<float>(r(1, 2)), static_cast<float>(r(2, 2)));
-  const cv::Vec3f forward(static_cast<float>(r(0, 2)), static_cast<float>(r(1, 2)), static_cast<float>(r(2, 2)));
+  const cv::Matx33f rt(
+      static_cast<float>(r(0, 0)), static_cast<float>(r(1, 0)), static_cast<float>(r(2, 0)),
+      static_cast<float>(r(0, 1)), static_cast<float>(r(1, 1)), static_cast<float>(r(2, 1)),
+      static_cast<float>(r(0, 2)), static_cast<float>(r(1, 2)), static_cast<float>(r(2, 2)));
+  const cv::Vec3f forward(static_cast<float>(r(0, 2)), static_cast<float>(r(1, 2)),
+                          static_cast<float>(r(2, 2)));
   const Eigen::Vector3d& t = pose.translation();
   const cv::Vec3d pr = mOptions.probePosition;
   const cv::Vec3f probeToCamera(static_cast<float>(t[0] - pr[0]), static_cast<float>(t[1] - pr[1]),
@@ -118,13 +122,15 @@ Cubemap Stitcher::radiance(float minCoverage) const {
 Cubemap Stitcher::composite(const Cubemap& fill) const {
   fill.validate("Stitcher::composite");
   if (fill.size() != mOptions.faceSize || fill.type() != CV_32FC3) {
-    throw PreconditionError("Stitcher::composite: fill must be CV_32FC3 of the stitching face size");
+    throw PreconditionError(
+        "Stitcher::composite: fill must be CV_32FC3 of the stitching face size");
   }
   Cubemap out = Cubemap::create(mOptions.faceSize, CV_32FC3);
   for (int f = 0; f < 6; ++f) {
     out.faces[f].forEach<cv::Vec3f>([&](cv::Vec3f& p, const int* pos) {
       const float a = mAlpha.faces[f].at<float>(pos[0], pos[1]);
-      p = mColor.faces[f].at<cv::Vec3f>(pos[0], pos[1]) + (1.0f - a) * fill.faces[f].at<cv::Vec3f>(pos[0], pos[1]);
+      p = mColor.faces[f].at<cv::Vec3f>(pos[0], pos[1]) +
+          (1.0f - a) * fill.faces[f].at<cv::Vec3f>(pos[0], pos[1]);
     });
   }
   return out;

@@ -16,7 +16,8 @@ constexpr double kPi = 3.14159265358979323846;
 
 /// Texel (x, y) of `face`, `channels` floats.
 inline const float* texel(const Cubemap& cube, int face, int x, int y) {
-  return cube.faces[face].ptr<float>(y) + static_cast<std::ptrdiff_t>(x) * cube.faces[face].channels();
+  return cube.faces[face].ptr<float>(y) +
+         static_cast<std::ptrdiff_t>(x) * cube.faces[face].channels();
 }
 
 /// Area of the spherical projection of the face rectangle [0, x] x [0, y] (cube face at
@@ -55,12 +56,18 @@ void Cubemap::validate(const char* what) const {
 cv::Vec3f cubeFaceDirection(int face, float s, float t) {
   const float sc = 2.0f * s - 1.0f, tc = 2.0f * t - 1.0f;
   switch (face) {
-    case kPosX: return {1.0f, -tc, -sc};
-    case kNegX: return {-1.0f, -tc, sc};
-    case kPosY: return {sc, 1.0f, tc};
-    case kNegY: return {sc, -1.0f, -tc};
-    case kPosZ: return {sc, -tc, 1.0f};
-    default: return {-sc, -tc, -1.0f};
+    case kPosX:
+      return {1.0f, -tc, -sc};
+    case kNegX:
+      return {-1.0f, -tc, sc};
+    case kPosY:
+      return {sc, 1.0f, tc};
+    case kNegY:
+      return {sc, -1.0f, -tc};
+    case kPosZ:
+      return {sc, -tc, 1.0f};
+    default:
+      return {-sc, -tc, -1.0f};
   }
 }
 
@@ -108,7 +115,8 @@ namespace {
 
 /// Bilinear on one face with texel coordinates clamped into it (used for neighbours across an
 /// edge, whose extrapolated centres land inside the adjacent face).
-void sampleFaceClamped(const Cubemap& cube, int face, float fx, float fy, int channels, float* out) {
+void sampleFaceClamped(const Cubemap& cube, int face, float fx, float fy, int channels,
+                       float* out) {
   const int n = cube.size();
   fx = std::clamp(fx, 0.0f, n - 1.0f);
   fy = std::clamp(fy, 0.0f, n - 1.0f);
@@ -298,7 +306,8 @@ cv::Mat readPanorama(const std::string& path) {
     cv::Mat table(1, 256, CV_32FC1);
     for (int i = 0; i < 256; ++i) {
       const double c = i / 255.0;
-      table.at<float>(i) = static_cast<float>(c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4));
+      table.at<float>(i) =
+          static_cast<float>(c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4));
     }
     rgb.create(bgr.size(), CV_32FC3);
     bgr.forEach<cv::Vec3b>([&](const cv::Vec3b& p, const int* pos) {

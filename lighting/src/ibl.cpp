@@ -47,8 +47,8 @@ Cubemap resampleCube(const std::vector<Cubemap>& mips, int size) {
       const int f = row / size, y = row % size;
       cv::Vec3f* dst = out.faces[f].ptr<cv::Vec3f>(y);
       for (int x = 0; x < size; ++x) {
-        dst[x] = sampleCubemap(mips[level], cubeFaceDirection(f, (x + 0.5f) / size,
-                                                                (y + 0.5f) / size));
+        dst[x] =
+            sampleCubemap(mips[level], cubeFaceDirection(f, (x + 0.5f) / size, (y + 0.5f) / size));
       }
     }
   });
@@ -104,7 +104,8 @@ cv::Vec3f sampleVisibleNormalGgx(const cv::Vec3f& v, const cv::Vec2f& u, float a
   // Heitz 2018, "Sampling the GGX distribution of visible normals", listing 1 (isotropic).
   const cv::Vec3f vh = cv::normalize(cv::Vec3f(alpha * v[0], alpha * v[1], v[2]));
   const float lensq = vh[0] * vh[0] + vh[1] * vh[1];
-  const cv::Vec3f t1 = lensq > 0.0f ? cv::Vec3f(-vh[1], vh[0], 0.0f) / std::sqrt(lensq) : cv::Vec3f(1, 0, 0);
+  const cv::Vec3f t1 =
+      lensq > 0.0f ? cv::Vec3f(-vh[1], vh[0], 0.0f) / std::sqrt(lensq) : cv::Vec3f(1, 0, 0);
   const cv::Vec3f t2 = vh.cross(t1);
   const float r = std::sqrt(u[0]), phi = 2.0f * kPi * u[1];
   const float p1 = r * std::cos(phi);
@@ -146,9 +147,9 @@ cv::Mat computeDfg(int size, int samples) {
           const cv::Vec3f hd = cv::normalize(ld + v);
           d += burleyDiffuseFactor(NoV, ld[2], ld.dot(hd), r);
         }
-        dfg.at<cv::Vec3f>(j, i) = cv::Vec3f(static_cast<float>(a / samples),
-                                            static_cast<float>(b / samples),
-                                            static_cast<float>(d / samples));
+        dfg.at<cv::Vec3f>(j, i) =
+            cv::Vec3f(static_cast<float>(a / samples), static_cast<float>(b / samples),
+                      static_cast<float>(d / samples));
       }
     }
   });
@@ -162,12 +163,14 @@ cv::Vec3f sampleDfg(const cv::Mat& dfg, float NoV, float r) {
   const int x0 = static_cast<int>(fx), y0 = static_cast<int>(fy);
   const int x1 = std::min(x0 + 1, n - 1), y1 = std::min(y0 + 1, dfg.rows - 1);
   const float wx = fx - x0, wy = fy - y0;
-  return (1 - wx) * (1 - wy) * dfg.at<cv::Vec3f>(y0, x0) + wx * (1 - wy) * dfg.at<cv::Vec3f>(y0, x1) +
-         (1 - wx) * wy * dfg.at<cv::Vec3f>(y1, x0) + wx * wy * dfg.at<cv::Vec3f>(y1, x1);
+  return (1 - wx) * (1 - wy) * dfg.at<cv::Vec3f>(y0, x0) +
+         wx * (1 - wy) * dfg.at<cv::Vec3f>(y0, x1) + (1 - wx) * wy * dfg.at<cv::Vec3f>(y1, x0) +
+         wx * wy * dfg.at<cv::Vec3f>(y1, x1);
 }
 
 void SpecularOptions::validate() const {
-  if (levels < 2) throw PreconditionError("SpecularOptions: levels " + std::to_string(levels) + " < 2");
+  if (levels < 2)
+    throw PreconditionError("SpecularOptions: levels " + std::to_string(levels) + " < 2");
   if (!isPowerOfTwo(size) || (size >> (levels - 1)) < 1) {
     throw PreconditionError("SpecularOptions: size " + std::to_string(size) +
                             " must be a power of two >= 2^(levels - 1)");
@@ -264,7 +267,8 @@ std::array<float, 9> SphericalHarmonics::basis(const cv::Vec3f& d) {
 
 cv::Vec3f SphericalHarmonics::irradiance(const cv::Vec3f& n) const {
   // A_l / pi: 1, 2/3, 1/4 (Ramamoorthi and Hanrahan 2001).
-  static const float kBand[9] = {1.0f, 2.0f / 3, 2.0f / 3, 2.0f / 3, 0.25f, 0.25f, 0.25f, 0.25f, 0.25f};
+  static const float kBand[9] = {1.0f,  2.0f / 3, 2.0f / 3, 2.0f / 3, 0.25f,
+                                 0.25f, 0.25f,    0.25f,    0.25f};
   const auto y = basis(n);
   cv::Vec3f e(0, 0, 0);
   for (int i = 0; i < 9; ++i) e += coefficients[i] * (kBand[i] * y[i]);
@@ -313,7 +317,8 @@ Cubemap irradianceCubemap(const SphericalHarmonics& sh, int size) {
 void refilterEnvironment(PrefilteredEnvironment& probe, const Cubemap& environment,
                          const PrefilterOptions& o) {
   environment.validate("refilterEnvironment");
-  if (environment.type() != CV_32FC3) throw PreconditionError("refilterEnvironment: expected CV_32FC3");
+  if (environment.type() != CV_32FC3)
+    throw PreconditionError("refilterEnvironment: expected CV_32FC3");
   probe.specular = prefilterSpecular(environment, o.specular);
   probe.irradiance = irradianceCubemap(projectSphericalHarmonics(environment), o.irradianceSize);
 }

@@ -2,12 +2,13 @@
 // stitching against a real panorama, orientation through the estimator and `geomr env`.
 
 #include <chrono>
-#include <cstdlib>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -31,14 +32,17 @@ using test::TempDir;
 
 constexpr double kPi = 3.14159265358979323846;
 
-cv::Mat bundledPanorama() { return readPanorama(test::dataPath("panoramas/st_fagans_interior_512.hdr")); }
+cv::Mat bundledPanorama() {
+  return readPanorama(test::dataPath("panoramas/st_fagans_interior_512.hdr"));
+}
 
 /// A dark panorama with a bright red disk of `radius` radians around direction m.
 cv::Mat markerPanorama(int w, const cv::Vec3f& m, double radius = 0.08) {
   cv::Mat pano(w / 2, w, CV_32FC3, cv::Scalar(0.05, 0.05, 0.05));
   for (int v = 0; v < pano.rows; ++v)
     for (int u = 0; u < w; ++u)
-      if (equirectDirection(u, v, w, w / 2).dot(m) > std::cos(radius)) pano.at<cv::Vec3f>(v, u) = {4, 0, 0};
+      if (equirectDirection(u, v, w, w / 2).dot(m) > std::cos(radius))
+        pano.at<cv::Vec3f>(v, u) = {4, 0, 0};
   return pano;
 }
 
@@ -76,7 +80,8 @@ TEST(ToneCurve, InverseUndoesForward) {
   EXPECT_NEAR(c.forward(8.0f), 1.0f, 1e-6);
   EXPECT_NEAR(c.inverse(1.0f), 8.0f, 1e-5);
   EXPECT_NEAR(c.forward(0.0f), 0.0f, 1e-7);
-  for (float l : {0.001f, 0.1f, 0.5f, 1.0f, 3.0f, 7.9f}) EXPECT_NEAR(c.inverse(c.forward(l)), l, 1e-4 * (1 + l));
+  for (float l : {0.001f, 0.1f, 0.5f, 1.0f, 3.0f, 7.9f})
+    EXPECT_NEAR(c.inverse(c.forward(l)), l, 1e-4 * (1 + l));
   const ToneCurve e{4.0f, 8.0f};
   EXPECT_NEAR(e.inverse(e.forward(0.7f)), 0.7f, 1e-5);
   for (int i = 0; i < 256; ++i) {
@@ -107,7 +112,8 @@ TEST(SingleImage, RegionsFollowTheGeometry) {
     cubeNearestTexel(d, 64, face, x, y);
     return lut.coordinates().faces[face].at<cv::Vec2f>(y, x);
   };
-  // The front face is the centre rectangle [1 - f, f]^2, linearly: direction (a, b, 1) -> 0.5 + 0.3 (a, b).
+  // The front face is the centre rectangle [1 - f, f]^2, linearly: direction (a, b, 1) -> 0.5 + 0.3
+  // (a, b).
   const float a = (10 + 0.5f) / 32 - 1, b = (40 + 0.5f) / 32 - 1;  // a texel centre of +Z
   const cv::Vec2f c = st({a, -b, 1});
   EXPECT_NEAR(c[0], 0.5 + 0.3 * a, 1e-4);
@@ -117,7 +123,8 @@ TEST(SingleImage, RegionsFollowTheGeometry) {
   EXPECT_NEAR(st({1, 0, 0.01f})[1], 0.5, 0.02);
   EXPECT_NEAR(st({0, -1, 0.01f})[1], 0.0, 0.02);
   // The back is the mirrored front: (x, y, -z) samples where (x, y, z) does.
-  for (const cv::Vec3f& d : {cv::Vec3f(0.3f, 0.2f, 1), cv::Vec3f(1, 0.5f, 0.4f), cv::Vec3f(-0.2f, -1, 0.5f)}) {
+  for (const cv::Vec3f& d :
+       {cv::Vec3f(0.3f, 0.2f, 1), cv::Vec3f(1, 0.5f, 0.4f), cv::Vec3f(-0.2f, -1, 0.5f)}) {
     const cv::Vec2f f = st(d), k = st({d[0], d[1], -d[2]});
     EXPECT_NEAR(f[0], k[0], 0.02);
     EXPECT_NEAR(f[1], k[1], 0.02);
@@ -131,7 +138,8 @@ TEST(SingleImage, RegionsFollowTheGeometry) {
 }
 
 TEST(SingleImage, LutGivesTheSameCubemap) {
-  const cv::Mat color = readColorImage(test::dataPath("rgbd/7scenes-redkitchen/frame-000000.color.jpg"));
+  const cv::Mat color =
+      readColorImage(test::dataPath("rgbd/7scenes-redkitchen/frame-000000.color.jpg"));
   const ToneCurve curve;
   const cv::Mat hdr = inverseToneMap(color, curve);
   SingleImageOptions o;
@@ -140,7 +148,8 @@ TEST(SingleImage, LutGivesTheSameCubemap) {
   const Cubemap lut = LookupTexture::build(color.size(), o).apply(hdr);
   double worst = 0;
   for (int f = 0; f < 6; ++f) {
-    worst = std::max(worst, cv::norm(toneMapFloat(single.faces[f], curve), toneMapFloat(lut.faces[f], curve), cv::NORM_INF));
+    worst = std::max(worst, cv::norm(toneMapFloat(single.faces[f], curve),
+                                     toneMapFloat(lut.faces[f], curve), cv::NORM_INF));
   }
   EXPECT_LE(worst, 1.0 / 255.0);
   RecordProperty("max_difference_tone_mapped", std::to_string(worst));
@@ -157,7 +166,8 @@ TEST(LookupTexture, CachedInAFileKeyedByItsParameters) {
   ASSERT_TRUE(fs::exists(file));
   const LookupTexture b = LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &loaded);
   EXPECT_TRUE(loaded);
-  for (int f = 0; f < 6; ++f) EXPECT_EQ(cv::norm(a.coordinates().faces[f], b.coordinates().faces[f], cv::NORM_INF), 0.0);
+  for (int f = 0; f < 6; ++f)
+    EXPECT_EQ(cv::norm(a.coordinates().faces[f], b.coordinates().faces[f], cv::NORM_INF), 0.0);
   // Other parameters, other file.
   o.faceSize = 16;
   LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &loaded);
@@ -208,7 +218,8 @@ TEST(Stitching, AlphaFollowsTheBias) {
   EXPECT_NEAR(s.coverage().faces[kPosZ].at<float>(32, 32), 1.0f, 1e-6);
   // Texel centre x = 32 + 22.5 (s = 0.8594) on +Z: V.x = 2 s - 1 = 0.71875 -> R = 0.5166.
   const float vx = 2.0f * (32 + 22 + 0.5f) / 64 - 1;
-  EXPECT_NEAR(s.coverage().faces[kPosZ].at<float>(32, 54), (1 - vx * vx - std::pow(2 * 32.5f / 64 - 1, 2)) * 1.4f, 1e-4);
+  EXPECT_NEAR(s.coverage().faces[kPosZ].at<float>(32, 54),
+              (1 - vx * vx - std::pow(2 * 32.5f / 64 - 1, 2)) * 1.4f, 1e-4);
   EXPECT_EQ(s.coverage().faces[kPosZ].at<float>(0, 0), 0.0f);
   EXPECT_EQ(s.coverage().faces[kNegZ].at<float>(32, 32), 0.0f);
   EXPECT_NEAR(s.radiance().faces[kPosZ].at<cv::Vec3f>(32, 54)[0], 2.0f, 1e-5);
@@ -248,7 +259,8 @@ TEST(Orientation, MarkerThroughEveryMethodLandsAtItsDirection) {
     EnvironmentEstimator est(o);
     est.add(image, k, pose);
     const Cubemap env = est.environment();
-    const bool geometric = method == EnvironmentMethod::Stitch || method == EnvironmentMethod::StitchLut;
+    const bool geometric =
+        method == EnvironmentMethod::Stitch || method == EnvironmentMethod::StitchLut;
     const cv::Vec3f expected = geometric ? m : singleAt;
     // The marker is at its expected direction ...
     EXPECT_GT(sampleCubemap(env, expected)[0], 2.0f) << toString(method);
@@ -256,7 +268,8 @@ TEST(Orientation, MarkerThroughEveryMethodLandsAtItsDirection) {
     // copy where stitching has not looked).
     if (method == EnvironmentMethod::StitchLut) continue;
     const Eigen::Vector3d fw = pose.rotation().col(2);
-    const cv::Point2d peak = markerCentroid(cubemapToEquirect(env, w), cv::Vec3f(float(fw[0]), float(fw[1]), float(fw[2])));
+    const cv::Point2d peak = markerCentroid(cubemapToEquirect(env, w),
+                                            cv::Vec3f(float(fw[0]), float(fw[1]), float(fw[2])));
     double u, v;
     equirectCoords(expected, w, w / 2, u, v);
     EXPECT_LE(std::abs(peak.x - u), 1.5) << toString(method);
@@ -278,14 +291,15 @@ TEST(StitchLut, FillsWhatTheCameraHasNotSeen) {
   }
   const Cubemap cov = est.coverage();
   const Cubemap env = est.environment();
-  EXPECT_LT(cov.faces[kNegY].at<float>(16, 16), 0.01f);  // the ceiling was never seen
-  EXPECT_GT(cv::norm(env.faces[kNegY], cv::NORM_L1), 0.0); // but it has light from the LUT
+  EXPECT_LT(cov.faces[kNegY].at<float>(16, 16), 0.01f);     // the ceiling was never seen
+  EXPECT_GT(cv::norm(env.faces[kNegY], cv::NORM_L1), 0.0);  // but it has light from the LUT
   double lo;
   for (const cv::Mat& f : env.faces) {
     cv::minMaxLoc(f.reshape(1), &lo);
     EXPECT_GE(lo, 0.0);
   }
-  EXPECT_THROW(est.add(renderCameraView(pano, k, RigidTransform(), camera), k, std::nullopt), InputError);
+  EXPECT_THROW(est.add(renderCameraView(pano, k, RigidTransform(), camera), k, std::nullopt),
+               InputError);
 }
 
 TEST(GeomrEnv, WritesPanoramaExrInTheSpecOrientation) {
@@ -301,13 +315,16 @@ TEST(GeomrEnv, WritesPanoramaExrInTheSpecOrientation) {
   double yaw, pitch;
   aimAt(m, yaw, pitch);
   for (int i = 0; i < 3; ++i) {
-    const RigidTransform pose(yawPitchRotation(yaw + 0.1 * (i - 1), pitch + 0.05 * i), Eigen::Vector3d(0, 0, 0));
-    writeImageAtomic((seq / test::frameName(i, "color.png")).string(), renderCameraView(pano, k, pose, ToneCurve{}));
+    const RigidTransform pose(yawPitchRotation(yaw + 0.1 * (i - 1), pitch + 0.05 * i),
+                              Eigen::Vector3d(0, 0, 0));
+    writeImageAtomic((seq / test::frameName(i, "color.png")).string(),
+                     renderCameraView(pano, k, pose, ToneCurve{}));
     std::ofstream(seq / test::frameName(i, "pose.txt")) << pose.matrix() << "\n";
   }
   const fs::path out = dir.path() / "out";
-  const test::CliResult r = test::runCli({"env", seq.string(), "--method", "stitch", "--size", "64",
-                                          "--out", out.string(), "--quiet", "--lut-cache", (dir / "cache")});
+  const test::CliResult r =
+      test::runCli({"env", seq.string(), "--method", "stitch", "--size", "64", "--out",
+                    out.string(), "--quiet", "--lut-cache", (dir / "cache")});
   ASSERT_EQ(r.exitCode, 0) << r.err;
   for (const char* name : {"panorama.exr", "panorama.png", "coverage.png", "stats.json"}) {
     EXPECT_TRUE(fs::exists(out / name)) << name;
@@ -332,7 +349,8 @@ namespace {
 
 TEST(GeomrIbl, DfgFileHoldsTheTableInRgbOrder) {
   TempDir dir;
-  const test::CliResult r = test::runCli({"ibl", "dfg", "--size", "16", "--samples", "64", "--out", dir / "dfg.exr", "--quiet"});
+  const test::CliResult r = test::runCli(
+      {"ibl", "dfg", "--size", "16", "--samples", "64", "--out", dir / "dfg.exr", "--quiet"});
   ASSERT_EQ(r.exitCode, 0) << r.err;
   ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
   const cv::Mat file = cv::imread(dir / "dfg.exr", cv::IMREAD_UNCHANGED);  // BGR as stored
@@ -351,35 +369,70 @@ TEST(GeomrIbl, DfgFileHoldsTheTableInRgbOrder) {
 
 TEST(GeomrIbl, PrefilterWritesEveryMipAsFaces) {
   TempDir dir;
-  const test::CliResult r = test::runCli({"ibl", "prefilter", test::dataPath("panoramas/st_fagans_interior_512.hdr"),
-                                          "--out", dir / "probe", "--size", "32", "--levels", "3",
-                                          "--irradiance-size", "8", "--quiet"});
+  const test::CliResult r = test::runCli(
+      {"ibl", "prefilter", test::dataPath("panoramas/st_fagans_interior_512.hdr"), "--out",
+       dir / "probe", "--size", "32", "--levels", "3", "--irradiance-size", "8", "--quiet"});
   ASSERT_EQ(r.exitCode, 0) << r.err;
   for (const char* face : {"px", "nx", "py", "ny", "pz", "nz"}) {
     for (int mip = 0; mip < 3; ++mip) {
-      const fs::path p = dir.path() / "probe" / ("specular_m" + std::to_string(mip) + "_" + face + ".exr");
+      const fs::path p =
+          dir.path() / "probe" / ("specular_m" + std::to_string(mip) + "_" + face + ".exr");
       ASSERT_TRUE(fs::exists(p)) << p;
     }
     EXPECT_TRUE(fs::exists(dir.path() / "probe" / (std::string("irradiance_") + face + ".exr")));
   }
-  const cv::Mat m2 = cv::imread((dir.path() / "probe" / "specular_m2_pz.exr").string(), cv::IMREAD_UNCHANGED);
+  const cv::Mat m2 =
+      cv::imread((dir.path() / "probe" / "specular_m2_pz.exr").string(), cv::IMREAD_UNCHANGED);
   EXPECT_EQ(m2.size(), cv::Size(8, 8));
   EXPECT_TRUE(fs::exists(dir.path() / "probe" / "probe.json"));
-  EXPECT_NE(test::runCli({"ibl", "prefilter", dir / "missing.hdr", "--out", dir / "x"}).exitCode, 0);
+  EXPECT_NE(test::runCli({"ibl", "prefilter", dir / "missing.hdr", "--out", dir / "x"}).exitCode,
+            0);
 }
 
 TEST(GeomrEnv, SnapshotsAndErrors) {
   TempDir dir;
   test::copySevenScenes(dir / "seq", 4);
-  const test::CliResult r = test::runCli({"env", dir / "seq", "--method", "stitch+lut", "--size", "16",
-                                          "--every", "2", "--out", dir / "out", "--lut-cache", dir / "cache", "--quiet"});
+  const test::CliResult r =
+      test::runCli({"env", dir / "seq", "--method", "stitch+lut", "--size", "16", "--every", "2",
+                    "--out", dir / "out", "--lut-cache", dir / "cache", "--quiet"});
   ASSERT_EQ(r.exitCode, 0) << r.err;
   EXPECT_TRUE(fs::exists(dir.path() / "out" / "snapshots" / "panorama_000001.png"));
   EXPECT_TRUE(fs::exists(dir.path() / "out" / "snapshots" / "coverage_000003.png"));
   EXPECT_EQ(cv::imread(dir / "out/coverage.png", cv::IMREAD_UNCHANGED).size(), cv::Size(32, 16));
-  const test::CliResult bad = test::runCli({"env", dir / "seq", "--method", "nn", "--out", dir / "o2"});
+  const test::CliResult bad =
+      test::runCli({"env", dir / "seq", "--method", "nn", "--out", dir / "o2"});
   EXPECT_EQ(bad.exitCode, 1);
   EXPECT_NE(bad.err.find("stitch+lut"), std::string::npos) << bad.err;
+}
+
+}  // namespace
+}  // namespace geomr
+
+namespace geomr {
+namespace {
+
+TEST(GeomrEnvEval, ReportsEveryMethodAndPath) {
+  TempDir dir;
+  const test::CliResult r = test::runCli(
+      {"env-eval", test::dataPath("panoramas/st_fagans_interior_512.hdr"), "--out", dir / "eval",
+       "--size", "16", "--frames", "12", "--width", "64", "--height", "48", "--quiet"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  std::ifstream in(dir / "eval/report.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  ASSERT_EQ(j["results"].size(), 3u);
+  for (const auto& e : j["results"]) {
+    for (const char* m : {"stitch", "stitch+lut", "lut", "single"}) {
+      const auto& v = e["methods"][m];
+      EXPECT_GT(v["psnr"].get<double>(), 5.0) << e["path"] << " " << m;
+      EXPECT_LE(v["ssim"].get<double>(), 1.0);
+      EXPECT_GE(v["coverage"].get<double>(), 0.0);
+    }
+    EXPECT_TRUE(fs::exists(dir.path() / "eval" / e["picture"].get<std::string>()));
+  }
+  // The hand-held path never sees the ceiling: stitching covers less than the rotation path.
+  EXPECT_LT(j["mean"]["handheld"]["stitch"]["coverage"].get<double>(),
+            j["mean"]["rotation"]["stitch"]["coverage"].get<double>());
+  EXPECT_TRUE(fs::exists(dir.path() / "eval" / "index.html"));
 }
 
 }  // namespace

@@ -23,7 +23,8 @@ Cubemap cubeOf(int n, F f) {
   Cubemap c = Cubemap::create(n);
   for (int face = 0; face < 6; ++face)
     for (int y = 0; y < n; ++y)
-      for (int x = 0; x < n; ++x) c.faces[face].at<cv::Vec3f>(y, x) = f(cubeTexelDirection(face, x, y, n));
+      for (int x = 0; x < n; ++x)
+        c.faces[face].at<cv::Vec3f>(y, x) = f(cubeTexelDirection(face, x, y, n));
   return c;
 }
 
@@ -66,7 +67,8 @@ TEST(Equirect, DirectionFollowsSpecSection1) {
   // Centre column looks along +Z; top row up (-Y); u = W/4 - 0.5 is phi = -pi/2, i.e. -X.
   EXPECT_LT(cv::norm(equirectDirection(w / 2 - 0.5, h / 2 - 0.5, w, h) - cv::Vec3f(0, 0, 1)), 1e-6);
   EXPECT_LT(cv::norm(equirectDirection(w / 2 - 0.5, -0.5, w, h) - cv::Vec3f(0, -1, 0)), 1e-6);
-  EXPECT_LT(cv::norm(equirectDirection(w / 4 - 0.5, h / 2 - 0.5, w, h) - cv::Vec3f(-1, 0, 0)), 1e-6);
+  EXPECT_LT(cv::norm(equirectDirection(w / 4 - 0.5, h / 2 - 0.5, w, h) - cv::Vec3f(-1, 0, 0)),
+            1e-6);
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> ur(0, w - 1), vr(0, h - 1);
   for (int i = 0; i < 100; ++i) {
@@ -129,7 +131,8 @@ TEST(Orientation, MarkerLandsAtItsPixelAndOnTheMirrorSphere) {
   const cv::Vec3f m = equirectDirection(mu, mv, w, h);
   for (int v = 0; v < h; ++v)
     for (int u = 0; u < w; ++u)
-      if (equirectDirection(u, v, w, h).dot(m) > std::cos(0.06)) pano.at<cv::Vec3f>(v, u) = {50, 0, 0};
+      if (equirectDirection(u, v, w, h).dot(m) > std::cos(0.06))
+        pano.at<cv::Vec3f>(v, u) = {50, 0, 0};
   ASSERT_LT(m[0], 0);
   ASSERT_LT(m[1], 0);
   const Cubemap cube = equirectToCubemap(pano, 64, 2);
@@ -178,7 +181,8 @@ cv::Vec3d dfgQuadrature(double NoV, double r) {
   for (int i = 0; i < np; ++i) {
     const double psi = (i + 0.5) / np * kPi / 2;
     const double th = std::atan(a * std::tan(psi));
-    const double dth = a / (std::cos(psi) * std::cos(psi)) / (1 + a2 * std::tan(psi) * std::tan(psi));
+    const double dth =
+        a / (std::cos(psi) * std::cos(psi)) / (1 + a2 * std::tan(psi) * std::tan(psi));
     const double st = std::sin(th), ct = std::cos(th);
     const double den = st * st + ct * ct * a2;
     const double D = a2 / (kPi * den * den);
@@ -188,7 +192,8 @@ cv::Vec3d dfgQuadrature(double NoV, double r) {
       const double VoH = sv * hx + NoV * hz;
       const double NoL = 2 * VoH * hz - NoV;
       if (VoH <= 0 || NoL <= 0) continue;
-      const double w = D * visibilityReference(NoV, NoL, a) * NoL * 4 * VoH * st * dth * (kPi / 2 / np) * (2 * kPi / nf);
+      const double w = D * visibilityReference(NoV, NoL, a) * NoL * 4 * VoH * st * dth *
+                       (kPi / 2 / np) * (2 * kPi / nf);
       const double fc = std::pow(1 - VoH, 5);
       A += (1 - fc) * w;
       B += fc * w;
@@ -199,12 +204,14 @@ cv::Vec3d dfgQuadrature(double NoV, double r) {
     const double th = (i + 0.5) / nt * kPi / 2;
     for (int j = 0; j < nf; ++j) {
       const double ph = (j + 0.5) / nf * 2 * kPi;
-      const double lx = std::sin(th) * std::cos(ph), ly = std::sin(th) * std::sin(ph), lz = std::cos(th);
+      const double lx = std::sin(th) * std::cos(ph), ly = std::sin(th) * std::sin(ph),
+                   lz = std::cos(th);
       double hx = lx + sv, hy = ly, hz = lz + NoV;
       const double hl = std::sqrt(hx * hx + hy * hy + hz * hz);
       const double LoH = (lx * hx + ly * hy + lz * hz) / hl;
       const double f90 = 0.5 + 2 * r * LoH * LoH;
-      const double fd = (1 + (f90 - 1) * std::pow(1 - lz, 5)) * (1 + (f90 - 1) * std::pow(1 - NoV, 5));
+      const double fd =
+          (1 + (f90 - 1) * std::pow(1 - lz, 5)) * (1 + (f90 - 1) * std::pow(1 - NoV, 5));
       Dd += fd / kPi * lz * std::sin(th) * (kPi / 2 / nt) * (2 * kPi / nf);
     }
   }
@@ -221,7 +228,8 @@ TEST(Dfg, MatchesNumericalIntegration) {
       const cv::Vec3d q = dfgQuadrature((i + 0.5) / n, (j + 0.5) / n);
       const cv::Vec3f t = dfg.at<cv::Vec3f>(j, i);
       for (int c = 0; c < 3; ++c) {
-        EXPECT_NEAR(t[c], q[c], 0.005) << "n.v texel " << i << ", roughness texel " << j << ", channel " << c;
+        EXPECT_NEAR(t[c], q[c], 0.005)
+            << "n.v texel " << i << ", roughness texel " << j << ", channel " << c;
         worst = std::max(worst, std::abs(t[c] - q[c]));
       }
     }
@@ -278,15 +286,19 @@ TEST(WhiteFurnace, ConstantRadianceGivesAlbedo) {
 
 TEST(Specular, MipZeroIsTheInputAndLowRoughnessConverges) {
   const int n = 64;
-  auto field = [](const cv::Vec3f& d) { return cv::Vec3f(1 + 0.5f * d[0], 1 + 0.25f * d[1] * d[1], 2 - d[2]); };
+  auto field = [](const cv::Vec3f& d) {
+    return cv::Vec3f(1 + 0.5f * d[0], 1 + 0.25f * d[1] * d[1], 2 - d[2]);
+  };
   const Cubemap env = cubeOf(n, field);
   SpecularOptions o;
   o.size = n;
   o.levels = 5;
   const std::vector<Cubemap> levels = prefilterSpecular(env, o);
-  for (int f = 0; f < 6; ++f) EXPECT_EQ(cv::norm(levels[0].faces[f], env.faces[f], cv::NORM_INF), 0.0);
+  for (int f = 0; f < 6; ++f)
+    EXPECT_EQ(cv::norm(levels[0].faces[f], env.faces[f], cv::NORM_INF), 0.0);
   const Cubemap nearMirror = prefilterSpecularLevel(buildMipChain(env), 0.05f, n, 32);
-  for (int f = 0; f < 6; ++f) EXPECT_LT(cv::norm(nearMirror.faces[f], env.faces[f], cv::NORM_INF), 5e-3);
+  for (int f = 0; f < 6; ++f)
+    EXPECT_LT(cv::norm(nearMirror.faces[f], env.faces[f], cv::NORM_INF), 5e-3);
 }
 
 TEST(Specular, LobeMatchesBruteForceConvolution) {
@@ -307,7 +319,8 @@ TEST(Specular, LobeMatchesBruteForceConvolution) {
       const double th = (i + 0.5) / nt * kPi / 2;
       for (int j = 0; j < nf; ++j) {
         const double ph = (j + 0.5) / nf * 2 * kPi;
-        const cv::Vec3f l(float(std::sin(th) * std::cos(ph)), float(std::sin(th) * std::sin(ph)), float(std::cos(th)));
+        const cv::Vec3f l(float(std::sin(th) * std::cos(ph)), float(std::sin(th) * std::sin(ph)),
+                          float(std::cos(th)));
         const cv::Vec3f h = cv::normalize(l + axis);
         const double w = distributionGgx(h[2], a) / 4.0 * l[2] * std::sin(th);
         num += w * field(l)[0];
@@ -316,7 +329,8 @@ TEST(Specular, LobeMatchesBruteForceConvolution) {
     }
     const double expected = num / den;
     // Many samples and no filtering bias: the estimator converges to the definition.
-    const double converged = sampleCubemap(prefilterSpecularLevel(mips, r, 16, 2048, 0.0f), axis)[0];
+    const double converged =
+        sampleCubemap(prefilterSpecularLevel(mips, r, 16, 2048, 0.0f), axis)[0];
     EXPECT_NEAR(converged / expected, 1.0, 0.03) << "roughness " << r;
     // The default (32 samples, filtered importance sampling with bias 1) blurs a lobe this sharp
     // further: less peak, never more.
@@ -329,10 +343,12 @@ TEST(Specular, LobeMatchesBruteForceConvolution) {
 
 TEST(SphericalHarmonics, LinearRadianceGivesExactIrradiance) {
   // L(d) = 1 + d.x: E(n) / pi = 1 + (2/3) n.x exactly (bands 0 and 1 only).
-  const Cubemap env = cubeOf(48, [](const cv::Vec3f& d) { return cv::Vec3f(1 + d[0], 1, 1 - 0.5f * d[1]); });
+  const Cubemap env =
+      cubeOf(48, [](const cv::Vec3f& d) { return cv::Vec3f(1 + d[0], 1, 1 - 0.5f * d[1]); });
   const SphericalHarmonics sh = projectSphericalHarmonics(env);
   EXPECT_NEAR(sh.coefficients[0][1], 4 * kPi * 0.282095, 1e-3);
-  for (const cv::Vec3f& nrm : {unit(1, 0, 0), unit(-1, 0, 0), unit(0.3f, 0.5f, -0.2f), unit(0, 1, 0)}) {
+  for (const cv::Vec3f& nrm :
+       {unit(1, 0, 0), unit(-1, 0, 0), unit(0.3f, 0.5f, -0.2f), unit(0, 1, 0)}) {
     const cv::Vec3f e = sh.irradiance(nrm);
     EXPECT_NEAR(e[0], 1 + 2.0 / 3.0 * nrm[0], 1e-3);
     EXPECT_NEAR(e[1], 1, 1e-3);
@@ -349,7 +365,9 @@ TEST(Parallax, BoxProxyHitsTheWall) {
   EXPECT_LT(cv::norm(parallaxCorrect({0.5f, 0.5f, 0}, unit(1, 1, 0), box) - unit(1, 1, -1)), 1e-6);
   // A point at the probe reflects unchanged.
   box.probePosition = {0.2f, -0.3f, 0.4f};
-  EXPECT_LT(cv::norm(parallaxCorrect(box.probePosition, unit(-0.3f, 0.8f, 0.1f), box) - unit(-0.3f, 0.8f, 0.1f)), 1e-5);
+  EXPECT_LT(cv::norm(parallaxCorrect(box.probePosition, unit(-0.3f, 0.8f, 0.1f), box) -
+                     unit(-0.3f, 0.8f, 0.1f)),
+            1e-5);
 }
 
 }  // namespace

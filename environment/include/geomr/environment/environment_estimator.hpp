@@ -30,11 +30,11 @@ const char* toString(EnvironmentMethod method);
 
 struct EnvironmentOptions {
   EnvironmentMethod method = EnvironmentMethod::StitchLut;
-  int faceSize = 256;        ///< output face size; also the single-image / LUT face size
-  ToneCurve camera;          ///< inverse tone mapping of the camera images
-  StitchingOptions stitching;  ///< its faceSize is replaced by faceSize
+  int faceSize = 256;           ///< output face size; also the single-image / LUT face size
+  ToneCurve camera;             ///< inverse tone mapping of the camera images
+  StitchingOptions stitching;   ///< its faceSize is replaced by faceSize
   double centreFraction = 0.0;  ///< SingleImageOptions::centreFraction
-  std::string lutCacheDir;   ///< where LUT files are kept (empty: not cached)
+  std::string lutCacheDir;      ///< where LUT files are kept (empty: not cached)
   /// Throws PreconditionError for invalid settings.
   void validate() const;
 };

@@ -52,8 +52,8 @@ class LookupTexture {
   cv::Size mImageSize;
   double mCentreFraction = 0.0;
   struct Tap {
-    int offset;      // float index of the top-left pixel
-    float wx, wy;    // bilinear weights of the right / lower neighbours
+    int offset;    // float index of the top-left pixel
+    float wx, wy;  // bilinear weights of the right / lower neighbours
   };
   std::array<std::vector<Tap>, 6> mTaps;
 };

@@ -8,8 +8,8 @@
 // the image border become the front (back) halves of the four side faces, the image border meeting
 // the side faces' middle (90 degrees off axis). Every region reaches its face region by a
 // perspective warp (homography), so the cube map is complete: no texel is left without colour.
-// The centre fraction follows the thesis, f = 1 - (min(I_h, I_w) - min(O_h, O_w)) / 2 / min(I_h, I_w)
-// (I the image, O a face), clamped to [kMinCentreFraction, kMaxCentreFraction]: the formula
+// The centre fraction follows the thesis, f = 1 - (min(I_h, I_w) - min(O_h, O_w)) / 2 / min(I_h,
+// I_w) (I the image, O a face), clamped to [kMinCentreFraction, kMaxCentreFraction]: the formula
 // reaches 1 (no side regions) once the face is as large as the image's shorter side (512 px faces
 // from 640 x 480 Kinect images give 1.03).
 //
@@ -32,7 +32,8 @@ constexpr double kMaxCentreFraction = 0.85;
 struct SingleImageOptions {
   int faceSize = 512;           ///< face edge in texels, even
   double centreFraction = 0.0;  ///< f in (0.5, 1); 0: the thesis formula, clamped (see above)
-  /// Throws PreconditionError unless faceSize is even and > 0 and centreFraction is 0 or in (0.5, 1).
+  /// Throws PreconditionError unless faceSize is even and > 0 and centreFraction is 0 or in (0.5,
+  /// 1).
   void validate() const;
   /// The f used for images of `imageSize` pixels.
   double resolveCentreFraction(cv::Size imageSize) const;

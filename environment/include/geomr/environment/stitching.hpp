@@ -20,9 +20,9 @@
 namespace geomr {
 
 struct StitchingOptions {
-  int faceSize = 256;          ///< cube face edge, texels
-  float bias = 1.4f;           ///< B: larger adds more per frame, smaller gives smoother seams
-  double farPlane = 100.0;     ///< metres from the camera along its optical axis
+  int faceSize = 256;       ///< cube face edge, texels
+  float bias = 1.4f;        ///< B: larger adds more per frame, smaller gives smoother seams
+  double farPlane = 100.0;  ///< metres from the camera along its optical axis
   cv::Vec3d probePosition{0.0, 0.0, 0.0};  ///< world frame, metres
   /// Area-downsample the camera image first when its pixels are finer than the texels (what the
   /// GL version gets from mipmaps); stops aliasing.

@@ -28,7 +28,8 @@ struct Cubemap {
   std::array<cv::Mat, 6> faces;
 
   /// Six faces of `size` x `size` texels of `type`, every texel set to `value`.
-  static Cubemap create(int size, int type = CV_32FC3, const cv::Scalar& value = cv::Scalar::all(0));
+  static Cubemap create(int size, int type = CV_32FC3,
+                        const cv::Scalar& value = cv::Scalar::all(0));
   /// Face edge length in texels (0 when empty).
   int size() const { return faces[0].cols; }
   int type() const { return faces[0].type(); }
@@ -92,8 +93,8 @@ Cubemap rotateCubemap(const Cubemap& cube, const cv::Matx33f& sourceFromResult);
 namespace geomr {
 
 /// Reads an equirectangular panorama (Radiance .hdr or OpenEXR .exr; EXR reading is enabled
-/// in-process, SPEC section 1; 8-bit files are decoded from sRGB to linear) as CV_32FC3 linear RGB (channel 0 = R). Throws InputError naming
-/// the file when it is missing, unreadable or not 2H x H.
+/// in-process, SPEC section 1; 8-bit files are decoded from sRGB to linear) as CV_32FC3 linear RGB
+/// (channel 0 = R). Throws InputError naming the file when it is missing, unreadable or not 2H x H.
 cv::Mat readPanorama(const std::string& path);
 
 }  // namespace geomr

@@ -35,8 +35,8 @@ struct PrefilteredEnvironment {
 float distributionGgx(float NoH, float alpha);
 /// Height-correlated Smith visibility V = G / (4 n.l n.v) (Lagarde and de Rousiers 2014, eq. 99).
 float visibilitySmithGgxCorrelated(float NoV, float NoL, float alpha);
-/// Burley (Disney 2012) diffuse without the 1/pi: (1 + (F90 - 1)(1 - n.l)^5)(1 + (F90 - 1)(1 - n.v)^5)
-/// with F90 = 0.5 + 2 r (l.h)^2, r = perceptual roughness (Burley's "roughness" parameter).
+/// Burley (Disney 2012) diffuse without the 1/pi: (1 + (F90 - 1)(1 - n.l)^5)(1 + (F90 - 1)(1 -
+/// n.v)^5) with F90 = 0.5 + 2 r (l.h)^2, r = perceptual roughness (Burley's "roughness" parameter).
 float burleyDiffuseFactor(float NoV, float NoL, float LoH, float perceptualRoughness);
 /// Point i of the n-point Hammersley set in [0, 1)^2 (radical inverse base 2).
 cv::Vec2f hammersley(std::uint32_t i, std::uint32_t n);
@@ -48,7 +48,8 @@ cv::Vec3f sampleVisibleNormalGgx(const cv::Vec3f& v, const cv::Vec2f& u, float a
 /// GGX half vector in tangent space (z = normal) for uniform u in [0, 1)^2: pdf(h) = D(h) (n.h).
 cv::Vec3f importanceSampleGgx(const cv::Vec2f& u, float alpha);
 
-// --- DFG ------------------------------------------------------------------------------------------
+// --- DFG
+// ------------------------------------------------------------------------------------------
 
 /// The split-sum table (Karis 2013), `size` x `size` CV_32FC3. Texel (column i, row j) is for
 /// n.v = (i + 0.5) / size and perceptual roughness r = (j + 0.5) / size (alpha = r^2):
@@ -66,9 +67,9 @@ cv::Vec3f sampleDfg(const cv::Mat& dfg, float NoV, float perceptualRoughness);
 // --- Specular probe -----------------------------------------------------------------------------
 
 struct SpecularOptions {
-  int size = 256;     ///< mip 0 face size, texels
-  int levels = 7;     ///< mips (256 .. 4 px); level i is for perceptual roughness i / (levels - 1)
-  int samples = 32;   ///< GGX samples per texel (thesis default)
+  int size = 256;    ///< mip 0 face size, texels
+  int levels = 7;    ///< mips (256 .. 4 px); level i is for perceptual roughness i / (levels - 1)
+  int samples = 32;  ///< GGX samples per texel (thesis default)
   float lodBias = 1.0f;  ///< filtered importance sampling bias (Krivanek and Colbert 2008: +1)
   /// Throws PreconditionError unless size is a power of two >= 2^(levels - 1), levels >= 2,
   /// samples >= 1.
@@ -98,7 +99,8 @@ struct SphericalHarmonics {
   /// The real SH basis at unit direction d.
   static std::array<float, 9> basis(const cv::Vec3f& d);
   /// Irradiance over pi, E(n) / pi, at unit normal n: sum A_l L_lm Y_lm(n) / pi with
-  /// A_0 = pi, A_1 = 2 pi / 3, A_2 = pi / 4. Negative results (ringing of strong lights) clamp to 0.
+  /// A_0 = pi, A_1 = 2 pi / 3, A_2 = pi / 4. Negative results (ringing of strong lights) clamp to
+  /// 0.
   cv::Vec3f irradiance(const cv::Vec3f& n) const;
 };
 
@@ -107,7 +109,8 @@ SphericalHarmonics projectSphericalHarmonics(const Cubemap& radiance);
 /// The diffuse probe: SphericalHarmonics::irradiance at every texel direction of `size` px faces.
 Cubemap irradianceCubemap(const SphericalHarmonics& sh, int size = 128);
 
-// --- Whole probe -----------------------------------------------------------------------------------
+// --- Whole probe
+// -----------------------------------------------------------------------------------
 
 struct PrefilterOptions {
   SpecularOptions specular;
@@ -130,7 +133,8 @@ cv::Vec3f sampleSpecular(const PrefilteredEnvironment& probe, const cv::Vec3f& r
                          float perceptualRoughness);
 
 // --- Parallax correction (Lagarde and Zanuttini 2012, "Local image-based lighting with
-// parallax-corrected cubemaps") ---------------------------------------------------------------------
+// parallax-corrected cubemaps")
+// ---------------------------------------------------------------------
 
 /// An axis-aligned box proxy of the room around a probe, world frame, metres.
 struct BoxProxy {
