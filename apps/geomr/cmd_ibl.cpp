@@ -41,6 +41,8 @@ struct PrefilterArgs {
   int levels = 7;
   int samples = 32;
   int irradianceSize = 128;
+  std::string diffuse = "sh2";
+  int diffuseSamples = 32;
 };
 
 const char* kFaceNames[6] = {"px", "nx", "py", "ny", "pz", "nz"};
@@ -85,6 +87,9 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
   o.specular.samples = a.samples;
   o.irradianceSize = a.irradianceSize;
   o.dfgSize = 0;
+  if (a.diffuse != "sh2" && a.diffuse != "sampled") {
+    throw InputError("--diffuse '" + a.diffuse + "': expected sh2 or sampled");
+  }
   try {
     o.specular.validate();
   } catch (const PreconditionError& e) {
@@ -103,7 +108,10 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
   const double specularMs = msSince(t0);
   t0 = Clock::now();
   const SphericalHarmonics sh = projectSphericalHarmonics(env);
-  const Cubemap irradiance = irradianceCubemap(sh, o.irradianceSize);
+  const Cubemap irradiance =
+      a.diffuse == "sh2"
+          ? irradianceCubemap(sh, o.irradianceSize)
+          : irradianceImportanceSampled(buildMipChain(env), o.irradianceSize, a.diffuseSamples);
   const double diffuseMs = msSince(t0);
 
   const bool faces = a.format == "faces";
@@ -122,7 +130,7 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
          {"file", std::string(stem) + (faces ? "_{px,nx,py,ny,pz,nz}.exr" : ".exr")}});
   }
   writeCube(out, "irradiance", irradiance, faces);
-  j["irradiance"] = {{"size", irradiance.size()}, {"method", "sh2"}, {"stores", "E(n)/pi"}};
+  j["irradiance"] = {{"size", irradiance.size()}, {"method", a.diffuse}, {"stores", "E(n)/pi"}};
   nlohmann::json coeffs = nlohmann::json::array();
   for (const cv::Vec3f& c : sh.coefficients) coeffs.push_back({c[0], c[1], c[2]});
   j["sh_radiance_coefficients"] = coeffs;
@@ -142,7 +150,7 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
   writeTextAtomic((out / "probe.json").string(), j.dump(2) + "\n");
   if (!global.quiet) {
     std::cerr << "ibl prefilter: " << specular.size() << " specular mips (" << specularMs
-              << " ms), SH2 diffuse (" << diffuseMs << " ms)\n";
+              << " ms), " << a.diffuse << " diffuse (" << diffuseMs << " ms)\n";
   }
 }
 
@@ -165,7 +173,7 @@ void addIblCommand(CLI::App& app, const GlobalArgs& global) {
   auto pre = std::make_shared<PrefilterArgs>();
   CLI::App* p =
       ibl->add_subcommand("prefilter",
-                          "GGX specular mips and SH2 diffuse probe of an equirectangular panorama: "
+                          "GGX specular mips and the diffuse probe of an equirectangular panorama: "
                           "specular_mI*.exr, irradiance*.exr, probe.json, preview.png");
   p->add_option("PANORAMA", pre->panorama, "Equirectangular .hdr or .exr (linear)")->required();
   p->add_option("--out", pre->out, "Output folder")->required();
@@ -175,6 +183,9 @@ void addIblCommand(CLI::App& app, const GlobalArgs& global) {
                 "Specular mips, mip i = roughness i/(levels-1) (default 7)");
   p->add_option("--samples", pre->samples, "GGX samples per texel (default 32)");
   p->add_option("--irradiance-size", pre->irradianceSize, "Diffuse face size (default 128)");
+  p->add_option("--diffuse", pre->diffuse, "sh2 (default) or sampled (cosine importance sampling)");
+  p->add_option("--diffuse-samples", pre->diffuseSamples,
+                "Samples per texel for --diffuse sampled (32)");
   p->callback([pre, &global] { runPrefilter(*pre, global); });
 }
 

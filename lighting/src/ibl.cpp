@@ -314,13 +314,57 @@ Cubemap irradianceCubemap(const SphericalHarmonics& sh, int size) {
   return out;
 }
 
+Cubemap irradianceImportanceSampled(const std::vector<Cubemap>& mips, int size, int samples,
+                                    float lodBias) {
+  if (mips.empty() || size < 1 || samples < 1) {
+    throw PreconditionError("irradianceImportanceSampled: no mips, size or samples < 1");
+  }
+  struct Sample {
+    cv::Vec3f l;
+    float lod;
+  };
+  std::vector<Sample> set;
+  const float w0 = static_cast<float>(mips[0].size());
+  const float omegaP = 4.0f * kPi / (6.0f * w0 * w0);
+  for (int k = 0; k < samples; ++k) {
+    const cv::Vec2f u = hammersley(k, samples);
+    const float sinT = std::sqrt(u[0]), phi = 2.0f * kPi * u[1];
+    const cv::Vec3f l(sinT * std::cos(phi), sinT * std::sin(phi), std::sqrt(1.0f - u[0]));
+    const float pdf = std::max(l[2], 1e-4f) / kPi;  // cosine distribution
+    set.push_back({l, std::max(0.0f, 0.5f * std::log2(1.0f / (samples * pdf) / omegaP) + lodBias)});
+  }
+  Cubemap out = Cubemap::create(size);
+  cv::parallel_for_(cv::Range(0, 6 * size), [&](const cv::Range& r) {
+    for (int row = r.start; row < r.end; ++row) {
+      const int f = row / size, y = row % size;
+      cv::Vec3f* dst = out.faces[f].ptr<cv::Vec3f>(y);
+      for (int x = 0; x < size; ++x) {
+        const cv::Vec3f n = cubeTexelDirection(f, x, y, size);
+        cv::Vec3f t, b;
+        tangentFrame(n, t, b);
+        cv::Vec3f sum(0, 0, 0);
+        for (const Sample& s : set) {
+          sum += sampleMips(mips, t * s.l[0] + b * s.l[1] + n * s.l[2], s.lod);
+        }
+        dst[x] = sum / static_cast<float>(set.size());
+      }
+    }
+  });
+  return out;
+}
+
 void refilterEnvironment(PrefilteredEnvironment& probe, const Cubemap& environment,
                          const PrefilterOptions& o) {
   environment.validate("refilterEnvironment");
   if (environment.type() != CV_32FC3)
     throw PreconditionError("refilterEnvironment: expected CV_32FC3");
   probe.specular = prefilterSpecular(environment, o.specular);
-  probe.irradiance = irradianceCubemap(projectSphericalHarmonics(environment), o.irradianceSize);
+  if (o.diffuse == DiffuseMethod::ImportanceSampled) {
+    probe.irradiance =
+        irradianceImportanceSampled(buildMipChain(environment), o.irradianceSize, o.diffuseSamples);
+  } else {
+    probe.irradiance = irradianceCubemap(projectSphericalHarmonics(environment), o.irradianceSize);
+  }
 }
 
 PrefilteredEnvironment prefilterEnvironment(const Cubemap& environment, const PrefilterOptions& o) {

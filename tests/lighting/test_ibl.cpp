@@ -356,6 +356,25 @@ TEST(SphericalHarmonics, LinearRadianceGivesExactIrradiance) {
   }
 }
 
+TEST(Diffuse, ImportanceSampledAgreesWithSh2) {
+  // White furnace: exactly 1 (the estimator is a mean of radiance samples). Linear radiance
+  // L = 1 + d.x: E / pi = 1 + (2/3) n.x; 32 samples with filtered importance sampling within 3 %.
+  const Cubemap white = Cubemap::create(32, CV_32FC3, cv::Scalar::all(1.0));
+  const Cubemap wi = irradianceImportanceSampled(buildMipChain(white), 8, 32);
+  for (const cv::Mat& f : wi.faces)
+    EXPECT_LT(cv::norm(f, cv::Mat(f.size(), f.type(), cv::Scalar::all(1)), cv::NORM_INF), 1e-5);
+  const Cubemap env = cubeOf(64, [](const cv::Vec3f& d) { return cv::Vec3f(1 + d[0], 1, 1); });
+  const Cubemap is = irradianceImportanceSampled(buildMipChain(env), 16, 32);
+  const Cubemap sh = irradianceCubemap(projectSphericalHarmonics(env), 16);
+  for (int f = 0; f < 6; ++f)
+    for (int y = 0; y < 16; y += 3)
+      for (int x = 0; x < 16; x += 3) {
+        const cv::Vec3f n = cubeTexelDirection(f, x, y, 16);
+        EXPECT_NEAR(is.faces[f].at<cv::Vec3f>(y, x)[0], 1 + 2.0 / 3.0 * n[0], 0.03);
+        EXPECT_NEAR(sh.faces[f].at<cv::Vec3f>(y, x)[0], 1 + 2.0 / 3.0 * n[0], 1e-3);
+      }
+}
+
 TEST(Parallax, BoxProxyHitsTheWall) {
   BoxProxy box{{-2, -1, -3}, {2, 1, 3}, {0, 0, 0}};
   EXPECT_LT(cv::norm(parallaxCorrect({1, 0, 0}, {1, 0, 0}, box) - cv::Vec3f(1, 0, 0)), 1e-6);

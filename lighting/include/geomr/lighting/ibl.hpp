@@ -48,8 +48,7 @@ cv::Vec3f sampleVisibleNormalGgx(const cv::Vec3f& v, const cv::Vec2f& u, float a
 /// GGX half vector in tangent space (z = normal) for uniform u in [0, 1)^2: pdf(h) = D(h) (n.h).
 cv::Vec3f importanceSampleGgx(const cv::Vec2f& u, float alpha);
 
-// --- DFG
-// ------------------------------------------------------------------------------------------
+// --- DFG -----------------------------------------------------------------------------------------
 
 /// The split-sum table (Karis 2013), `size` x `size` CV_32FC3. Texel (column i, row j) is for
 /// n.v = (i + 0.5) / size and perceptual roughness r = (j + 0.5) / size (alpha = r^2):
@@ -90,7 +89,9 @@ Cubemap prefilterSpecularLevel(const std::vector<Cubemap>& sourceMips, float per
 /// sizes match).
 std::vector<Cubemap> prefilterSpecular(const Cubemap& environment, const SpecularOptions& o = {});
 
-// --- Diffuse probe: 2nd-order spherical harmonics (Ramamoorthi and Hanrahan 2001) ----------------
+// --- Diffuse probe
+// --------------------------------------------------------------------------------- 2nd-order
+// spherical harmonics (Ramamoorthi and Hanrahan 2001), or importance sampling.
 
 /// Nine real SH coefficients per colour channel (bands 0..2) of radiance, in the order
 /// Y00, Y1-1, Y10, Y11, Y2-2, Y2-1, Y20, Y21, Y22 over world (x, y, z).
@@ -109,11 +110,25 @@ SphericalHarmonics projectSphericalHarmonics(const Cubemap& radiance);
 /// The diffuse probe: SphericalHarmonics::irradiance at every texel direction of `size` px faces.
 Cubemap irradianceCubemap(const SphericalHarmonics& sh, int size = 128);
 
-// --- Whole probe
-// -----------------------------------------------------------------------------------
+/// The diffuse probe by importance sampling (the thesis choice): per texel normal n, `samples`
+/// cosine-distributed Hammersley directions fetched from `sourceMips` with filtered importance
+/// sampling (pdf = n.l / pi; bias 0 by default: the specular path's +1 flattens the cosine lobe of
+/// a linear field by about 4 %); the mean radiance estimates E(n) / pi. Noisier than SH2 at 32
+/// samples, but free of ringing around strong lights.
+Cubemap irradianceImportanceSampled(const std::vector<Cubemap>& sourceMips, int size = 128,
+                                    int samples = 32, float lodBias = 0.0f);
+
+// --- Whole probe ---------------------------------------------------------------------------------
+
+enum class DiffuseMethod {
+  SphericalHarmonics,  ///< SH2 projection (default): exact for low frequencies, noise-free
+  ImportanceSampled,   ///< irradianceImportanceSampled with diffuseSamples
+};
 
 struct PrefilterOptions {
   SpecularOptions specular;
+  DiffuseMethod diffuse = DiffuseMethod::SphericalHarmonics;
+  int diffuseSamples = 32;   ///< for DiffuseMethod::ImportanceSampled
   int irradianceSize = 128;  ///< diffuse probe face size, texels
   int dfgSize = 128;         ///< 0: leave PrefilteredEnvironment::dfg empty
   int dfgSamples = 1024;
