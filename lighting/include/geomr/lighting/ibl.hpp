@@ -89,9 +89,8 @@ Cubemap prefilterSpecularLevel(const std::vector<Cubemap>& sourceMips, float per
 /// sizes match).
 std::vector<Cubemap> prefilterSpecular(const Cubemap& environment, const SpecularOptions& o = {});
 
-// --- Diffuse probe
-// --------------------------------------------------------------------------------- 2nd-order
-// spherical harmonics (Ramamoorthi and Hanrahan 2001), or importance sampling.
+// --- Diffuse probe ------------------------------------------------------------------------------
+// 2nd-order spherical harmonics (Ramamoorthi and Hanrahan 2001), or importance sampling.
 
 /// Nine real SH coefficients per colour channel (bands 0..2) of radiance, in the order
 /// Y00, Y1-1, Y10, Y11, Y2-2, Y2-1, Y20, Y21, Y22 over world (x, y, z).
@@ -147,9 +146,8 @@ void refilterEnvironment(PrefilteredEnvironment& probe, const Cubemap& environme
 cv::Vec3f sampleSpecular(const PrefilteredEnvironment& probe, const cv::Vec3f& r,
                          float perceptualRoughness);
 
-// --- Parallax correction (Lagarde and Zanuttini 2012, "Local image-based lighting with
-// parallax-corrected cubemaps")
-// ---------------------------------------------------------------------
+// --- Parallax correction ------------------------------------------------------------------------
+// Lagarde and Zanuttini 2012, "Local image-based lighting with parallax-corrected cubemaps".
 
 /// An axis-aligned box proxy of the room around a probe, world frame, metres.
 struct BoxProxy {
