@@ -115,8 +115,9 @@ namespace {
 
 /// Bilinear on one face with texel coordinates clamped into it (used for neighbours across an
 /// edge, whose extrapolated centres land inside the adjacent face).
-void sampleFaceClamped(const Cubemap& cube, int face, float fx, float fy, int channels,
-                       float* out) {
+template <int C>
+void sampleFaceClamped(const Cubemap& cube, int face, float fx, float fy, float* out) {
+  constexpr int channels = C;
   const int n = cube.size();
   fx = std::clamp(fx, 0.0f, n - 1.0f);
   fy = std::clamp(fy, 0.0f, n - 1.0f);
@@ -133,11 +134,11 @@ void sampleFaceClamped(const Cubemap& cube, int face, float fx, float fy, int ch
   }
 }
 
-}  // namespace
-
-void sampleCubemap(const Cubemap& cube, const cv::Vec3f& d, float* out) {
+/// Channel count as a template parameter: the loops unroll (the prefilter's inner loop).
+template <int C>
+void sampleCubemapT(const Cubemap& cube, const cv::Vec3f& d, float* out) {
   const int n = cube.size();
-  const int channels = cube.faces[0].channels();
+  constexpr int channels = C;
   int face;
   float s, t;
   cubeFaceCoords(d, face, s, t);
@@ -145,7 +146,7 @@ void sampleCubemap(const Cubemap& cube, const cv::Vec3f& d, float* out) {
   const int x0 = static_cast<int>(std::floor(fx)), y0 = static_cast<int>(std::floor(fy));
   const float wx = fx - x0, wy = fy - y0;
   if (x0 >= 0 && y0 >= 0 && x0 + 1 < n && y0 + 1 < n) {
-    sampleFaceClamped(cube, face, fx, fy, channels, out);
+    sampleFaceClamped<C>(cube, face, fx, fy, out);
     return;
   }
   // A neighbour outside the face: follow its extrapolated texel centre onto the face it points
@@ -161,7 +162,7 @@ void sampleCubemap(const Cubemap& cube, const cv::Vec3f& d, float* out) {
       int f2;
       float s2, t2;
       cubeFaceCoords(cubeFaceDirection(face, (xi + 0.5f) / n, (yi + 0.5f) / n), f2, s2, t2);
-      sampleFaceClamped(cube, f2, s2 * n - 0.5f, t2 * n - 0.5f, channels, v[k]);
+      sampleFaceClamped<C>(cube, f2, s2 * n - 0.5f, t2 * n - 0.5f, v[k]);
     }
   }
   for (int c = 0; c < channels; ++c) {
@@ -169,9 +170,24 @@ void sampleCubemap(const Cubemap& cube, const cv::Vec3f& d, float* out) {
   }
 }
 
+}  // namespace
+
+void sampleCubemap(const Cubemap& cube, const cv::Vec3f& d, float* out) {
+  switch (cube.faces[0].channels()) {
+    case 1:
+      return sampleCubemapT<1>(cube, d, out);
+    case 2:
+      return sampleCubemapT<2>(cube, d, out);
+    case 3:
+      return sampleCubemapT<3>(cube, d, out);
+    default:
+      return sampleCubemapT<4>(cube, d, out);
+  }
+}
+
 cv::Vec3f sampleCubemap(const Cubemap& cube, const cv::Vec3f& d) {
   cv::Vec3f v;
-  sampleCubemap(cube, d, v.val);
+  sampleCubemapT<3>(cube, d, v.val);
   return v;
 }
 
