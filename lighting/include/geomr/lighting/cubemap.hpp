@@ -11,6 +11,7 @@
 //   -Y: ( sc, -1, -tc)   +Z: ( sc, -tc,  1)   -Z: (-sc, -tc, -1)
 // expressed in the world frame unchanged: a shader samples the cube map with the world-frame
 // direction, with no flip. (So row 0 of the +Z face looks down, +Y, as OpenGL's table implies.)
+// Upload each face's rows as stored (row 0 first, t near 0) to GL_TEXTURE_CUBE_MAP_POSITIVE_X + f.
 
 #include <array>
 #include <string>
