@@ -6,9 +6,12 @@ add_executable(geomr
   geomr/cmd_condition.cpp
   geomr/cmd_demo.cpp
   geomr/cmd_synth.cpp
-  geomr/cmd_normals_eval.cpp)
-target_link_libraries(geomr PRIVATE geomr::normals geomr::reconstruction CLI11::CLI11 nlohmann_json::nlohmann_json
-                                    opencv_imgproc)
+  geomr/cmd_normals_eval.cpp
+  geomr/cmd_ibl.cpp
+  geomr/cmd_env.cpp)
+target_link_libraries(geomr PRIVATE geomr::environment geomr::lighting geomr::normals
+                                    geomr::reconstruction CLI11::CLI11
+                                    nlohmann_json::nlohmann_json opencv_imgproc)
 target_compile_definitions(geomr PRIVATE GEOMR_DATA_DIR="${GEOMR_DATA_DIR}"
                                          GEOMR_VERSION="${PROJECT_VERSION}")
 target_include_directories(geomr PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/common)

@@ -36,3 +36,11 @@ target_link_libraries(test_normals PRIVATE geomr::normals)
 geomr_test(test_cli apps/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_cli geomr)
+
+geomr_test(test_ibl lighting/test_ibl.cpp)
+target_link_libraries(test_ibl PRIVATE geomr::lighting)
+
+geomr_test(test_environment environment/test_environment_estimation.cpp)
+target_link_libraries(test_environment PRIVATE geomr::environment opencv_imgcodecs opencv_imgproc
+                                               nlohmann_json::nlohmann_json)
+add_dependencies(test_environment geomr)

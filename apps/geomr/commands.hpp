@@ -15,5 +15,7 @@ void addDemoCommand(CLI::App& app, const GlobalArgs& global);
 void addConditionCommand(CLI::App& app, const GlobalArgs& global);
 void addSynthCommand(CLI::App& app, const GlobalArgs& global);
 void addNormalsEvalCommand(CLI::App& app, const GlobalArgs& global);
+void addIblCommand(CLI::App& app, const GlobalArgs& global);
+void addEnvCommand(CLI::App& app, const GlobalArgs& global);  // env and env-eval
 
 }  // namespace geomr::cli
