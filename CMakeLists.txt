@@ -16,12 +16,15 @@ option(GEOMR_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(GeomrDependencies)
 include(GeomrTarget)
+include(GeomrEmbed)
 
 # Repository data used by `geomr demo` and the tests (overridable at run time).
 set(GEOMR_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data" CACHE PATH "Bundled data folder")
 
 add_subdirectory(reconstruction)
 add_subdirectory(normals)
+add_subdirectory(gbuffer)
+add_subdirectory(lighting)
 add_subdirectory(apps)
 
 if(GEOMR_BUILD_TESTS)

@@ -33,6 +33,15 @@ geomr_require(glm_FOUND "GLM" "libglm-dev")
 find_package(OpenGL QUIET COMPONENTS OpenGL EGL)
 geomr_require(OpenGL_EGL_FOUND "EGL and OpenGL" "libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri")
 
+find_package(yaml-cpp QUIET)
+geomr_require(yaml-cpp_FOUND "yaml-cpp (scene files)" "libyaml-cpp-dev")
+
+find_package(TinyGLTF QUIET)
+geomr_require(TinyGLTF_FOUND "tinygltf (glTF 2.0 meshes)" "libtinygltf-dev")
+
+find_package(tinyobjloader QUIET)
+geomr_require(tinyobjloader_FOUND "tinyobjloader (OBJ meshes)" "libtinyobjloader-dev")
+
 find_package(PkgConfig QUIET)
 geomr_require(PKG_CONFIG_FOUND "pkg-config" "pkg-config")
 pkg_check_modules(OPENNI2 QUIET IMPORTED_TARGET libopenni2)

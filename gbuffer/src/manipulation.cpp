@@ -1,0 +1,122 @@
+// Heightfields on real planes replace depth and normals in their footprint (SPEC section 6).
+
+#include "geomr/gbuffer/manipulation.hpp"
+
+#include <cmath>
+
+#include "geomr/reconstruction/error.hpp"
+
+namespace geomr {
+
+namespace {
+constexpr float kPi = 3.14159265358979f;
+
+/// Orthonormal in-plane basis (u, w) of the plane with normal `up`.
+void planeBasis(const Eigen::Vector3f& up, Eigen::Vector3f& u, Eigen::Vector3f& w) {
+  const Eigen::Vector3f a =
+      std::abs(up.x()) < 0.9f ? Eigen::Vector3f::UnitX() : Eigen::Vector3f::UnitZ();
+  u = up.cross(a).normalized();
+  w = up.cross(u);
+}
+}  // namespace
+
+float Heightfield::heightAt(float rho, float angle) const {
+  if (!(rho < radius)) return 0.0f;
+  const float cap = 0.5f * height * (1.0f + std::cos(kPi * rho / radius));
+  switch (shape) {
+    case HeightfieldShape::Bump: return cap;
+    case HeightfieldShape::Dent: return -cap;
+    case HeightfieldShape::Rock: {
+      // Lumps that vanish at the centre and the rim, so the surface stays C1 there.
+      const float s = std::sin(kPi * rho / radius);
+      return cap * (1.0f + 0.35f * s * std::sin(3.0f * angle + 0.7f) +
+                    0.2f * s * std::sin(5.0f * angle + 2.1f));
+    }
+  }
+  return cap;
+}
+
+Eigen::Vector3f Heightfield::normalAt(const Eigen::Vector3f& d) const {
+  Eigen::Vector3f u, w;
+  planeBasis(up, u, w);
+  const float x = d.dot(u), y = d.dot(w);
+  auto h = [&](float px, float py) {
+    return heightAt(std::sqrt(px * px + py * py), std::atan2(py, px));
+  };
+  const float e = 1e-4f * radius;
+  const float gx = (h(x + e, y) - h(x - e, y)) / (2.0f * e);
+  const float gy = (h(x, y + e) - h(x, y - e)) / (2.0f * e);
+  return (up - gx * u - gy * w).normalized();
+}
+
+int applyHeightfield(const Heightfield& field, const CameraIntrinsics& k, cv::Mat& depth,
+                     cv::Mat& normals, cv::Mat* mask, float occluderMargin) {
+  if (depth.type() != CV_32FC1 || normals.type() != CV_32FC3 || depth.size() != normals.size() ||
+      depth.cols != k.width || depth.rows != k.height) {
+    throw PreconditionError("applyHeightfield: depth CV_32FC1 and normals CV_32FC3 of the "
+                            "intrinsics' size expected");
+  }
+  if (!(field.radius > 0.0f) || !std::isfinite(field.height) || !field.centre.allFinite() ||
+      std::abs(field.up.norm() - 1.0f) > 1e-3f) {
+    throw PreconditionError("applyHeightfield: radius > 0, finite height and a unit normal");
+  }
+  if (mask) *mask = cv::Mat::zeros(depth.size(), CV_8UC1);
+  Eigen::Vector3f u, w;
+  planeBasis(field.up, u, w);
+  const float maxH = std::abs(field.height) * 1.6f + 1e-4f;  // Rock lumps reach 1.55 H
+  const float cUp = field.centre.dot(field.up);
+  int replaced = 0;
+  for (int v = 0; v < depth.rows; ++v) {
+    for (int x = 0; x < depth.cols; ++x) {
+      const Eigen::Vector3f r(static_cast<float>((x - k.cx) / k.fx),
+                              static_cast<float>((v - k.cy) / k.fy), 1.0f);
+      const float a = r.dot(field.up);
+      if (!(a < -1e-6f)) continue;  // the ray does not descend onto the plane's front side
+      // Height of the ray point above the plane: s(t) = t a - c.up, decreasing in t.
+      // s(t) = +maxH at t1 and -maxH at t0 (a < 0, so t1 < t0): the surface lies in between.
+      const float t0 = (cUp - maxH) / a;
+      const float t1 = (cUp + maxH) / a;
+      const float tNear = std::max(1e-3f, std::min(t0, t1)), tFar = std::max(t0, t1);
+      if (tFar <= tNear) continue;
+      auto g = [&](float t, Eigen::Vector3f& d) {
+        const Eigen::Vector3f p = t * r - field.centre;
+        const float s = p.dot(field.up);
+        d = p - s * field.up;
+        return s - field.heightAt(d.norm(), std::atan2(d.dot(w), d.dot(u)));
+      };
+      // March to the first crossing (the visible surface), then bisect.
+      constexpr int kSteps = 48;
+      Eigen::Vector3f d;
+      float prevT = tNear, prevG = g(tNear, d);
+      float hitT = -1.0f;
+      for (int i = 1; i <= kSteps && hitT < 0.0f; ++i) {
+        const float t = tNear + (tFar - tNear) * i / kSteps;
+        const float gt = g(t, d);
+        if (prevG > 0.0f && gt <= 0.0f) {
+          float lo = prevT, hi = t;
+          for (int b = 0; b < 40; ++b) {
+            const float mid = 0.5f * (lo + hi);
+            (g(mid, d) > 0.0f ? lo : hi) = mid;
+          }
+          hitT = 0.5f * (lo + hi);
+        }
+        prevT = t;
+        prevG = gt;
+      }
+      if (hitT < 0.0f) continue;
+      g(hitT, d);
+      if (!(d.norm() < field.radius)) continue;  // the plane itself: unchanged
+      const float z = hitT;  // r.z = 1
+      float& real = depth.at<float>(v, x);
+      if (real > 0.0f && real < z - occluderMargin) continue;  // real geometry in front
+      real = z;
+      const Eigen::Vector3f n = field.normalAt(d);
+      normals.at<cv::Vec3f>(v, x) = cv::Vec3f(n.x(), n.y(), n.z());
+      if (mask) mask->at<std::uint8_t>(v, x) = 255;
+      ++replaced;
+    }
+  }
+  return replaced;
+}
+
+}  // namespace geomr
