@@ -35,3 +35,9 @@ target_link_libraries(test_normals PRIVATE geomr::normals)
 geomr_test(test_cli apps/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_cli geomr)
+
+geomr_test(test_gbuffer gbuffer/test_gbuffer.cpp)
+target_link_libraries(test_gbuffer PRIVATE geomr::gbuffer)
+
+geomr_test(test_lighting lighting/test_lighting.cpp)
+target_link_libraries(test_lighting PRIVATE geomr::lighting opencv_imgcodecs)

@@ -1,0 +1,18 @@
+#pragma once
+// Tone mapping of the HDR accumulation buffer and its inverse for the camera image (SPEC 7).
+// CPU mirror of lighting/shaders/tonemap.glsl.
+
+namespace geomr {
+
+/// T(x) = x for x <= knee, else knee + (1 - knee)(1 - exp(-(x - knee) / (1 - knee))): linear
+/// through the mid-tones (camera colours keep their values), a C1 shoulder above the knee, and
+/// invertible on [0, 1) so that the camera image survives the HDR round trip unchanged.
+float toneMap(float x, float knee);
+/// Inverse of toneMap for display-linear y in [0, 1]; y is clamped to 1 - 0.5 / 255 so white
+/// maps to a finite radiance.
+float inverseToneMap(float y, float knee);
+/// sRGB transfer functions (IEC 61966-2-1).
+float srgbToLinear(float c);
+float linearToSrgb(float c);
+
+}  // namespace geomr

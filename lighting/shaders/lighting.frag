@@ -1,0 +1,207 @@
+#version 450 core
+// Deferred lighting of the differential G-Buffer into the HDR accumulation buffer (SPEC 7).
+#include "common.glsl"
+#include "real_surface.glsl"
+#include "brdf.glsl"
+#include "tonemap.glsl"
+
+uniform sampler2D uGb1, uGb2, uGb3, uGbDepth, uGbCoverage;
+uniform sampler2D uRealNormalOriginal;  // normals before manipulation (differential reference)
+uniform sampler2DArrayShadow uShadowMaps;
+uniform float uShadowMapTexel;  // 1 / shadow map size
+
+#define MAX_LIGHTS 8
+uniform int uLightCount;
+uniform int uLightType[MAX_LIGHTS];  // 0 directional, 1 point, 2 spot
+uniform vec3 uLightColor[MAX_LIGHTS];  // colour x intensity (illuminance, or intensity / m^2)
+uniform vec3 uLightDirection[MAX_LIGHTS];  // direction of travel, camera frame
+uniform vec3 uLightPosition[MAX_LIGHTS];   // camera frame, metres
+uniform float uLightRange[MAX_LIGHTS];     // metres (point, spot)
+uniform vec2 uLightSpot[MAX_LIGHTS];       // scale, offset of the cone attenuation
+uniform int uLightShadowLayer[MAX_LIGHTS];  // virtual casters layer (+1: real casters), -1 none
+uniform mat4 uLightShadowMatrix[MAX_LIGHTS];  // camera frame -> shadow map [0,1]^3 (after /w)
+uniform float uLightShadowOffset[MAX_LIGHTS]; // normal offset, metres (per metre for spots)
+uniform int uPcfRadius;
+uniform float uShadowBias;  // window-depth bias of the compare
+
+uniform int uEnvironment;  // 0 constant, 1 camera image, 2 prefiltered cube maps
+uniform vec3 uAmbient;     // constant environment radiance (mode 0)
+uniform float uEnvironmentIntensity;
+uniform samplerCube uEnvSpecular;
+uniform samplerCube uEnvIrradiance;
+uniform sampler2D uDfg;
+uniform int uHasDfg;
+uniform float uEnvSpecularLods;  // mip count - 1 of uEnvSpecular
+uniform mat3 uCameraToWorldRotation;
+uniform float uCameraLods;  // mip count - 1 of the camera image
+uniform float uExposure;
+
+layout(location = 0) out vec4 outColor;   // HDR radiance (RGBA16F)
+layout(location = 1) out float outShadow;  // shadow factor on real surfaces, 1 = unshadowed
+
+// The camera image as HDR radiance: inverse tone mapping, then undo the exposure.
+vec3 cameraRadiance(vec2 uv, float lod) {
+  return inverseToneMap(textureLod(uCameraColor, uv, lod).rgb) / uExposure;
+}
+
+// The camera image as an environment: directions in front project into it; directions behind
+// the camera use the horizontally mirrored image (the single-image idea of thesis 3.2).
+vec3 cameraEnvironment(vec3 r, float lod) {
+  vec3 d = r.z >= 0.0 ? r : vec3(-r.x, r.y, -r.z);
+  vec2 q = d.xy / max(d.z, 0.35);
+  vec2 px = vec2(uIntrinsics.x * q.x + uIntrinsics.z, uIntrinsics.y * q.y + uIntrinsics.w);
+  vec2 uv = clamp((px + 0.5) / vec2(textureSize(uCameraColor, 0)), 0.0, 1.0);
+  return cameraRadiance(uv, lod);
+}
+
+vec3 ambientRadiance() {
+  if (uEnvironment == 1) return cameraRadiance(vec2(0.5), uCameraLods) * uEnvironmentIntensity;
+  return uAmbient * uEnvironmentIntensity;
+}
+
+// Image-based lighting: diffuse and split-sum specular.
+vec3 environmentLight(Surface s, vec3 v) {
+  vec3 n = s.normal;
+  float NoV = max(dot(n, v), 1e-4);
+  vec3 r = reflect(-v, n);
+  vec2 dfg = uHasDfg != 0 ? texture(uDfg, vec2(NoV, s.roughness)).rg
+                          : envBrdfApprox(NoV, s.roughness);
+  vec3 diffuse, specular;
+  if (uEnvironment == 2) {
+    diffuse = texture(uEnvIrradiance, uCameraToWorldRotation * n).rgb;
+    specular = textureLod(uEnvSpecular, uCameraToWorldRotation * r,
+                          s.roughness * uEnvSpecularLods).rgb;
+  } else if (uEnvironment == 1) {
+    diffuse = ambientRadiance() / uEnvironmentIntensity;
+    specular = cameraEnvironment(r, s.roughness * uCameraLods);
+  } else {
+    diffuse = uAmbient;
+    specular = uAmbient;
+  }
+  return uEnvironmentIntensity * s.ao * (s.albedo * diffuse + specular * (s.f0 * dfg.x + dfg.y));
+}
+
+// Illuminance at normal incidence from light i at p, and the unit direction to the light.
+vec3 incident(int i, vec3 p, out vec3 l) {
+  if (uLightType[i] == 0) {
+    l = -uLightDirection[i];
+    return uLightColor[i];
+  }
+  vec3 d = uLightPosition[i] - p;
+  float d2 = max(dot(d, d), 1e-6);
+  l = d * inversesqrt(d2);
+  // Smooth window to zero at the range (Karis 2013, as Filament).
+  float f = d2 / (uLightRange[i] * uLightRange[i]);
+  float window = clamp(1.0 - f * f, 0.0, 1.0);
+  vec3 e = uLightColor[i] * window * window / d2;
+  if (uLightType[i] == 2) {
+    float cone = clamp(dot(-l, uLightDirection[i]) * uLightSpot[i].x + uLightSpot[i].y, 0.0, 1.0);
+    e *= cone * cone;
+  }
+  return e;
+}
+
+float shadowLookup(int i, int layer, vec3 p, vec3 n, vec3 l) {
+  float offset = uLightShadowOffset[i];
+  if (uLightType[i] != 0) offset *= length(uLightPosition[i] - p);
+  // Normal offset grows at grazing light (less acne), as in Holbert's normal offset shadows.
+  vec3 q = p + n * offset * (1.0 + 2.0 * (1.0 - clamp(dot(n, l), 0.0, 1.0)));
+  vec4 s = uLightShadowMatrix[i] * vec4(q, 1.0);
+  s.xyz /= s.w;
+  if (any(lessThan(s.xyz, vec3(0.0))) || any(greaterThan(s.xyz, vec3(1.0)))) return 1.0;
+  float sum = 0.0;
+  float count = 0.0;
+  for (int y = -uPcfRadius; y <= uPcfRadius; ++y) {
+    for (int x = -uPcfRadius; x <= uPcfRadius; ++x) {
+      vec2 uv = s.xy + vec2(x, y) * uShadowMapTexel;
+      sum += texture(uShadowMaps, vec4(uv, float(layer), s.z - uShadowBias));
+      count += 1.0;
+    }
+  }
+  return sum / count;
+}
+
+// Visibility of light i from p: of virtual casters only, or of virtual and real casters.
+float visibility(int i, vec3 p, vec3 n, vec3 l, bool realCasters) {
+  int layer = uLightShadowLayer[i];
+  if (layer < 0) return 1.0;
+  float v = shadowLookup(i, layer, p, n, l);
+  if (realCasters) v *= shadowLookup(i, layer + 1, p, n, l);
+  return v;
+}
+
+// Full PBR shading of a surface.
+vec3 shade(Surface s, bool realCasters) {
+  vec3 v = normalize(-s.position);
+  vec3 color = environmentLight(s, v);
+  for (int i = 0; i < uLightCount; ++i) {
+    vec3 l;
+    vec3 e = incident(i, s.position, l);
+    if (dot(s.normal, l) <= 0.0) continue;
+    color += brdfCos(s.normal, v, l, s.roughness, s.albedo, s.f0) * e *
+             visibility(i, s.position, s.normal, l, realCasters);
+  }
+  return color;
+}
+
+// Differential rendering of a real surface without a trusted material (thesis Algorithm 4.8,
+// Debevec 1998): the ratio of the white-Lambertian lighting with virtual shadows and the
+// manipulated normal to the lighting of the unchanged real scene.
+vec3 shadowRatio(Surface s, vec3 originalNormal) {
+  vec3 a = ambientRadiance();
+  vec3 num = a, den = a;
+  for (int i = 0; i < uLightCount; ++i) {
+    vec3 l;
+    vec3 e = incident(i, s.position, l) / PI;
+    num += e * max(dot(s.normal, l), 0.0) * visibility(i, s.position, s.normal, l, false);
+    den += e * max(dot(originalNormal, l), 0.0);
+  }
+  return mix(vec3(1.0), num / max(den, vec3(1e-6)), step(vec3(1e-6), den));
+}
+
+vec3 shadeReal(ivec2 px, Surface s, out float shadowFactor) {
+  vec3 ratio = shadowRatio(s, normalize(texelFetch(uRealNormalOriginal, px, 0).xyz));
+  shadowFactor = clamp(dot(ratio, vec3(1.0 / 3.0)), 0.0, 1.0);
+  uint region = s.id - 1u;
+  if (uRegionParams[region].z > 0.5) return shade(s, true);
+  vec2 uv = (vec2(px) + 0.5) / vec2(textureSize(uCameraColor, 0));
+  return cameraRadiance(uv, 0.0) * ratio;
+}
+
+Surface readGBuffer(ivec2 px) {
+  vec4 a = texelFetch(uGb1, px, 0), b = texelFetch(uGb2, px, 0), c = texelFetch(uGb3, px, 0);
+  Surface s;
+  s.position = backproject(vec2(px), texelFetch(uGbDepth, px, 0).r);
+  s.normal = unpackNormal24(a.rgb);
+  s.roughness = a.a;
+  s.albedo = b.rgb;
+  s.id = uint(round(b.a * 255.0));
+  s.f0 = c.rgb;
+  s.ao = c.a;
+  return s;
+}
+
+void main() {
+  ivec2 px = ivec2(gl_FragCoord.xy);
+  vec2 uv = (vec2(px) + 0.5) / vec2(textureSize(uCameraColor, 0));
+  vec3 background = cameraRadiance(uv, 0.0);
+  Surface g = readGBuffer(px);
+  outShadow = 1.0;
+  if (g.id == 0u) {  // no G-Buffer data: the camera image
+    outColor = vec4(background, 1.0);
+    return;
+  }
+  if (g.id < kFirstVirtualId) {
+    outColor = vec4(shadeReal(px, g, outShadow), 1.0);
+    return;
+  }
+  vec3 virtualColor = shade(g, true);
+  float coverage = texelFetch(uGbCoverage, px, 0).r;
+  vec3 under = background;
+  if (coverage < 1.0) {  // soft occlusion edge: blend with what lies under the virtual object
+    Surface r;
+    float ignored;
+    if (realSurface(px, r)) under = shadeReal(px, r, ignored);
+  }
+  outColor = vec4(mix(under, virtualColor, coverage), 1.0);
+}
