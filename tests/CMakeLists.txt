@@ -41,3 +41,5 @@ target_link_libraries(test_gbuffer PRIVATE geomr::gbuffer)
 
 geomr_test(test_lighting lighting/test_lighting.cpp)
 target_link_libraries(test_lighting PRIVATE geomr::lighting opencv_imgcodecs)
+target_compile_definitions(test_lighting PRIVATE
+  GEOMR_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data/golden")

@@ -26,6 +26,16 @@ float Fd_Lambert() { return 1.0 / PI; }
 
 uniform int uDiffuseModel;  // 0 Lambert, 1 Burley
 
+// Split-sum environment BRDF without a table (Karis 2014, "Physically based shading on mobile"):
+// returns (A, B) with E = f0 A + B. Used when no DFG table is given.
+vec2 envBrdfApprox(float NoV, float perceptualRoughness) {
+  const vec4 c0 = vec4(-1.0, -0.0275, -0.572, 0.022);
+  const vec4 c1 = vec4(1.0, 0.0425, 1.04, -0.04);
+  vec4 r = perceptualRoughness * c0 + c1;
+  float a004 = min(r.x * r.x, exp2(-9.28 * NoV)) * r.x + r.y;
+  return vec2(-1.04, 1.04) * a004 + r.zw;
+}
+
 // f(v, l) n.l for a unit light: the radiance a surface returns per unit illuminance at normal
 // incidence arriving from l.
 vec3 brdfCos(vec3 n, vec3 v, vec3 l, float perceptualRoughness, vec3 albedo, vec3 f0) {
@@ -39,15 +49,10 @@ vec3 brdfCos(vec3 n, vec3 v, vec3 l, float perceptualRoughness, vec3 albedo, vec
   a *= a;
   vec3 Fr = D_GGX(NoH, a) * V_SmithGGXCorrelated(NoV, NoL, a) * F_Schlick(f0, LoH);
   float Fd = uDiffuseModel == 0 ? Fd_Lambert() : Fd_Burley(NoV, NoL, LoH, a);
-  return (albedo * Fd + Fr) * NoL;
+  // Energy the specular lobe reflects is not available to the diffuse one: scale the diffuse
+  // term by 1 - E_spec(n.v) (E_spec = f0 A + B of the split sum), so energy is never created.
+  vec2 ab = envBrdfApprox(NoV, perceptualRoughness);
+  vec3 diffuseWeight = clamp(1.0 - (f0 * ab.x + ab.y), 0.0, 1.0);
+  return (albedo * diffuseWeight * Fd + Fr) * NoL;
 }
 
-// Split-sum environment BRDF without a table (Karis 2014, "Physically based shading on mobile"):
-// returns (A, B) with E = f0 A + B. Used when no DFG table is given.
-vec2 envBrdfApprox(float NoV, float perceptualRoughness) {
-  const vec4 c0 = vec4(-1.0, -0.0275, -0.572, 0.022);
-  const vec4 c1 = vec4(1.0, 0.0425, 1.04, -0.04);
-  vec4 r = perceptualRoughness * c0 + c1;
-  float a004 = min(r.x * r.x, exp2(-9.28 * NoV)) * r.x + r.y;
-  return vec2(-1.04, 1.04) * a004 + r.zw;
-}

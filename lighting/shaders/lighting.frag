@@ -78,7 +78,9 @@ vec3 environmentLight(Surface s, vec3 v) {
     diffuse = uAmbient;
     specular = uAmbient;
   }
-  return uEnvironmentIntensity * s.ao * (s.albedo * diffuse + specular * (s.f0 * dfg.x + dfg.y));
+  vec3 espec = s.f0 * dfg.x + dfg.y;
+  return uEnvironmentIntensity * s.ao *
+         (s.albedo * clamp(1.0 - espec, 0.0, 1.0) * diffuse + specular * espec);
 }
 
 // Illuminance at normal incidence from light i at p, and the unit direction to the light.

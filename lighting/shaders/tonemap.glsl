@@ -4,13 +4,13 @@
 uniform float uKnee;
 
 vec3 toneMap(vec3 x) {
-  vec3 s = 1.0 - uKnee;
+  vec3 s = vec3(1.0 - uKnee);
   vec3 hi = uKnee + s * (1.0 - exp(-(x - uKnee) / s));
   return mix(x, hi, step(uKnee, x));
 }
 vec3 inverseToneMap(vec3 y) {
   y = min(y, vec3(1.0 - 0.5 / 255.0));
-  vec3 s = 1.0 - uKnee;
+  vec3 s = vec3(1.0 - uKnee);
   vec3 hi = uKnee - s * log(1.0 - (y - uKnee) / s);
   return mix(y, hi, step(uKnee, y));
 }

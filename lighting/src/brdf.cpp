@@ -32,6 +32,13 @@ float diffuseBurley(float NoV, float NoL, float LoH, float a) {
   return l * v / kPi;
 }
 
+Eigen::Vector2f envBrdfApprox(float NoV, float r) {
+  const Eigen::Vector4f c0(-1.0f, -0.0275f, -0.572f, 0.022f), c1(1.0f, 0.0425f, 1.04f, -0.04f);
+  const Eigen::Vector4f v = r * c0 + c1;
+  const float a004 = std::min(v.x() * v.x(), std::exp2(-9.28f * NoV)) * v.x() + v.y();
+  return Eigen::Vector2f(-1.04f * a004 + v.z(), 1.04f * a004 + v.w());
+}
+
 Eigen::Vector3f evaluateCos(const Eigen::Vector3f& n, const Eigen::Vector3f& v,
                             const Eigen::Vector3f& l, float perceptualRoughness,
                             const Eigen::Vector3f& albedo, const Eigen::Vector3f& f0,
@@ -47,7 +54,13 @@ Eigen::Vector3f evaluateCos(const Eigen::Vector3f& n, const Eigen::Vector3f& v,
   const Eigen::Vector3f fr = distributionGgx(NoH, a) * visibilitySmithGgxCorrelated(NoV, NoL, a) *
                              fresnelSchlick(f0, LoH);
   const float fd = diffuse == DiffuseModel::Lambert ? 1.0f / kPi : diffuseBurley(NoV, NoL, LoH, a);
-  return (albedo * fd + fr) * NoL;
+  const Eigen::Vector2f ab = envBrdfApprox(NoV, perceptualRoughness);
+  const Eigen::Vector3f diffuseWeight =
+      (Eigen::Vector3f::Ones() - (f0 * ab.x()).array().matrix() -
+       Eigen::Vector3f::Constant(ab.y()))
+          .cwiseMax(0.0f)
+          .cwiseMin(1.0f);
+  return (albedo.cwiseProduct(diffuseWeight) * fd + fr) * NoL;
 }
 
 }  // namespace geomr::brdf

@@ -1,1 +1,434 @@
+// Lighting against physics and geometry: the BRDF's normalisation and energy, Lambertian
+// radiometry, GGX highlights against the CPU reference, shadows across worlds against the
+// analytic shadow of a sphere, the camera-image round trip, and a golden image.
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "geomr/gbuffer/gl_context.hpp"
+#include "geomr/lighting/brdf.hpp"
+#include "geomr/lighting/renderer.hpp"
+#include "geomr/lighting/tone_mapping.hpp"
+#include "render_test_support.hpp"
+
+namespace geomr {
+namespace {
+
+using test::glContext;
+using test::pixelRay;
+using test::raySphere;
+
+Eigen::Vector3f sphericalDir(double theta, double phi) {
+  return Eigen::Vector3f(static_cast<float>(std::sin(theta) * std::cos(phi)),
+                         static_cast<float>(std::sin(theta) * std::sin(phi)),
+                         static_cast<float>(std::cos(theta)));
+}
+
+TEST(Brdf, GgxIsNormalisedOverProjectedHalfVectors) {
+  // int D(h) (n.h) dw_h = 1 (Walter et al. 2007), by midpoint quadrature over theta_h.
+  for (float alpha : {0.05f, 0.2f, 0.5f, 1.0f}) {
+    double sum = 0.0;
+    constexpr int kSteps = 200000;
+    for (int i = 0; i < kSteps; ++i) {
+      const double t = (i + 0.5) / kSteps * M_PI / 2, dt = M_PI / 2 / kSteps;
+      sum += brdf::distributionGgx(static_cast<float>(std::cos(t)), alpha) * std::cos(t) *
+             std::sin(t) * dt * 2 * M_PI;
+    }
+    EXPECT_NEAR(sum, 1.0, 2e-3) << "alpha " << alpha;
+  }
+}
+
+TEST(Brdf, DirectionalAlbedoNeverExceedsOne) {
+  // Energy is never created: int f cos dw_l <= 1. Estimated with GGX importance sampling of the
+  // half vector (pdf(l) = D (n.h) / (4 v.h)) on a stratified grid, so sharp lobes are resolved.
+  // A white metal (f0 = 1; single-scattering GGX loses energy) and a white dielectric with
+  // Lambert diffuse, whose diffuse lobe is weighted by 1 - E_spec. (Burley diffuse brightens
+  // grazing retro-reflection and is not energy conserving by design, Burley 2012.)
+  const Eigen::Vector3f n(0, 0, 1);
+  for (float roughness : {0.1f, 0.3f, 0.6f, 1.0f}) {
+    const float a = roughness * roughness;
+    for (double viewAngle : {0.0, 0.6, 1.2}) {
+      const Eigen::Vector3f v = sphericalDir(viewAngle, 0.0);
+      for (int metal = 0; metal < 2; ++metal) {
+        const Eigen::Vector3f f0 = Eigen::Vector3f::Constant(metal ? 1.0f : 0.04f);
+        const float albedo = metal ? 0.0f : 1.0f;
+        // Specular part by importance sampling, diffuse part (Lambert) by cosine quadrature.
+        double spec = 0.0;
+        constexpr int kU = 512, kV = 256;
+        for (int i = 0; i < kU; ++i) {
+          for (int j = 0; j < kV; ++j) {
+            const double e1 = (i + 0.5) / kU, e2 = (j + 0.5) / kV;
+            const double cosT = std::sqrt((1.0 - e1) / (1.0 + (a * a - 1.0) * e1));
+            const Eigen::Vector3f h = sphericalDir(std::acos(cosT), 2 * M_PI * e2);
+            const Eigen::Vector3f l = 2.0f * v.dot(h) * h - v;
+            const float NoL = n.dot(l), VoH = v.dot(h), NoH = n.dot(h);
+            if (NoL <= 0.0f || VoH <= 0.0f) continue;
+            const Eigen::Vector3f fr =
+                brdf::evaluateCos(n, v, l, roughness, Eigen::Vector3f::Zero(), f0,
+                                  brdf::DiffuseModel::Lambert);
+            const double pdf = brdf::distributionGgx(NoH, a) * NoH / (4.0 * VoH);
+            spec += fr.x() / pdf / (kU * kV);
+          }
+        }
+        // Lambert: int (A w / pi) cos dw = A w, w = 1 - E_spec(n.v).
+        const Eigen::Vector2f ab = brdf::envBrdfApprox(std::max(v.z(), 1e-4f), roughness);
+        const double total = spec + albedo * std::clamp(1.0f - (f0.x() * ab.x() + ab.y()), 0.0f, 1.0f);
+        // 2.5 % for the error of Karis's fit of E_spec against the integrated lobe, which
+        // underestimates it towards grazing view (up to 7 % at 86 degrees; a DFG table from the
+        // IBL module removes that error).
+        EXPECT_LE(total, 1.025) << roughness << " " << viewAngle << " metal " << metal;
+        EXPECT_GT(total, 0.25) << roughness << " " << viewAngle;
+      }
+    }
+  }
+}
+
+TEST(ToneMapping, InverseUndoesTheCurve) {
+  for (float y = 0.0f; y < 0.995f; y += 0.01f) {
+    EXPECT_NEAR(toneMap(inverseToneMap(y, 0.6f), 0.6f), y, 1e-5f);
+  }
+  EXPECT_NEAR(toneMap(0.3f, 0.6f), 0.3f, 1e-7f);  // linear below the knee
+  EXPECT_LT(toneMap(3.0f, 0.6f), 1.0f);
+  EXPECT_GT(toneMap(3.0f, 0.6f), toneMap(2.9f, 0.6f));
+}
+
+/// The virtual plane facing the camera at distance `z` (normal -z), `size` metres wide.
+SceneObject facingPlane(float z, float size, const Material& m) {
+  SceneObject o;
+  o.mesh = std::make_shared<Mesh>(makePlane({size, size}));
+  o.objectToWorld.topLeftCorner<3, 3>() =
+      Eigen::AngleAxisf(static_cast<float>(-M_PI / 2), Eigen::Vector3f::UnitX()).toRotationMatrix();
+  o.objectToWorld(2, 3) = z;
+  o.material = m;
+  return o;
+}
+
+FrameInput emptyFrame(const CameraIntrinsics& k) {
+  return {cv::Mat::zeros(k.height, k.width, CV_8UC3), cv::Mat::zeros(k.height, k.width, CV_32FC1),
+          cv::Mat::zeros(k.height, k.width, CV_32FC3), {}, {}};
+}
+
+RenderOptions exactOptions() {
+  RenderOptions o;
+  o.burleyDiffuse = false;
+  o.fxaa = false;
+  return o;
+}
+
+TEST(Radiometry, LambertianPlaneUnderDirectionalAndPointLights) {
+  const CameraIntrinsics k = test::smallCamera();
+  Renderer renderer(glContext(), k, exactOptions());
+  Material m;
+  m.baseColor = {0.6f, 0.5f, 0.4f};
+  m.reflectance = 0.0f;  // f0 = 0: no specular lobe
+  m.roughness = 1.0f;
+  RenderScene scene;
+  scene.objects = {facingPlane(1.0f, 2.0f, m)};
+  scene.environment.source = Environment::Source::Constant;
+  const float E = 2.5f;
+  for (double theta : {0.0, 0.5, 1.0, 1.3}) {
+    Light sun;
+    sun.intensity = E;
+    // Towards the light: (sin t, 0, -cos t); the light travels the other way.
+    sun.direction = Eigen::Vector3f(static_cast<float>(-std::sin(theta)), 0.0f,
+                                    static_cast<float>(std::cos(theta)));
+    sun.shadows = false;
+    scene.lights = {sun};
+    const RenderOutput out = renderer.render(scene, emptyFrame(k), true);
+    const cv::Vec3f got = out.hdr.at<cv::Vec3f>(60, 80);
+    for (int c = 0; c < 3; ++c) {
+      const double expected = m.baseColor[c] * E * std::cos(theta) / M_PI;
+      EXPECT_NEAR(got[c], expected, 0.01 * expected) << "theta " << theta << " channel " << c;
+    }
+  }
+  // A point light 0.5 m in front of the plane's centre: E = I / d^2 at normal incidence.
+  Light bulb;
+  bulb.type = Light::Type::Point;
+  bulb.intensity = 0.8f;
+  bulb.position = {0.0f, 0.0f, 0.5f};
+  bulb.range = 100.0f;
+  scene.lights = {bulb};
+  const RenderOutput out = renderer.render(scene, emptyFrame(k), true);
+  // Pixel (80, 60) is 0.5 px off the axis: its point is 1.8 mm from the centre (cos ~ 1).
+  const Eigen::Vector3d p = pixelRay(k, 80, 60) / pixelRay(k, 80, 60).z();
+  const Eigen::Vector3d d = Eigen::Vector3d(0, 0, 0.5) - p;
+  const double cosTheta = d.normalized().dot(Eigen::Vector3d(0, 0, -1));
+  for (int c = 0; c < 3; ++c) {
+    const double expected = m.baseColor[c] * 0.8 / d.squaredNorm() * cosTheta / M_PI;
+    EXPECT_NEAR(out.hdr.at<cv::Vec3f>(60, 80)[c], expected, 0.01 * expected);
+  }
+}
+
+TEST(Radiometry, GgxSphereMatchesCpuReference) {
+  const CameraIntrinsics k = test::smallCamera();
+  RenderOptions o = exactOptions();
+  o.burleyDiffuse = true;
+  Renderer renderer(glContext(), k, o);
+  const Eigen::Vector3d c(0.05, -0.02, 1.3);
+  const double r = 0.35;
+  Material m;
+  m.baseColor = {0.7f, 0.3f, 0.2f};
+  m.roughness = 0.35f;
+  m.metalness = 0.3f;
+  SceneObject ball;
+  ball.mesh = std::make_shared<Mesh>(makeSphere(static_cast<float>(r), 256, 128));
+  ball.objectToWorld.block<3, 1>(0, 3) = c.cast<float>();
+  ball.material = m;
+  RenderScene scene;
+  scene.objects = {ball};
+  scene.environment.source = Environment::Source::Constant;
+  Light sun;
+  sun.intensity = 3.0f;
+  sun.direction = Eigen::Vector3f(0.4f, 0.5f, 1.0f).normalized();
+  sun.shadows = false;
+  scene.lights = {sun};
+  const RenderOutput out = renderer.render(scene, emptyFrame(k), true);
+  const Eigen::Vector3f l = -sun.direction;
+  int checked = 0;
+  double worst = 0.0;
+  for (int v = 0; v < k.height; ++v) {
+    for (int u = 0; u < k.width; ++u) {
+      const Eigen::Vector3d d = pixelRay(k, u, v);
+      const auto t = raySphere(Eigen::Vector3d::Zero(), d, c, r);
+      // Stay 3 px inside the silhouette (facets and partial pixels).
+      if (!t || !raySphere(Eigen::Vector3d::Zero(), d, c, r - 3.0 * r / 60.0)) continue;
+      const Eigen::Vector3d p = *t * d;
+      const Eigen::Vector3f n = ((p - c) / r).cast<float>();
+      const Eigen::Vector3f view = (-d).cast<float>();
+      const Eigen::Vector3f expected =
+          brdf::evaluateCos(n, view, l, m.roughness, m.diffuseAlbedo(), m.f0()) * sun.intensity;
+      const cv::Vec3f got = out.hdr.at<cv::Vec3f>(v, u);
+      for (int ch = 0; ch < 3; ++ch) {
+        const double err = std::abs(got[ch] - expected[ch]) / (expected[ch] + 0.01);
+        worst = std::max(worst, err);
+      }
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 3000);
+  // Tolerance: RGBA16F storage (0.05 %), the 24-bit normal (< 0.1 degree) and the mesh's
+  // interpolated normals move a GGX lobe of roughness 0.35 by a few percent at most.
+  EXPECT_LT(worst, 0.03);
+}
+
+TEST(Radiometry, WhiteFurnaceCreatesNoEnergy) {
+  const CameraIntrinsics k = test::smallCamera();
+  Renderer renderer(glContext(), k, exactOptions());
+  RenderScene scene;
+  for (float roughness : {0.05f, 0.5f, 1.0f}) {
+    for (float metal : {0.0f, 1.0f}) {
+      Material m;
+      m.baseColor = {1.0f, 1.0f, 1.0f};
+      m.roughness = roughness;
+      m.metalness = metal;
+      m.reflectance = 1.0f;
+      SceneObject ball;
+      ball.mesh = std::make_shared<Mesh>(makeSphere(0.3f));
+      ball.objectToWorld(2, 3) = 1.2f;
+      ball.material = m;
+      scene.objects = {ball};
+      scene.environment.source = Environment::Source::Constant;
+      scene.environment.radiance = {1.0f, 1.0f, 1.0f};
+      const RenderOutput out = renderer.render(scene, emptyFrame(k), true);
+      double maxValue = 0.0;
+      cv::minMaxLoc(out.hdr.reshape(1), nullptr, &maxValue);
+      EXPECT_LE(maxValue, 1.0 + 5e-3) << roughness << " " << metal;
+      EXPECT_GT(maxValue, 0.4);
+    }
+  }
+}
+
+/// A tilted real floor, a virtual sphere resting above it, a directional light at 35 degrees.
+struct ShadowScene {
+  CameraIntrinsics k = test::smallCamera(320, 240);
+  Eigen::Vector3d up = Eigen::Vector3d(0.0, -0.8, -0.6).normalized();  // towards the camera
+  double d = -1.0;                                                     // up . p = d on the floor
+  test::PlaneFrame floor = test::planeFrame(k, up, d, {150, 140, 130});
+  double radius = 0.12;
+  Eigen::Vector3d centre;
+  Eigen::Vector3d toLight;
+  ShadowScene() {
+    const Eigen::Vector3d onFloor = pixelRay(k, 170, 140) * (d / up.dot(pixelRay(k, 170, 140)));
+    centre = onFloor + up * (radius + 0.05);
+    const Eigen::Vector3d tangent = up.cross(Eigen::Vector3d::UnitX()).normalized();
+    toLight = (up * std::cos(0.6) + tangent * std::sin(0.6)).normalized();
+  }
+  RenderScene scene() const {
+    RenderScene s;
+    SceneObject ball;
+    ball.mesh = std::make_shared<Mesh>(makeSphere(static_cast<float>(radius), 128, 64));
+    ball.objectToWorld.block<3, 1>(0, 3) = centre.cast<float>();
+    s.objects = {ball};
+    Light sun;
+    sun.intensity = 3.0f;
+    sun.direction = (-toLight).cast<float>();
+    s.lights = {sun};
+    s.environment.source = Environment::Source::Constant;
+    return s;
+  }
+};
+
+TEST(Shadows, SphereShadowOnRealFloorMatchesAnalyticShadow) {
+  ShadowScene s;
+  RenderOptions o = exactOptions();
+  Renderer renderer(glContext(), s.k, o);
+  const RenderOutput out = renderer.render(
+      s.scene(), {s.floor.color, s.floor.depth, s.floor.normals, {}, {}}, true);
+  int both = 0, either = 0, expectedCount = 0;
+  for (int v = 0; v < s.k.height; ++v) {
+    for (int u = 0; u < s.k.width; ++u) {
+      const Eigen::Vector3d ray = pixelRay(s.k, u, v);
+      if (raySphere(Eigen::Vector3d::Zero(), ray, s.centre, s.radius)) continue;  // ball in view
+      const float z = s.floor.depth.at<float>(v, u);
+      if (!(z > 0.0f)) continue;
+      const Eigen::Vector3d p = ray * (z / ray.z());
+      // Shadowed when the ray from the floor point towards the light meets the sphere.
+      const bool expected = raySphere(p, s.toLight, s.centre, s.radius).has_value();
+      const bool got = out.shadow.at<std::uint8_t>(v, u) < 128;
+      both += expected && got;
+      either += expected || got;
+      expectedCount += expected;
+    }
+  }
+  ASSERT_GT(expectedCount, 1000);
+  const double iou = static_cast<double>(both) / either;
+  EXPECT_GT(iou, 0.95) << "IoU " << iou << " over " << expectedCount << " shadow pixels";
+  // Differential rendering (Algorithm 4.8): shadowed real pixels are the camera colour times
+  // the shadow ratio (0 without ambient light), lit ones keep the camera colour.
+  const cv::Vec3b lit = out.image.at<cv::Vec3b>(230, 10);
+  EXPECT_NEAR(lit[0], 150, 1);
+  EXPECT_NEAR(lit[2], 130, 1);
+}
+
+TEST(Shadows, RealGeometryShadowsVirtualObjects) {
+  const CameraIntrinsics k = test::smallCamera();
+  auto wall = test::planeFrame(k, {0, 0, -1}, -2.0);
+  const Eigen::Vector3d c(0.2, 0.0, 1.5);
+  SceneObject ball;
+  ball.mesh = std::make_shared<Mesh>(makeSphere(0.15f));
+  ball.objectToWorld.block<3, 1>(0, 3) = c.cast<float>();
+  RenderScene scene;
+  scene.objects = {ball};
+  Light sun;
+  sun.intensity = 3.0f;
+  sun.direction = Eigen::Vector3f(0.5f, 0.0f, 1.0f).normalized();
+  scene.lights = {sun};
+  scene.environment.source = Environment::Source::Constant;
+  Renderer renderer(glContext(), k, exactOptions());
+  const RenderOutput open = renderer.render(scene, {wall.color, wall.depth, wall.normals, {}, {}},
+                                            true);
+  // A real box face at z = 1.0 m between the ball and the light (x from -0.25 to 0.1 m).
+  cv::Mat depth = wall.depth.clone();
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) {
+      const double x = (u - k.cx) / k.fx, y = (v - k.cy) / k.fy;  // at z = 1
+      if (x > -0.25 && x < 0.1 && std::abs(y) < 0.3) depth.at<float>(v, u) = 1.0f;
+    }
+  const RenderOutput blocked =
+      renderer.render(scene, {wall.color, depth, wall.normals, {}, {}}, true);
+  double litOpen = 0.0, litBlocked = 0.0;
+  int n = 0;
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) {
+      if (!open.virtualMask.at<std::uint8_t>(v, u) || !blocked.virtualMask.at<std::uint8_t>(v, u))
+        continue;
+      litOpen += cv::sum(open.hdr.at<cv::Vec3f>(v, u))[0];
+      litBlocked += cv::sum(blocked.hdr.at<cv::Vec3f>(v, u))[0];
+      ++n;
+    }
+  ASSERT_GT(n, 100);
+  EXPECT_GT(litOpen, 0.5 * n);
+  EXPECT_LT(litBlocked, 0.1 * litOpen);
+}
+
+TEST(Background, CameraImageSurvivesTheHdrRoundTrip) {
+  const CameraIntrinsics k = test::smallCamera();
+  cv::Mat color(k.height, k.width, CV_8UC3);
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u)
+      color.at<cv::Vec3b>(v, u) = cv::Vec3b(static_cast<std::uint8_t>(u * 255 / (k.width - 1)),
+                                            static_cast<std::uint8_t>(v * 255 / (k.height - 1)),
+                                            static_cast<std::uint8_t>((u * 7 + v * 3) % 256));
+  auto wall = test::planeFrame(k, {0, 0, -1}, -2.0);
+  wall.depth(cv::Rect(0, 0, 80, 120)).setTo(0.0f);  // half without depth: background
+  Renderer renderer(glContext(), k);
+  RenderScene scene;
+  Light sun;
+  sun.direction = {0.0f, 1.0f, 1.0f};
+  scene.lights = {sun};
+  const RenderOutput out = renderer.render(scene, {color, wall.depth, wall.normals, {}, {}}, false);
+  cv::Mat diff;
+  cv::absdiff(out.image, color, diff);
+  double worst = 0.0;
+  cv::minMaxLoc(diff.reshape(1), nullptr, &worst);
+  EXPECT_LE(worst, 1.0);  // 8-bit quantisation only
+}
+
+/// Filament-style updateOrCompare: GEOMR_UPDATE_GOLDEN=1 rewrites the file.
+void compareGolden(const cv::Mat& rgb, const std::string& name) {
+  const std::string path = std::string(GEOMR_GOLDEN_DIR) + "/" + name;
+  cv::Mat bgr;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  const char* update = std::getenv("GEOMR_UPDATE_GOLDEN");
+  if (update && std::string(update) == "1") {
+    ASSERT_TRUE(cv::imwrite(path, bgr));
+    GTEST_SKIP() << "updated " << path;
+  }
+  const cv::Mat golden = cv::imread(path, cv::IMREAD_COLOR);
+  ASSERT_FALSE(golden.empty()) << path << " missing: run with GEOMR_UPDATE_GOLDEN=1";
+  ASSERT_EQ(golden.size(), bgr.size());
+  cv::Mat diff;
+  cv::absdiff(golden, bgr, diff);
+  const double mean = cv::mean(diff.reshape(1))[0];
+  const int large = cv::countNonZero(diff.reshape(1) > 16);
+  // Rasterisers differ in the last bit and in edge pixels: allow a small mean and few outliers.
+  EXPECT_LT(mean, 0.5) << name;
+  EXPECT_LT(large, static_cast<int>(0.005 * diff.total() * 3)) << name;
+}
+
+TEST(Golden, SmallMixedRealityScene) {
+  const CameraIntrinsics k = test::smallCamera();
+  ShadowScene s;
+  auto floor = test::planeFrame(k, s.up, s.d, {150, 140, 130});
+  for (int v = 0; v < k.height; ++v)  // a checker texture on the real floor
+    for (int u = 0; u < k.width; ++u)
+      if (((u / 10) + (v / 10)) % 2) floor.color.at<cv::Vec3b>(v, u) = {90, 110, 140};
+  RenderScene scene;
+  SceneObject ball;
+  ball.mesh = std::make_shared<Mesh>(makeSphere(0.12f));
+  ball.objectToWorld.block<3, 1>(0, 3) = Eigen::Vector3f(-0.15f, 0.12f, 1.35f);
+  ball.material.baseColor = {0.9f, 0.9f, 0.9f};
+  ball.material.metalness = 1.0f;
+  ball.material.roughness = 0.15f;
+  SceneObject ring;
+  ring.mesh = std::make_shared<Mesh>(makeTorus(0.1f, 0.035f));
+  ring.objectToWorld.topLeftCorner<3, 3>() =
+      Eigen::AngleAxisf(0.6f, Eigen::Vector3f::UnitX()).toRotationMatrix();
+  ring.objectToWorld.block<3, 1>(0, 3) = Eigen::Vector3f(0.2f, 0.15f, 1.4f);
+  ring.material.baseColor = {0.8f, 0.2f, 0.1f};
+  ring.material.roughness = 0.4f;
+  scene.objects = {ball, ring};
+  Light sun;
+  sun.intensity = 2.5f;
+  sun.direction = Eigen::Vector3f(0.3f, 1.0f, 0.4f).normalized();
+  Light spot;
+  spot.type = Light::Type::Spot;
+  spot.intensity = 1.5f;
+  spot.color = {0.6f, 0.8f, 1.0f};
+  spot.position = {0.0f, -0.4f, 0.8f};
+  spot.direction = Eigen::Vector3f(0.0f, 1.0f, 0.8f).normalized();
+  spot.outerAngle = 0.6f;
+  spot.innerAngle = 0.4f;
+  scene.lights = {sun, spot};
+  Renderer renderer(glContext(), k);
+  const RenderOutput out = renderer.render(scene, {floor.color, floor.depth, floor.normals, {}, {}});
+  compareGolden(out.image, "small_scene.png");
+}
+
+}  // namespace
+}  // namespace geomr

@@ -19,9 +19,15 @@ Eigen::Vector3f fresnelSchlick(const Eigen::Vector3f& f0, float VoH);
 /// Disney / Burley diffuse, including the 1 / pi.
 float diffuseBurley(float NoV, float NoL, float LoH, float alpha);
 
+/// Split-sum environment BRDF (A, B), E_spec = f0 A + B, by Karis's analytic fit ("Physically
+/// based shading on mobile", 2014).
+Eigen::Vector2f envBrdfApprox(float NoV, float perceptualRoughness);
+
 enum class DiffuseModel { Lambert, Burley };
 
 /// f(v, l) * max(n.l, 0): outgoing radiance per unit illuminance (at normal incidence) from l.
+/// f = albedo (1 - E_spec(n.v)) Fd + D V F: the diffuse lobe only gets the energy the specular
+/// lobe leaves, so energy is never created.
 Eigen::Vector3f evaluateCos(const Eigen::Vector3f& n, const Eigen::Vector3f& v,
                             const Eigen::Vector3f& l, float perceptualRoughness,
                             const Eigen::Vector3f& albedo, const Eigen::Vector3f& f0,
