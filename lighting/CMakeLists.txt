@@ -7,10 +7,11 @@ geomr_module(lighting
     src/light.cpp
     src/environment_textures.cpp
     src/renderer.cpp
+    src/light_estimation.cpp
   PUBLIC_DEPENDS
     geomr::gbuffer
   PRIVATE_DEPENDS
-    opencv_imgproc)
+    opencv_imgproc Ceres::ceres)
 geomr_embed_shaders(geomr_lighting FUNCTION lightingShaderSource FILES
   shaders/brdf.glsl
   shaders/tonemap.glsl

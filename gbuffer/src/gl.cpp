@@ -207,28 +207,35 @@ void Program::set(const char* name, const Eigen::Matrix4f& m) const {
   glProgramUniformMatrix4fv(id(), loc(name), 1, GL_FALSE, m.data());
 }
 
+// Timestamps (glQueryCounter) between consecutive pass starts: robust where drivers mis-handle
+// GL_TIME_ELAPSED ranges without draws.
 void PassTimer::begin(const std::string& pass) {
-  if (mOpen) end();
   GLuint q = 0;
-  glCreateQueries(GL_TIME_ELAPSED, 1, &q);
-  glBeginQuery(GL_TIME_ELAPSED, q);
+  glCreateQueries(GL_TIMESTAMP, 1, &q);
+  glQueryCounter(q, GL_TIMESTAMP);
   mQueries.emplace_back(pass, Query(q));
   mOpen = true;
 }
 
 void PassTimer::end() {
   if (!mOpen) return;
-  glEndQuery(GL_TIME_ELAPSED);
+  GLuint q = 0;
+  glCreateQueries(GL_TIMESTAMP, 1, &q);
+  glQueryCounter(q, GL_TIMESTAMP);
+  mQueries.emplace_back("", Query(q));
   mOpen = false;
 }
 
 std::vector<std::pair<std::string, double>> PassTimer::collect() {
   end();
   std::vector<std::pair<std::string, double>> out;
-  for (auto& [name, q] : mQueries) {
-    GLuint64 ns = 0;
-    glGetQueryObjectui64v(q.id(), GL_QUERY_RESULT, &ns);
-    out.emplace_back(name, static_cast<double>(ns) * 1e-6);
+  std::vector<GLuint64> stamps(mQueries.size(), 0);
+  for (std::size_t i = 0; i < mQueries.size(); ++i) {
+    glGetQueryObjectui64v(mQueries[i].second.id(), GL_QUERY_RESULT, &stamps[i]);
+  }
+  for (std::size_t i = 0; i + 1 < mQueries.size(); ++i) {
+    if (mQueries[i].first.empty()) continue;
+    out.emplace_back(mQueries[i].first, static_cast<double>(stamps[i + 1] - stamps[i]) * 1e-6);
   }
   mQueries.clear();
   return out;

@@ -44,14 +44,16 @@ vec3 cameraRadiance(vec2 uv, float lod) {
   return inverseToneMap(textureLod(uCameraColor, uv, lod).rgb) / uExposure;
 }
 
-// The camera image as an environment: directions in front project into it; directions behind
-// the camera use the horizontally mirrored image (the single-image idea of thesis 3.2).
+// The camera image as an environment (the single-image idea of thesis 3.2): the hemisphere
+// behind the camera is the image mirrored through the image plane, d' = (x, y, |z|), so both
+// halves meet without a seam at z = 0. The angle from the optical axis maps linearly to the
+// distance from the image centre, reaching the border at 90 degrees.
 vec3 cameraEnvironment(vec3 r, float lod) {
-  vec3 d = r.z >= 0.0 ? r : vec3(-r.x, r.y, -r.z);
-  vec2 q = d.xy / max(d.z, 0.35);
-  vec2 px = vec2(uIntrinsics.x * q.x + uIntrinsics.z, uIntrinsics.y * q.y + uIntrinsics.w);
-  vec2 uv = clamp((px + 0.5) / vec2(textureSize(uCameraColor, 0)), 0.0, 1.0);
-  return cameraRadiance(uv, lod);
+  vec3 d = vec3(r.xy, abs(r.z));
+  float theta = acos(clamp(d.z, -1.0, 1.0));
+  vec2 dir = length(d.xy) > 1e-6 ? normalize(d.xy) : vec2(0.0);
+  vec2 uv = 0.5 + 0.5 * dir * (theta / (0.5 * PI));
+  return cameraRadiance(clamp(uv, 0.0, 1.0), lod);
 }
 
 vec3 ambientRadiance() {
@@ -103,11 +105,17 @@ vec3 incident(int i, vec3 p, out vec3 l) {
   return e;
 }
 
+// Real casters are a coarse, noisy depth mesh: their receivers move further off the surface.
+uniform float uRealCasterOffset;  // metres
+
 float shadowLookup(int i, int layer, vec3 p, vec3 n, vec3 l) {
   float offset = uLightShadowOffset[i];
+  bool realLayer = (layer - uLightShadowLayer[i]) == 1;
   if (uLightType[i] != 0) offset *= length(uLightPosition[i] - p);
   // Normal offset grows at grazing light (less acne), as in Holbert's normal offset shadows.
-  vec3 q = p + n * offset * (1.0 + 2.0 * (1.0 - clamp(dot(n, l), 0.0, 1.0)));
+  offset *= 1.0 + 2.0 * (1.0 - clamp(dot(n, l), 0.0, 1.0));
+  if (realLayer) offset = max(offset, uRealCasterOffset * p.z);
+  vec3 q = p + n * offset;
   vec4 s = uLightShadowMatrix[i] * vec4(q, 1.0);
   s.xyz /= s.w;
   if (any(lessThan(s.xyz, vec3(0.0))) || any(greaterThan(s.xyz, vec3(1.0)))) return 1.0;
@@ -155,8 +163,16 @@ vec3 shadowRatio(Surface s, vec3 originalNormal) {
   for (int i = 0; i < uLightCount; ++i) {
     vec3 l;
     vec3 e = incident(i, s.position, l) / PI;
-    num += e * max(dot(s.normal, l), 0.0) * visibility(i, s.position, s.normal, l, false);
-    den += e * max(dot(originalNormal, l), 0.0);
+    // Real casters darken numerator and denominator alike: where real geometry already shadows
+    // the surface, the camera image shows it and a virtual caster changes nothing.
+    float realVis = 1.0, virtualVis = 1.0;
+    int layer = uLightShadowLayer[i];
+    if (layer >= 0) {
+      virtualVis = shadowLookup(i, layer, s.position, s.normal, l);
+      realVis = shadowLookup(i, layer + 1, s.position, originalNormal, l);
+    }
+    num += e * max(dot(s.normal, l), 0.0) * virtualVis * realVis;
+    den += e * max(dot(originalNormal, l), 0.0) * realVis;
   }
   return mix(vec3(1.0), num / max(den, vec3(1e-6)), step(vec3(1e-6), den));
 }

@@ -347,6 +347,8 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
   p.set("uShadowMapTexel", 1.0f / static_cast<float>(size));
   p.set("uPcfRadius", m.options.pcfRadius);
   p.set("uShadowBias", m.options.shadowBias);
+  // 1.5 cm per metre of depth: beyond the Kinect's depth noise at the grid step (SPEC 4 model).
+  p.set("uRealCasterOffset", 0.015f);
   p.set("uDiffuseModel", m.options.burleyDiffuse ? 1 : 0);
   p.set("uKnee", m.options.toneMapKnee);
   p.set("uExposure", m.exposure);

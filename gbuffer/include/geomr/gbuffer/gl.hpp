@@ -110,8 +110,8 @@ class Program {
   mutable std::unordered_map<std::string, GLint> mLocations;
 };
 
-/// GPU time per named pass, from GL_TIME_ELAPSED queries (no nesting). Results are read after
-/// the frame (blocking on the queries).
+/// GPU time per named pass, from GL_TIMESTAMP queries at each pass start (a pass ends where the
+/// next begins, or at end()). Results are read after the frame (blocking on the queries).
 class PassTimer {
  public:
   void begin(const std::string& pass);

@@ -1,0 +1,28 @@
+#pragma once
+// Rendering a scene file over its source: shared by `geomr render` and `geomr demo`.
+
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "commands.hpp"
+#include "scene_file.hpp"
+
+namespace geomr::cli {
+
+struct RenderRunOptions {
+  std::string out;                    ///< output folder
+  std::optional<std::string> source;  ///< replaces the scene file's source
+  std::string frames;                 ///< "A:B", replaces the scene file's range
+  std::string video;                  ///< MP4 path, empty: none
+  bool aov = false;
+  std::string stats;  ///< JSON path, empty: none
+  double fps = 10.0;  ///< of the video
+};
+
+/// Renders every frame; returns the statistics (also written to `stats` when set).
+nlohmann::json runRender(const SceneFile& scene, const RenderRunOptions& options,
+                         const GlobalArgs& global);
+
+}  // namespace geomr::cli
