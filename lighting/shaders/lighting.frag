@@ -108,13 +108,13 @@ vec3 incident(int i, vec3 p, out vec3 l) {
 // Real casters are a coarse, noisy depth mesh: their receivers move further off the surface.
 uniform float uRealCasterOffset;  // metres
 
-float shadowLookup(int i, int layer, vec3 p, vec3 n, vec3 l) {
+float shadowLookup(int i, int layer, vec3 p, vec3 n, vec3 l, bool realReceiver) {
   float offset = uLightShadowOffset[i];
   bool realLayer = (layer - uLightShadowLayer[i]) == 1;
   if (uLightType[i] != 0) offset *= length(uLightPosition[i] - p);
   // Normal offset grows at grazing light (less acne), as in Holbert's normal offset shadows.
   offset *= 1.0 + 2.0 * (1.0 - clamp(dot(n, l), 0.0, 1.0));
-  if (realLayer) offset = max(offset, uRealCasterOffset * p.z);
+  if (realLayer && realReceiver) offset = max(offset, uRealCasterOffset * p.z);
   vec3 q = p + n * offset;
   vec4 s = uLightShadowMatrix[i] * vec4(q, 1.0);
   s.xyz /= s.w;
@@ -131,17 +131,17 @@ float shadowLookup(int i, int layer, vec3 p, vec3 n, vec3 l) {
   return sum / count;
 }
 
-// Visibility of light i from p: of virtual casters only, or of virtual and real casters.
-float visibility(int i, vec3 p, vec3 n, vec3 l, bool realCasters) {
+// Visibility of light i from p through virtual and real casters.
+float visibility(int i, vec3 p, vec3 n, vec3 l, bool realReceiver) {
   int layer = uLightShadowLayer[i];
   if (layer < 0) return 1.0;
-  float v = shadowLookup(i, layer, p, n, l);
-  if (realCasters) v *= shadowLookup(i, layer + 1, p, n, l);
+  float v = shadowLookup(i, layer, p, n, l, realReceiver);
+  v *= shadowLookup(i, layer + 1, p, n, l, realReceiver);
   return v;
 }
 
 // Full PBR shading of a surface.
-vec3 shade(Surface s, bool realCasters) {
+vec3 shade(Surface s, bool realReceiver) {
   vec3 v = normalize(-s.position);
   vec3 color = environmentLight(s, v);
   for (int i = 0; i < uLightCount; ++i) {
@@ -149,7 +149,7 @@ vec3 shade(Surface s, bool realCasters) {
     vec3 e = incident(i, s.position, l);
     if (dot(s.normal, l) <= 0.0) continue;
     color += brdfCos(s.normal, v, l, s.roughness, s.albedo, s.f0) * e *
-             visibility(i, s.position, s.normal, l, realCasters);
+             visibility(i, s.position, s.normal, l, realReceiver);
   }
   return color;
 }
@@ -168,8 +168,8 @@ vec3 shadowRatio(Surface s, vec3 originalNormal) {
     float realVis = 1.0, virtualVis = 1.0;
     int layer = uLightShadowLayer[i];
     if (layer >= 0) {
-      virtualVis = shadowLookup(i, layer, s.position, s.normal, l);
-      realVis = shadowLookup(i, layer + 1, s.position, originalNormal, l);
+      virtualVis = shadowLookup(i, layer, s.position, s.normal, l, true);
+      realVis = shadowLookup(i, layer + 1, s.position, originalNormal, l, true);
     }
     num += e * max(dot(s.normal, l), 0.0) * virtualVis * realVis;
     den += e * max(dot(originalNormal, l), 0.0) * realVis;
@@ -213,7 +213,7 @@ void main() {
     outColor = vec4(shadeReal(px, g, outShadow), 1.0);
     return;
   }
-  vec3 virtualColor = shade(g, true);
+  vec3 virtualColor = shade(g, false);
   float coverage = texelFetch(uGbCoverage, px, 0).r;
   vec3 under = background;
   if (coverage < 1.0) {  // soft occlusion edge: blend with what lies under the virtual object
