@@ -1,5 +1,7 @@
-// geomr demo [--out DIR]: the furthest pipeline that exists, on the data bundled in the repository.
+// geomr demo [--out DIR]: the furthest pipeline that exists, on the data bundled in the repository:
+// sources, depth conditioning, and the mixed-reality renderer over the 7-Scenes sequence.
 
+#include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -13,6 +15,8 @@
 #include "geomr/reconstruction/error.hpp"
 #include "geomr/reconstruction/image_io.hpp"
 #include "geomr/reconstruction/visualize.hpp"
+#include "render_run.hpp"
+#include "scene_file.hpp"
 
 namespace geomr::cli {
 
@@ -23,6 +27,66 @@ struct DemoArgs {
   std::string out = "geomr-demo";
   std::string data;
 };
+
+/// The mixed-reality scene of the demo over the bundled 7-Scenes sequence (world frame = its pose
+/// frame). The table plane was measured in that frame from frame 0: a point (-0.477, 0.075,
+/// 1.629) m and the up normal (0.027, -0.883, -0.468); positions below lie on it. When plane
+/// detection lands, these come from the detected table instead.
+constexpr const char* kDemoScene = R"(# geomr demo: a mirror ball and a glossy torus on the kitchen table, a virtual bump in the
+# table, lit by the main light estimated from the RGB-D frames. Edit and re-run with
+#   geomr render scene.yaml --out render --video render/demo.mp4 --aov
+source: SOURCE
+objects:
+  - name: mirror_ball
+    mesh: sphere
+    radius: 0.08
+    position: [-0.4357, -0.0392, 1.6766]
+    material: {base_color: [0.95, 0.95, 0.95], roughness: 0.08, metalness: 1.0}
+  - name: glossy_torus          # behind the mug: the mug hides part of it
+    mesh: torus
+    major_radius: 0.09
+    minor_radius: 0.03
+    position: [-0.7477, -0.2052, 2.0781]
+    rotation: [28, 0, 0]        # object up (-y) onto the table normal
+    material: {base_color: [0.8, 0.12, 0.05], roughness: 0.25, reflectance: 0.6}
+real_surfaces:
+  default: {roughness: 0.8, reflectance: 0.5, metalness: 0.0, mode: shadow_only}
+lights:
+  - {type: estimated, intensity: 1.0, shadows: true}
+manipulations:
+  - {shape: bump, position: [-0.5467, 0.1281, 1.5284], normal: [0.0275, -0.8832, -0.4681],
+     radius: 0.1, height: 0.05}
+render: {exposure: 1.0, fxaa: true, shadow_map_size: 2048, pcf_radius: 1}
+)";
+
+void writeIndex(const fs::path& out, const nlohmann::json& stats) {
+  std::string html =
+      "<!doctype html><html><head><meta charset=\"utf-8\"><title>geomr demo</title>"
+      "<style>body{font-family:sans-serif;margin:2em;max-width:1400px}img{max-width:32%;"
+      "margin:2px}</style></head><body><h1>geomr demo</h1>"
+      "<p>Mixed reality over the bundled 7-Scenes kitchen: a mirror ball and a glossy torus on "
+      "the table (occluded by the mug), shadows from the main light estimated from RGB-D, a "
+      "virtual bump in the table. Scene file: <a href=\"scene.yaml\">scene.yaml</a>.</p>"
+      "<video src=\"render/demo.mp4\" controls width=\"640\"></video><h2>Frames</h2>";
+  const std::size_t frames = stats.value("frames", 0);
+  char name[64];
+  for (std::size_t i = 0; i < frames; ++i) {
+    std::snprintf(name, sizeof name, "render/frame_%06zu.png", i);
+    html += "<a href=\"" + std::string(name) + "\"><img src=\"" + name + "\"></a>";
+  }
+  html += "<h2>Frame 0: G-Buffer and masks</h2>";
+  for (const char* aov : {"virtual_mask", "shadow", "normal", "albedo", "depth"}) {
+    html += "<a href=\"render/aov/" + std::string(aov) + "_000000.png\"><img src=\"render/aov/" +
+            aov + "_000000.png\" title=\"" + aov + "\"></a>";
+  }
+  html += "<h2>Timings</h2><pre>" + stats["gpu_ms_mean"].dump(2) + "\n" +
+          stats["cpu_ms_mean"].dump(2) + "</pre><p>Renderer: " +
+          stats["renderer"].get<std::string>() +
+          ". <a href=\"render/stats.json\">stats.json</a></p><h2>Sources and conditioning</h2>"
+          "<img src=\"contact_sheet.png\" style=\"max-width:100%\"><p><a href=\"sources.json\">"
+          "sources.json</a> <a href=\"conditioning.json\">conditioning.json</a></p></body></html>\n";
+  writeTextAtomic((out / "index.html").string(), html);
+}
 
 /// Bundled sources, relative to the data folder, and how many frames of each go on the sheet.
 struct DemoSource {
@@ -124,6 +188,23 @@ void runDemo(const DemoArgs& args, const GlobalArgs& global) {
   writeTextAtomic(json, report.dump(2) + "\n");
   std::cout << "wrote " << sheet << "\nwrote " << json << "\nwrote "
             << (fs::path(args.out) / "conditioning.json").string() << "\n";
+
+  // Mixed reality (SPEC 6, 7): the demo scene rendered over the 7-Scenes sequence.
+  std::string sceneText = kDemoScene;
+  const std::string sourcePath = (fs::path(data) / "rgbd/7scenes-redkitchen").string();
+  sceneText.replace(sceneText.find("SOURCE"), 6, "'" + sourcePath + "'");
+  const fs::path scenePath = fs::path(args.out) / "scene.yaml";
+  writeTextAtomic(scenePath.string(), sceneText);
+  RenderRunOptions run;
+  run.out = (fs::path(args.out) / "render").string();
+  run.video = (fs::path(args.out) / "render" / "demo.mp4").string();
+  run.aov = true;
+  run.stats = (fs::path(args.out) / "render" / "stats.json").string();
+  fs::create_directories(run.out);
+  const nlohmann::json stats = runRender(readSceneFile(scenePath.string()), run, global);
+  writeIndex(args.out, stats);
+  std::cout << "wrote " << run.out << "/frame_*.png\nwrote " << run.video << "\nwrote "
+            << (fs::path(args.out) / "index.html").string() << "\n";
 }
 
 }  // namespace

@@ -90,7 +90,6 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
   LightEstimationOptions estimation;
   estimation.toneMapKnee = file.options.toneMapKnee;
   MainLightTracker tracker(estimation);
-  const float baseEnvironmentIntensity = scene.environment.intensity;
 
   std::optional<std::size_t> total;
   if (source->info().frameCount) {
@@ -142,22 +141,26 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
       const auto e = tracker.update(c.color, c.depth, normals, rot);
       cpuSum["light_estimation"] += msSince(t0);
       if (e) {
+        // The fitted ratio of direct to ambient light, anchored to the ambient the renderer
+        // uses: the camera image's mean radiance, or the constant environment.
+        const float ambient =
+            scene.environment.source == Environment::Source::CameraImage
+                ? meanCameraRadiance(c.color, file.options.toneMapKnee,
+                                     file.options.exposure.fixedExposure) *
+                      scene.environment.intensity
+                : scene.environment.radiance.mean() * scene.environment.intensity;
         for (std::size_t i : file.estimatedLights) {
           scene.lights[i].direction = -e->towardsLight;
-          scene.lights[i].intensity = file.scene.lights[i].intensity * e->illuminance;
-        }
-        // Keep the fitted ambient-to-direct balance: scale the camera-image environment so its
-        // mean radiance is the fitted ambient radiance.
-        if (scene.environment.source == Environment::Source::CameraImage) {
-          const float mean = meanCameraRadiance(c.color, file.options.toneMapKnee, 1.0f);
-          if (mean > 0.0f)
-            scene.environment.intensity = baseEnvironmentIntensity * e->ambientRadiance / mean;
+          scene.lights[i].intensity =
+              file.scene.lights[i].intensity * e->illuminanceForAmbient(ambient);
         }
         estimates.push_back({{"frame", c.index},
                              {"direction_world", {-e->towardsLight.x(), -e->towardsLight.y(),
                                                   -e->towardsLight.z()}},
-                             {"illuminance", e->illuminance},
+                             {"illuminance", scene.lights[file.estimatedLights[0]].intensity},
                              {"ambient_radiance", e->ambientRadiance},
+                             {"a", e->a},
+                             {"b", e->b},
                              {"samples", e->samples}});
       }
     }

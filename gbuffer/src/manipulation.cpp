@@ -109,6 +109,12 @@ int applyHeightfield(const Heightfield& field, const CameraIntrinsics& k, cv::Ma
       const float z = hitT;  // r.z = 1
       float& real = depth.at<float>(v, x);
       if (real > 0.0f && real < z - occluderMargin) continue;  // real geometry in front
+      if (real > 0.0f) {
+        // Only the plane carries the heightfield: where the real surface lies well behind the
+        // plane (past a table's edge), the pixel keeps its depth.
+        const Eigen::Vector3f pr = r * real - field.centre;
+        if (pr.dot(field.up) < -(occluderMargin + std::abs(field.height))) continue;
+      }
       real = z;
       const Eigen::Vector3f n = field.normalAt(d);
       normals.at<cv::Vec3f>(v, x) = cv::Vec3f(n.x(), n.y(), n.z());

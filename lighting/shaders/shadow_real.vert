@@ -7,6 +7,10 @@ uniform sampler2D uDepthForShadow;
 uniform int uStep;
 uniform ivec2 uCells;
 uniform mat4 uLightClipFromCamera;
+// Manipulated pixels (heightfields) cast into the virtual-caster layer (uMaskMode 1), the rest
+// into the real-caster layer (uMaskMode 0): a bump's shadow is a change the camera never saw.
+uniform sampler2D uManipulationMask;
+uniform int uMaskMode;
 void main() {
   int cell = gl_VertexID / 6;
   int corner = gl_VertexID % 6;
@@ -20,6 +24,11 @@ void main() {
   float z11 = texelFetch(uDepthForShadow, min((c + ivec2(1, 1)) * uStep, size), 0).r;
   float lo = min(min(z00, z10), min(z01, z11)), hi = max(max(z00, z10), max(z01, z11));
   bool valid = lo > 0.0 && hi - lo <= 0.04 * lo + 0.02;
+  float m = max(max(texelFetch(uManipulationMask, min(c * uStep, size), 0).r,
+                    texelFetch(uManipulationMask, min((c + ivec2(1, 0)) * uStep, size), 0).r),
+                max(texelFetch(uManipulationMask, min((c + ivec2(0, 1)) * uStep, size), 0).r,
+                    texelFetch(uManipulationMask, min((c + ivec2(1, 1)) * uStep, size), 0).r));
+  valid = valid && ((m > 0.5) == (uMaskMode == 1));
   ivec2 px = min((c + offsets[corner]) * uStep, size);
   float z = texelFetch(uDepthForShadow, px, 0).r;
   vec3 p = backproject(vec2(px), valid ? z : 1.0);

@@ -3,6 +3,8 @@
 #include "geomr/lighting/light_estimation.hpp"
 
 #include <cmath>
+#include <algorithm>
+#include <array>
 #include <vector>
 
 #include <ceres/ceres.h>
@@ -48,7 +50,8 @@ void LightEstimationOptions::validate() const {
 
 std::optional<LightEstimate> estimateMainLight(const cv::Mat& color, const cv::Mat& depth,
                                                const cv::Mat& normals,
-                                               const LightEstimationOptions& o) {
+                                               const LightEstimationOptions& o,
+                                               const std::optional<Eigen::Vector3f>& start) {
   o.validate();
   if (color.type() != CV_8UC3 || depth.type() != CV_32FC1 || normals.type() != CV_32FC3 ||
       color.size() != depth.size() || normals.size() != depth.size()) {
@@ -77,7 +80,13 @@ std::optional<LightEstimate> estimateMainLight(const cv::Mat& color, const cv::M
   if (static_cast<int>(samples.size()) < o.minSamples) return std::nullopt;
   std::optional<LightEstimate> best;
   // Starts: lights from above-front, left, right, behind (camera frame, y down).
-  const double starts[][2] = {{2.3, -1.57}, {2.0, -2.6}, {2.0, -0.5}, {1.2, -1.57}, {2.8, 0.0}};
+  std::vector<std::array<double, 2>> starts = {
+      {2.3, -1.57}, {2.0, -2.6}, {2.0, -0.5}, {1.2, -1.57}, {2.8, 0.0}};
+  if (start) {
+    const Eigen::Vector3f d = start->normalized();
+    starts.push_back({std::acos(std::clamp(static_cast<double>(d.z()), -1.0, 1.0)),
+                      std::atan2(static_cast<double>(d.y()), static_cast<double>(d.x()))});
+  }
   for (const auto& s : starts) {
     double angles[2] = {s[0], s[1]};
     double ab[2] = {0.1, 0.3};
@@ -120,7 +129,9 @@ MainLightTracker::MainLightTracker(const LightEstimationOptions& options) : mOpt
 std::optional<LightEstimate> MainLightTracker::update(const cv::Mat& color, const cv::Mat& depth,
                                                       const cv::Mat& normals,
                                                       const Eigen::Matrix3f& cameraToWorld) {
-  std::optional<LightEstimate> e = estimateMainLight(color, depth, normals, mOptions);
+  std::optional<Eigen::Vector3f> start;
+  if (mState) start = cameraToWorld.transpose() * mState->towardsLight;  // warm start
+  std::optional<LightEstimate> e = estimateMainLight(color, depth, normals, mOptions, start);
   if (!e) return mState;
   e->towardsLight = (cameraToWorld * e->towardsLight).normalized();
   if (!mState) {

@@ -77,7 +77,7 @@ struct Renderer::Impl {
   int width, height;
   gl::Texture shadowMaps;
   std::vector<gl::Framebuffer> shadowFbos;
-  gl::Texture hdr, shadowAov, ldr, ldrAa, realNormalOriginal;
+  gl::Texture hdr, shadowAov, ldr, ldrAa, realNormalOriginal, manipulationMask;
   gl::Framebuffer lightingFbo, tonemapFbo, fxaaFbo;
   gl::Program lighting, tonemap, fxaa, shadowMesh, shadowReal;
   gl::VertexArray emptyVao;
@@ -102,6 +102,7 @@ struct Renderer::Impl {
     ldr = gl::makeTexture2D(GL_RGBA8, width, height, 1, true);
     ldrAa = gl::makeTexture2D(GL_RGBA8, width, height);
     realNormalOriginal = gl::makeTexture2D(GL_RGB32F, width, height);
+    manipulationMask = gl::makeTexture2D(GL_R8, width, height);
     lightingFbo = gl::makeFramebuffer({hdr.id(), shadowAov.id()}, 0);
     tonemapFbo = gl::makeFramebuffer({ldr.id()}, 0);
     fxaaFbo = gl::makeFramebuffer({ldrAa.id()}, 0);
@@ -212,6 +213,7 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
 
   // Manipulations change a copy of the real depth and normals (SPEC 6).
   RealSurfaceInput real{frame.depth, frame.normals, frame.color, frame.regions};
+  cv::Mat manipulated = cv::Mat::zeros(height(), width(), CV_8UC1);
   if (!scene.manipulations.empty()) {
     real.depth = frame.depth.clone();
     real.normals = frame.normals.clone();
@@ -219,9 +221,15 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
       Heightfield f = manip.field;
       f.centre = (worldToCamera * manip.field.centre.homogeneous()).head<3>();
       f.up = (rotWorldToCamera * manip.field.up).normalized();
-      applyHeightfield(f, k, real.depth, real.normals);
+      cv::Mat mask;
+      applyHeightfield(f, k, real.depth, real.normals, &mask);
+      manipulated |= mask;
     }
   }
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  glTextureSubImage2D(m.manipulationMask.id(), 0, 0, 0, width(), height(), GL_RED,
+                      GL_UNSIGNED_BYTE, manipulated.data);
+  const bool anyManipulated = cv::countNonZero(manipulated) > 0;
   m.timer.begin("upload");
   m.gbuffer.setRealSurfaces(real, scene.realMaterials);
   {
@@ -254,6 +262,15 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
       bounds.casters.push_back((d.objectToCamera * corner.homogeneous()).head<3>());
     }
   }
+  for (int y = 0; y < height(); y += 2) {
+    for (int x = 0; x < width(); x += 2) {
+      const float z = real.depth.at<float>(y, x);
+      if (z > 0.0f && manipulated.at<std::uint8_t>(y, x)) {
+        bounds.casters.emplace_back(static_cast<float>((x - k.cx) / k.fx * z),
+                                    static_cast<float>((y - k.cy) / k.fy * z), z);
+      }
+    }
+  }
   bounds.all = bounds.casters;
   for (int y = 0; y < height(); y += 8) {
     for (int x = 0; x < width(); x += 8) {
@@ -277,7 +294,8 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
   glViewport(0, 0, size, size);
   for (std::size_t i = 0; i < scene.lights.size(); ++i) {
     const Light& l = scene.lights[i];
-    if (!l.shadows || l.type == Light::Type::Point || bounds.casters.empty() ||
+    if (!l.shadows || l.type == Light::Type::Point ||
+        (bounds.casters.empty() && !anyManipulated) ||
         nextLayer >= 2 * kMaxShadowedLights) {
       continue;
     }
@@ -299,18 +317,25 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
                                                                draws[o].objectToCamera));
       gs.meshes.get(draws[o].mesh).draw();
     }
-    // Real casters: the depth image as a mesh.
-    glBindFramebuffer(GL_FRAMEBUFFER, m.shadowFbos[s.layer + 1].id());
-    glClearNamedFramebufferfv(m.shadowFbos[s.layer + 1].id(), GL_DEPTH, 0, &one);
-    m.shadowReal.use();
-    gs.bindRealSurfaces(m.shadowReal);
-    m.shadowReal.set("uDepthForShadow", static_cast<int>(kUnitRealDepth));
+    // Real casters: the depth image as a mesh; manipulated cells join the virtual casters.
     const int step = m.options.realShadowGridStep;
     const Eigen::Vector2i cells((width() - 1) / step, (height() - 1) / step);
+    m.shadowReal.use();
+    gs.bindRealSurfaces(m.shadowReal);
+    glBindTextureUnit(4, m.manipulationMask.id());
+    m.shadowReal.set("uManipulationMask", 4);
+    m.shadowReal.set("uDepthForShadow", static_cast<int>(kUnitRealDepth));
     m.shadowReal.set("uStep", step);
     glProgramUniform2i(m.shadowReal.id(), m.shadowReal.loc("uCells"), cells.x(), cells.y());
     m.shadowReal.set("uLightClipFromCamera", s.lightClipFromCamera);
     glBindVertexArray(m.emptyVao.id());
+    if (anyManipulated) {
+      m.shadowReal.set("uMaskMode", 1);  // into the virtual layer, still bound
+      glDrawArrays(GL_TRIANGLES, 0, 6 * cells.x() * cells.y());
+    }
+    glBindFramebuffer(GL_FRAMEBUFFER, m.shadowFbos[s.layer + 1].id());
+    glClearNamedFramebufferfv(m.shadowFbos[s.layer + 1].id(), GL_DEPTH, 0, &one);
+    m.shadowReal.set("uMaskMode", 0);
     glDrawArrays(GL_TRIANGLES, 0, 6 * cells.x() * cells.y());
     s.lightClipFromCamera = biasMatrix() * s.lightClipFromCamera;
     shadows[i] = s;

@@ -33,7 +33,9 @@ struct Heightfield {
 
 /// Replaces `depth` (CV_32FC1 metres, 0 invalid) and `normals` (CV_32FC3 unit, camera frame) of
 /// the pixels whose viewing ray meets the heightfield inside its footprint, unless real geometry
-/// stands more than `occluderMargin` metres in front of the hit (a hand over the bump stays).
+/// stands more than `occluderMargin` metres in front of the hit (a hand over the bump stays) or
+/// the real surface lies more than occluderMargin + |height| behind the plane (the footprint
+/// reaches past the edge of a table: the floor below keeps its depth).
 /// Returns the number of pixels replaced. `mask` (optional, CV_8UC1, sized like depth) gets 255 on
 /// those pixels. Throws PreconditionError on size or type mismatches.
 int applyHeightfield(const Heightfield& field, const CameraIntrinsics& k, cv::Mat& depth,

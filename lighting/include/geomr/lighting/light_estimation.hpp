@@ -13,7 +13,7 @@ namespace geomr {
 /// a = rho L_ambient and b = rho E / pi, I_p the display-linear camera luminance after inverse
 /// tone mapping. Fitted by Ceres with a Cauchy loss over a pixel grid, from several starts.
 struct LightEstimationOptions {
-  int stride = 6;              ///< pixel step of the sample grid
+  int stride = 12;             ///< pixel step of the sample grid
   float cauchyScale = 0.05f;   ///< residual scale of the robust loss (radiance units)
   float assumedAlbedo = 0.5f;  ///< rho used to turn (a, b) into radiometric values
   float smoothing = 0.3f;      ///< share of the new estimate per update (temporal smoothing)
@@ -28,6 +28,11 @@ struct LightEstimate {
   Eigen::Vector3f towardsLight;  ///< unit, camera frame (the light travels along -towardsLight)
   float illuminance = 0.0f;      ///< E = pi b / rho
   float ambientRadiance = 0.0f;  ///< a / rho
+  /// E for a given ambient radiance: E = pi (b / a) L_ambient keeps the fitted direct-to-ambient
+  /// balance (the shadow ratio (a + v b cos) / (a + b cos) of the fit) whatever rho is.
+  float illuminanceForAmbient(float ambient) const {
+    return a > 1e-6f ? 3.14159265f * b / a * ambient : illuminance;
+  }
   float a = 0.0f, b = 0.0f;      ///< fitted model terms
   double finalCost = 0.0;
   int samples = 0;
@@ -35,9 +40,12 @@ struct LightEstimate {
 
 /// One fit. `color` CV_8UC3 RGB sRGB, `depth` CV_32FC1 (0 invalid), `normals` CV_32FC3 camera
 /// frame. Returns nullopt when too few samples or no start converges.
+/// Five start directions spread over the upper hemisphere are tried, plus `start` (a
+/// camera-frame direction towards the light, e.g. the previous frame's); the lowest cost wins.
 std::optional<LightEstimate> estimateMainLight(const cv::Mat& color, const cv::Mat& depth,
                                                const cv::Mat& normals,
-                                               const LightEstimationOptions& options = {});
+                                               const LightEstimationOptions& options = {},
+                                               const std::optional<Eigen::Vector3f>& start = {});
 
 /// Temporally smoothed estimates in the world frame (the direction is smoothed on the sphere).
 class MainLightTracker {
