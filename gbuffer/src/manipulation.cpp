@@ -2,6 +2,7 @@
 
 #include "geomr/gbuffer/manipulation.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "geomr/reconstruction/error.hpp"
@@ -65,9 +66,30 @@ int applyHeightfield(const Heightfield& field, const CameraIntrinsics& k, cv::Ma
   planeBasis(field.up, u, w);
   const float maxH = std::abs(field.height) * 1.6f + 1e-4f;  // Rock lumps reach 1.55 H
   const float cUp = field.centre.dot(field.up);
+  // Only pixels inside the image of the footprint cylinder (rim at heights -maxH..maxH) can hit.
+  int u0 = depth.cols, u1 = -1, v0 = depth.rows, v1 = -1;
+  for (int i = 0; i < 64; ++i) {
+    const float a = 2.0f * kPi * i / 64;
+    for (float h : {-maxH, maxH}) {
+      const Eigen::Vector3f p = field.centre + field.radius * (std::cos(a) * u + std::sin(a) * w) +
+                                h * field.up;
+      if (!(p.z() > 1e-3f)) {  // the footprint reaches behind the camera: scan everything
+        u0 = 0, v0 = 0, u1 = depth.cols - 1, v1 = depth.rows - 1;
+        continue;
+      }
+      const float px = static_cast<float>(k.fx * p.x() / p.z() + k.cx);
+      const float py = static_cast<float>(k.fy * p.y() / p.z() + k.cy);
+      u0 = std::min(u0, static_cast<int>(std::floor(px)) - 1);
+      u1 = std::max(u1, static_cast<int>(std::ceil(px)) + 1);
+      v0 = std::min(v0, static_cast<int>(std::floor(py)) - 1);
+      v1 = std::max(v1, static_cast<int>(std::ceil(py)) + 1);
+    }
+  }
+  u0 = std::max(u0, 0), v0 = std::max(v0, 0);
+  u1 = std::min(u1, depth.cols - 1), v1 = std::min(v1, depth.rows - 1);
   int replaced = 0;
-  for (int v = 0; v < depth.rows; ++v) {
-    for (int x = 0; x < depth.cols; ++x) {
+  for (int v = v0; v <= v1; ++v) {
+    for (int x = u0; x <= u1; ++x) {
       const Eigen::Vector3f r(static_cast<float>((x - k.cx) / k.fx),
                               static_cast<float>((v - k.cy) / k.fy), 1.0f);
       const float a = r.dot(field.up);
