@@ -39,7 +39,7 @@ add_dependencies(test_cli geomr)
 geomr_test(test_gbuffer gbuffer/test_gbuffer.cpp)
 target_link_libraries(test_gbuffer PRIVATE geomr::gbuffer)
 
-geomr_test(test_lighting lighting/test_lighting.cpp)
+geomr_test(test_lighting lighting/test_lighting.cpp lighting/test_light_estimation.cpp)
 target_link_libraries(test_lighting PRIVATE geomr::lighting opencv_imgcodecs)
 target_compile_definitions(test_lighting PRIVATE
   GEOMR_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data/golden")

@@ -432,3 +432,43 @@ TEST(Golden, SmallMixedRealityScene) {
 
 }  // namespace
 }  // namespace geomr
+
+namespace geomr {
+namespace {
+
+TEST(Environment, PrefilteredMapsLightAsTheSplitSumSays) {
+  // A constant environment of radiance L as cube maps (every mip and the irradiance constant)
+  // and a constant DFG table (A, B): every surface returns L (albedo (1 - E) + E), E = f0 A + B.
+  const CameraIntrinsics k = test::smallCamera();
+  auto maps = std::make_shared<EnvironmentMaps>();
+  const cv::Vec3f L(0.5f, 0.4f, 0.3f);
+  for (int mip = 0; mip < 5; ++mip) {
+    std::array<cv::Mat, 6> faces;
+    for (auto& f : faces) f = cv::Mat(32 >> mip, 32 >> mip, CV_32FC3, cv::Scalar(L[0], L[1], L[2]));
+    maps->specular.push_back(faces);
+  }
+  for (auto& f : maps->irradiance) f = cv::Mat(8, 8, CV_32FC3, cv::Scalar(L[0], L[1], L[2]));
+  const float A = 0.8f, B = 0.05f;
+  maps->dfg = cv::Mat(16, 16, CV_32FC3, cv::Scalar(A, B, 1.0f));
+  RenderScene scene;
+  scene.environment.source = Environment::Source::Maps;
+  scene.environment.maps = maps;
+  SceneObject ball;
+  ball.mesh = std::make_shared<Mesh>(makeSphere(0.3f));
+  ball.objectToWorld(2, 3) = 1.2f;
+  ball.material.baseColor = {0.6f, 0.5f, 0.4f};
+  ball.material.metalness = 0.5f;
+  scene.objects = {ball};
+  Renderer renderer(glContext(), k, exactOptions());
+  const RenderOutput out = renderer.render(scene, emptyFrame(k), true);
+  const Eigen::Vector3f albedo = ball.material.diffuseAlbedo(), f0 = ball.material.f0();
+  const cv::Vec3f got = out.hdr.at<cv::Vec3f>(60, 80);
+  for (int c = 0; c < 3; ++c) {
+    const float e = f0[c] * A + B;
+    const float expected = L[c] * (albedo[c] * (1.0f - e) + e);
+    EXPECT_NEAR(got[c], expected, 2e-3f * expected + 1e-3f) << c;
+  }
+}
+
+}  // namespace
+}  // namespace geomr
