@@ -32,7 +32,7 @@ struct DemoArgs {
 /// frame). The table plane was measured in that frame from frame 0: a point (-0.477, 0.075,
 /// 1.629) m and the up normal (0.027, -0.883, -0.468); positions below lie on it. When plane
 /// detection lands, these come from the detected table instead.
-constexpr const char* kDemoScene = R"(# geomr demo: a mirror ball and a glossy torus on the kitchen table, a virtual bump in the
+constexpr const char* kDemoScene = R"(# geomr demo: a mirror ball and a glossy torus on the kitchen table, a virtual rock grown out of the
 # table, lit by the main light estimated from the RGB-D frames. Edit and re-run with
 #   geomr render scene.yaml --out render --video render/demo.mp4 --aov
 source: SOURCE
@@ -54,8 +54,8 @@ real_surfaces:
 lights:
   - {type: estimated, intensity: 1.0, shadows: true}
 manipulations:
-  - {shape: bump, position: [-0.5467, 0.1281, 1.5284], normal: [0.0275, -0.8832, -0.4681],
-     radius: 0.1, height: 0.05}
+  - {shape: rock, position: [-0.5467, 0.1281, 1.5284], normal: [0.0275, -0.8832, -0.4681],
+     radius: 0.1, height: 0.06}
 render: {exposure: 1.0, fxaa: true, shadow_map_size: 2048, pcf_radius: 1}
 )";
 
@@ -66,7 +66,7 @@ void writeIndex(const fs::path& out, const nlohmann::json& stats) {
       "margin:2px}</style></head><body><h1>geomr demo</h1>"
       "<p>Mixed reality over the bundled 7-Scenes kitchen: a mirror ball and a glossy torus on "
       "the table (occluded by the mug), shadows from the main light estimated from RGB-D, a "
-      "virtual bump in the table. Scene file: <a href=\"scene.yaml\">scene.yaml</a>.</p>"
+      "virtual rock grown out of the table. Scene file: <a href=\"scene.yaml\">scene.yaml</a>.</p>"
       "<video src=\"render/demo.mp4\" controls width=\"640\"></video><h2>Frames</h2>";
   const std::size_t frames = stats.value("frames", 0);
   char name[64];

@@ -7,8 +7,9 @@ uniform sampler2D uDepthForShadow;
 uniform int uStep;
 uniform ivec2 uCells;
 uniform mat4 uLightClipFromCamera;
-// Manipulated pixels (heightfields) cast into the virtual-caster layer (uMaskMode 1), the rest
-// into the real-caster layer (uMaskMode 0): a bump's shadow is a change the camera never saw.
+// Manipulated pixels (heightfields) also cast into the virtual-caster layer (uMaskMode 1: masked
+// cells only, from the manipulated depth): a bump's shadow is a change the camera never saw. The
+// real-caster layer (uMaskMode 0: every cell) is drawn from the original depth.
 uniform sampler2D uManipulationMask;
 uniform int uMaskMode;
 void main() {
@@ -28,7 +29,7 @@ void main() {
                     texelFetch(uManipulationMask, min((c + ivec2(1, 0)) * uStep, size), 0).r),
                 max(texelFetch(uManipulationMask, min((c + ivec2(0, 1)) * uStep, size), 0).r,
                     texelFetch(uManipulationMask, min((c + ivec2(1, 1)) * uStep, size), 0).r));
-  valid = valid && ((m > 0.5) == (uMaskMode == 1));
+  valid = valid && (uMaskMode == 0 || m > 0.5);
   ivec2 px = min((c + offsets[corner]) * uStep, size);
   float z = texelFetch(uDepthForShadow, px, 0).r;
   vec3 p = backproject(vec2(px), valid ? z : 1.0);

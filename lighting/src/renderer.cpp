@@ -77,7 +77,8 @@ struct Renderer::Impl {
   int width, height;
   gl::Texture shadowMaps;
   std::vector<gl::Framebuffer> shadowFbos;
-  gl::Texture hdr, shadowAov, ldr, ldrAa, realNormalOriginal, manipulationMask;
+  gl::Texture hdr, shadowAov, ldr, ldrAa, realNormalOriginal, manipulationMask,
+      realDepthOriginal;
   gl::Framebuffer lightingFbo, tonemapFbo, fxaaFbo;
   gl::Program lighting, tonemap, fxaa, shadowMesh, shadowReal;
   gl::VertexArray emptyVao;
@@ -103,6 +104,7 @@ struct Renderer::Impl {
     ldrAa = gl::makeTexture2D(GL_RGBA8, width, height);
     realNormalOriginal = gl::makeTexture2D(GL_RGB32F, width, height);
     manipulationMask = gl::makeTexture2D(GL_R8, width, height);
+    realDepthOriginal = gl::makeTexture2D(GL_R32F, width, height);
     lightingFbo = gl::makeFramebuffer({hdr.id(), shadowAov.id()}, 0);
     tonemapFbo = gl::makeFramebuffer({ldr.id()}, 0);
     fxaaFbo = gl::makeFramebuffer({ldrAa.id()}, 0);
@@ -230,6 +232,11 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
   glTextureSubImage2D(m.manipulationMask.id(), 0, 0, 0, width(), height(), GL_RED,
                       GL_UNSIGNED_BYTE, manipulated.data);
   const bool anyManipulated = cv::countNonZero(manipulated) > 0;
+  {
+    const cv::Mat d = frame.depth.isContinuous() ? frame.depth : frame.depth.clone();
+    glTextureSubImage2D(m.realDepthOriginal.id(), 0, 0, 0, width(), height(), GL_RED, GL_FLOAT,
+                        d.data);
+  }
   m.timer.begin("upload");
   m.gbuffer.setRealSurfaces(real, scene.realMaterials);
   {
@@ -330,11 +337,16 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
     m.shadowReal.set("uLightClipFromCamera", s.lightClipFromCamera);
     glBindVertexArray(m.emptyVao.id());
     if (anyManipulated) {
-      m.shadowReal.set("uMaskMode", 1);  // into the virtual layer, still bound
+      // Into the virtual layer, still bound; pushed further back: it is noisy real geometry.
+      glPolygonOffset(4.0f, 16.0f);
+      m.shadowReal.set("uMaskMode", 1);
       glDrawArrays(GL_TRIANGLES, 0, 6 * cells.x() * cells.y());
+      glPolygonOffset(1.5f, 2.0f);
     }
     glBindFramebuffer(GL_FRAMEBUFFER, m.shadowFbos[s.layer + 1].id());
     glClearNamedFramebufferfv(m.shadowFbos[s.layer + 1].id(), GL_DEPTH, 0, &one);
+    glBindTextureUnit(5, m.realDepthOriginal.id());
+    m.shadowReal.set("uDepthForShadow", 5);
     m.shadowReal.set("uMaskMode", 0);
     glDrawArrays(GL_TRIANGLES, 0, 6 * cells.x() * cells.y());
     s.lightClipFromCamera = biasMatrix() * s.lightClipFromCamera;
