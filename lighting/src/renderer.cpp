@@ -430,18 +430,21 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
   // --- histogram exposure for the next frame ---------------------------------------------------
   if (m.options.exposure.automatic) {
     m.timer.begin("histogram");
-    glGenerateTextureMipmap(m.hdr.id());
+    // Only virtual pixels: real pixels are the camera image passed through the inverse of the
+    // same exposure, so they cannot tell the exposure anything (and would make it run away).
     const int level = 3;
-    const int w = std::max(1, width() >> level), h = std::max(1, height() >> level);
-    const cv::Mat small = readTexture(m.hdr.id(), level, w, h, CV_32FC4, GL_RGBA, GL_FLOAT);
-    // Log2-luminance histogram over [-12, 6] EV, 64 bins.
+    const int w = width(), h = height();
+    const cv::Mat full = readTexture(m.hdr.id(), 0, w, h, CV_32FC4, GL_RGBA, GL_FLOAT);
+    const cv::Mat coverage = readTexture(gs.coverage.id(), 0, w, h, CV_8UC1, GL_RED, GL_UNSIGNED_BYTE);
+    // Log2-luminance histogram over [-12, 6] EV, 64 bins, every 8th pixel.
     constexpr int kBins = 64;
     constexpr float kLo = -12.0f, kHi = 6.0f;
     std::vector<int> histogram(kBins, 0);
     int total = 0;
-    for (int y = 0; y < h; ++y) {
-      for (int x = 0; x < w; ++x) {
-        const cv::Vec4f c = small.at<cv::Vec4f>(y, x);
+    for (int y = 0; y < h; y += 1 << level) {
+      for (int x = 0; x < w; x += 1 << level) {
+        if (coverage.at<std::uint8_t>(y, x) < 128) continue;
+        const cv::Vec4f c = full.at<cv::Vec4f>(y, x);
         const float lum = luminance({c[0], c[1], c[2]});
         if (!(lum > 0.0f)) continue;
         const float ev = std::clamp(std::log2(lum), kLo, kHi - 1e-3f);

@@ -472,3 +472,37 @@ TEST(Environment, PrefilteredMapsLightAsTheSplitSumSays) {
 
 }  // namespace
 }  // namespace geomr
+
+namespace geomr {
+namespace {
+
+TEST(Exposure, HistogramAdaptsTowardsTheTarget) {
+  // A virtual Lambertian plane filling the view returns L = albedo E / pi everywhere; the
+  // exposure moves geometrically (in log2) towards target / L by the adaptation rate per frame.
+  const CameraIntrinsics k = test::smallCamera();
+  RenderOptions o = exactOptions();
+  o.exposure.automatic = true;
+  o.exposure.target = 0.18f;
+  o.exposure.adaptationRate = 0.5f;
+  Renderer renderer(glContext(), k, o);
+  Material m;
+  m.baseColor = {0.5f, 0.5f, 0.5f};
+  m.reflectance = 0.0f;
+  RenderScene scene;
+  scene.objects = {facingPlane(1.0f, 4.0f, m)};
+  scene.environment.source = Environment::Source::Constant;
+  Light sun;
+  sun.direction = {0.0f, 0.0f, 1.0f};
+  sun.intensity = 4.0f;
+  sun.shadows = false;
+  scene.lights = {sun};
+  const double L = 0.5 * 4.0 / M_PI;
+  const double wanted = 0.18 / L;
+  float exposure = 1.0f;
+  for (int i = 0; i < 12; ++i) exposure = renderer.render(scene, emptyFrame(k)).exposure;
+  // After 11 updates at rate 0.5 the log error is 2^-11 of the first; bins are 18/64 EV wide.
+  EXPECT_NEAR(std::log2(exposure), std::log2(wanted), 0.15);
+}
+
+}  // namespace
+}  // namespace geomr

@@ -58,7 +58,8 @@ struct ExposureOptions {
   bool automatic = false;
   float fixedExposure = 1.0f;  ///< multiplier on HDR radiance before tone mapping
   /// Automatic: the exposure that maps the luminance at `percentile` of the log-luminance
-  /// histogram of the previous frame to `target` (display-linear).
+  /// histogram of the previous frame's virtual pixels to `target` (display-linear). Real pixels
+  /// are the camera image seen through the same exposure and carry no information about it.
   float percentile = 0.5f;
   float target = 0.18f;
   float adaptationRate = 0.3f;  ///< share of the change applied per frame (0..1]
