@@ -52,7 +52,8 @@ void BM_RenderFrame(benchmark::State& state) {
     benchmark::DoNotOptimize(out.image.data);
   }
   for (const auto& [pass, ms] : gpu) {
-    state.counters["gpu_ms_" + pass] = benchmark::Counter(ms / static_cast<double>(state.iterations()));
+    state.counters["gpu_ms_" + pass] =
+        benchmark::Counter(ms / static_cast<double>(state.iterations()));
   }
   state.SetLabel(context.renderer());
 }

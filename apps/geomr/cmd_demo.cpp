@@ -32,7 +32,8 @@ struct DemoArgs {
 /// frame). The table plane was measured in that frame from frame 0: a point (-0.477, 0.075,
 /// 1.629) m and the up normal (0.027, -0.883, -0.468); positions below lie on it. When plane
 /// detection lands, these come from the detected table instead.
-constexpr const char* kDemoScene = R"(# geomr demo: a mirror ball and a glossy torus on the kitchen table, a virtual rock grown out of the
+constexpr const char* kDemoScene =
+    R"(# geomr demo: a mirror ball and a glossy torus on the kitchen table, a virtual rock grown out of the
 # table, lit by the main light estimated from the RGB-D frames. Edit and re-run with
 #   geomr render scene.yaml --out render --video render/demo.mp4 --aov
 source: SOURCE
@@ -79,12 +80,12 @@ void writeIndex(const fs::path& out, const nlohmann::json& stats) {
     html += "<a href=\"render/aov/" + std::string(aov) + "_000000.png\"><img src=\"render/aov/" +
             aov + "_000000.png\" title=\"" + aov + "\"></a>";
   }
-  html += "<h2>Timings</h2><pre>" + stats["gpu_ms_mean"].dump(2) + "\n" +
-          stats["cpu_ms_mean"].dump(2) + "</pre><p>Renderer: " +
-          stats["renderer"].get<std::string>() +
-          ". <a href=\"render/stats.json\">stats.json</a></p><h2>Sources and conditioning</h2>"
-          "<img src=\"contact_sheet.png\" style=\"max-width:100%\"><p><a href=\"sources.json\">"
-          "sources.json</a> <a href=\"conditioning.json\">conditioning.json</a></p></body></html>\n";
+  html +=
+      "<h2>Timings</h2><pre>" + stats["gpu_ms_mean"].dump(2) + "\n" + stats["cpu_ms_mean"].dump(2) +
+      "</pre><p>Renderer: " + stats["renderer"].get<std::string>() +
+      ". <a href=\"render/stats.json\">stats.json</a></p><h2>Sources and conditioning</h2>"
+      "<img src=\"contact_sheet.png\" style=\"max-width:100%\"><p><a href=\"sources.json\">"
+      "sources.json</a> <a href=\"conditioning.json\">conditioning.json</a></p></body></html>\n";
   writeTextAtomic((out / "index.html").string(), html);
 }
 

@@ -143,20 +143,19 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
       if (e) {
         // The fitted ratio of direct to ambient light, anchored to the ambient the renderer
         // uses: the camera image's mean radiance, or the constant environment.
-        const float ambient =
-            scene.environment.source == Environment::Source::CameraImage
-                ? meanCameraRadiance(c.color, file.options.toneMapKnee,
-                                     file.options.exposure.fixedExposure) *
-                      scene.environment.intensity
-                : scene.environment.radiance.mean() * scene.environment.intensity;
+        const float ambient = scene.environment.source == Environment::Source::CameraImage
+                                  ? meanCameraRadiance(c.color, file.options.toneMapKnee,
+                                                       file.options.exposure.fixedExposure) *
+                                        scene.environment.intensity
+                                  : scene.environment.radiance.mean() * scene.environment.intensity;
         for (std::size_t i : file.estimatedLights) {
           scene.lights[i].direction = -e->towardsLight;
           scene.lights[i].intensity =
               file.scene.lights[i].intensity * e->illuminanceForAmbient(ambient);
         }
         estimates.push_back({{"frame", c.index},
-                             {"direction_world", {-e->towardsLight.x(), -e->towardsLight.y(),
-                                                  -e->towardsLight.z()}},
+                             {"direction_world",
+                              {-e->towardsLight.x(), -e->towardsLight.y(), -e->towardsLight.z()}},
                              {"illuminance", scene.lights[file.estimatedLights[0]].intensity},
                              {"ambient_radiance", e->ambientRadiance},
                              {"a", e->a},
@@ -186,8 +185,9 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
         video.emplace();
         const cv::Size size(r.image.cols, r.image.rows);
         for (const char* codec : {"avc1", "mp4v"}) {
-          if (video->open(args.video, cv::VideoWriter::fourcc(codec[0], codec[1], codec[2], codec[3]),
-                          args.fps, size)) {
+          if (video->open(args.video,
+                          cv::VideoWriter::fourcc(codec[0], codec[1], codec[2], codec[3]), args.fps,
+                          size)) {
             break;
           }
         }
@@ -224,7 +224,8 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
     gpuTotal += ms;
   }
   stats["gpu_ms_mean"]["total"] = gpuTotal / static_cast<double>(done);
-  for (const auto& [stage, ms] : cpuSum) stats["cpu_ms_mean"][stage] = ms / static_cast<double>(done);
+  for (const auto& [stage, ms] : cpuSum)
+    stats["cpu_ms_mean"][stage] = ms / static_cast<double>(done);
   stats["per_frame"] = perFrame;
   if (!estimates.empty()) stats["estimated_light"] = estimates;
   if (!args.stats.empty()) writeTextAtomic(args.stats, stats.dump(2) + "\n");

@@ -142,14 +142,17 @@ SceneObject readObject(Map& m) {
       unused(hasSize, "size"), unused(hasMajor, "major_radius"), unused(hasMinor, "minor_radius");
       o.mesh = std::make_shared<Mesh>(makeSphere(radius));
     } else if (mesh == "box") {
-      unused(hasRadius, "radius"), unused(hasMajor, "major_radius"), unused(hasMinor, "minor_radius");
+      unused(hasRadius, "radius"), unused(hasMajor, "major_radius"),
+          unused(hasMinor, "minor_radius");
       o.mesh = std::make_shared<Mesh>(makeBox(size));
     } else if (mesh == "plane") {
-      unused(hasRadius, "radius"), unused(hasMajor, "major_radius"), unused(hasMinor, "minor_radius");
+      unused(hasRadius, "radius"), unused(hasMajor, "major_radius"),
+          unused(hasMinor, "minor_radius");
       o.mesh = std::make_shared<Mesh>(makePlane({size.x(), size.z()}));
     } else if (mesh == "torus") {
       unused(hasRadius, "radius"), unused(hasSize, "size");
-      if (!(major > minor)) m.fail(m.node("major_radius"), "torus: major_radius must exceed minor_radius");
+      if (!(major > minor))
+        m.fail(m.node("major_radius"), "torus: major_radius must exceed minor_radius");
       o.mesh = std::make_shared<Mesh>(makeTorus(major, minor));
     } else {
       unused(hasRadius, "radius"), unused(hasSize, "size"), unused(hasMajor, "major_radius"),
@@ -204,8 +207,8 @@ Light readLight(Map& m, bool& estimated) {
   } else if (type == "spot") {
     l.type = Light::Type::Spot;
   } else {
-    m.fail(m.node("type"), m.what() + ".type: '" + type +
-                               "' (expected directional, point, spot or estimated)");
+    m.fail(m.node("type"),
+           m.what() + ".type: '" + type + "' (expected directional, point, spot or estimated)");
   }
   m.vec3("color", l.color);
   m.number("intensity", l.intensity, 0.0f, 1e6f);
@@ -323,7 +326,8 @@ SceneFile readSceneFile(const std::string& path) {
       env.source = Environment::Source::Constant;
       env.radiance.setZero();
     } else {
-      em.fail(em.node("type"), "environment.type: '" + type + "' (expected camera, constant or none)");
+      em.fail(em.node("type"),
+              "environment.type: '" + type + "' (expected camera, constant or none)");
     }
     if (em.vec3("radiance", env.radiance) && type != "constant") {
       em.fail(em.node("radiance"), "environment.radiance: only for type constant");
@@ -339,10 +343,15 @@ SceneFile readSceneFile(const std::string& path) {
       Manipulation manip;
       std::string shape = "bump";
       mm.read("shape", shape, "bump, dent or rock");
-      if (shape == "bump") manip.field.shape = HeightfieldShape::Bump;
-      else if (shape == "dent") manip.field.shape = HeightfieldShape::Dent;
-      else if (shape == "rock") manip.field.shape = HeightfieldShape::Rock;
-      else mm.fail(mm.node("shape"), mm.what() + ".shape: '" + shape + "' (expected bump, dent or rock)");
+      if (shape == "bump")
+        manip.field.shape = HeightfieldShape::Bump;
+      else if (shape == "dent")
+        manip.field.shape = HeightfieldShape::Dent;
+      else if (shape == "rock")
+        manip.field.shape = HeightfieldShape::Rock;
+      else
+        mm.fail(mm.node("shape"),
+                mm.what() + ".shape: '" + shape + "' (expected bump, dent or rock)");
       if (!mm.vec3("position", manip.field.centre)) {
         mm.fail(list[i], mm.what() + ": 'position' (world frame, on the real plane) is required");
       }

@@ -19,7 +19,7 @@ struct SceneFile {
   std::string path;    ///< the file read
   std::string source;  ///< source string (resolved against the file's folder when relative)
   std::optional<std::size_t> firstFrame, lastFrame;  ///< `frames: [A, B]`, half-open
-  RenderScene scene;   ///< objects in the world frame (the source's pose frame)
+  RenderScene scene;  ///< objects in the world frame (the source's pose frame)
   std::vector<SceneRegion> regions;
   RenderOptions options;
   /// Lights of `type: estimated` (index into scene.lights): fitted per frame from RGB-D.

@@ -31,7 +31,8 @@ std::array<std::uint8_t, 3> encodeNormal24(const Eigen::Vector3f& n0) {
         std::lround(std::clamp(c * 0.5f + 0.5f, 0.0f, 1.0f) * 4095.0f));
   };
   const std::uint32_t qx = q(e.x()), qy = q(e.y());
-  return {static_cast<std::uint8_t>(qx >> 4), static_cast<std::uint8_t>(((qx & 15u) << 4) | (qy >> 8)),
+  return {static_cast<std::uint8_t>(qx >> 4),
+          static_cast<std::uint8_t>(((qx & 15u) << 4) | (qy >> 8)),
           static_cast<std::uint8_t>(qy & 255u)};
 }
 
@@ -78,7 +79,10 @@ const GpuMesh& MeshCache::get(const std::shared_ptr<const Mesh>& mesh) {
   for (GLuint a = 0; a < 3; ++a) {
     glEnableVertexArrayAttrib(vao, a);
     glVertexArrayAttribFormat(vao, a, a == 2 ? 2 : 3, GL_FLOAT, GL_FALSE,
-                              (a == 0 ? 0 : a == 1 ? 3 : 6) * sizeof(float));
+                              (a == 0   ? 0
+                               : a == 1 ? 3
+                                        : 6) *
+                                  sizeof(float));
     glVertexArrayAttribBinding(vao, a, 0);
   }
   mEntries[mesh.get()] = std::move(e);
@@ -251,7 +255,8 @@ void GBuffer::fill(const std::vector<VirtualDraw>& objects, float softEdgeMetres
     if (!o.mesh) throw PreconditionError("GBuffer::fill: object without mesh");
     o.material.validate("virtual object " + std::to_string(i));
     p.set("uObjectToCamera", o.objectToCamera);
-    const Eigen::Matrix3f normalMatrix = o.objectToCamera.topLeftCorner<3, 3>().inverse().transpose();
+    const Eigen::Matrix3f normalMatrix =
+        o.objectToCamera.topLeftCorner<3, 3>().inverse().transpose();
     p.set("uNormalToCamera", normalMatrix);
     p.set("uBaseColor", o.material.baseColor);
     p.set("uRoughness", o.material.roughness);

@@ -24,9 +24,7 @@ Eigen::Matrix4f glPerspective(double fx, double fy, double cx, double cy, int w,
 }
 
 /// OpenCV camera frame -> GL eye frame: flip y and z.
-Eigen::Matrix4f glEyeFromCamera() {
-  return Eigen::Vector4f(1.0f, -1.0f, -1.0f, 1.0f).asDiagonal();
-}
+Eigen::Matrix4f glEyeFromCamera() { return Eigen::Vector4f(1.0f, -1.0f, -1.0f, 1.0f).asDiagonal(); }
 
 }  // namespace
 

@@ -34,16 +34,26 @@ bool hasExtension(const char* list, const char* name) {
 
 std::string eglErrorName(EGLint e) {
   switch (e) {
-    case EGL_SUCCESS: return "EGL_SUCCESS";
-    case EGL_NOT_INITIALIZED: return "EGL_NOT_INITIALIZED";
-    case EGL_BAD_ACCESS: return "EGL_BAD_ACCESS";
-    case EGL_BAD_ALLOC: return "EGL_BAD_ALLOC";
-    case EGL_BAD_ATTRIBUTE: return "EGL_BAD_ATTRIBUTE";
-    case EGL_BAD_CONFIG: return "EGL_BAD_CONFIG";
-    case EGL_BAD_CONTEXT: return "EGL_BAD_CONTEXT";
-    case EGL_BAD_DISPLAY: return "EGL_BAD_DISPLAY";
-    case EGL_BAD_MATCH: return "EGL_BAD_MATCH";
-    case EGL_BAD_PARAMETER: return "EGL_BAD_PARAMETER";
+    case EGL_SUCCESS:
+      return "EGL_SUCCESS";
+    case EGL_NOT_INITIALIZED:
+      return "EGL_NOT_INITIALIZED";
+    case EGL_BAD_ACCESS:
+      return "EGL_BAD_ACCESS";
+    case EGL_BAD_ALLOC:
+      return "EGL_BAD_ALLOC";
+    case EGL_BAD_ATTRIBUTE:
+      return "EGL_BAD_ATTRIBUTE";
+    case EGL_BAD_CONFIG:
+      return "EGL_BAD_CONFIG";
+    case EGL_BAD_CONTEXT:
+      return "EGL_BAD_CONTEXT";
+    case EGL_BAD_DISPLAY:
+      return "EGL_BAD_DISPLAY";
+    case EGL_BAD_MATCH:
+      return "EGL_BAD_MATCH";
+    case EGL_BAD_PARAMETER:
+      return "EGL_BAD_PARAMETER";
     default: {
       std::ostringstream s;
       s << "EGL error 0x" << std::hex << e;
@@ -133,8 +143,9 @@ GlContext::GlContext(const GlContextOptions& options) : mImpl(std::make_unique<I
     for (EGLint i = 0; i < count; ++i) {
       const char* ext = queryDeviceString(devices[i], EGL_EXTENSIONS);
       if (hasExtension(ext, "EGL_MESA_device_software") != software) continue;
-      const std::string why = tryDisplay(
-          getPlatformDisplay(EGL_PLATFORM_DEVICE_EXT, devices[i], nullptr), options.debug, mImpl->display, mImpl->context);
+      const std::string why =
+          tryDisplay(getPlatformDisplay(EGL_PLATFORM_DEVICE_EXT, devices[i], nullptr),
+                     options.debug, mImpl->display, mImpl->context);
       if (why.empty()) {
         mImpl->platform = software ? "device (software)" : "device";
         return true;
@@ -149,9 +160,9 @@ GlContext::GlContext(const GlContextOptions& options) : mImpl(std::make_unique<I
       tried.push_back("surfaceless: EGL_MESA_platform_surfaceless not offered");
       return false;
     }
-    const std::string why = tryDisplay(
-        getPlatformDisplay(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr),
-        options.debug, mImpl->display, mImpl->context);
+    const std::string why =
+        tryDisplay(getPlatformDisplay(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr),
+                   options.debug, mImpl->display, mImpl->context);
     if (why.empty()) {
       mImpl->platform = "surfaceless";
       return true;
@@ -162,15 +173,22 @@ GlContext::GlContext(const GlContextOptions& options) : mImpl(std::make_unique<I
 
   bool ok = false;
   switch (options.platform) {
-    case GlPlatform::Device: ok = tryDevices(false) || tryDevices(true); break;
-    case GlPlatform::Surfaceless: ok = trySurfaceless(); break;
-    case GlPlatform::Automatic: ok = tryDevices(false) || trySurfaceless() || tryDevices(true); break;
+    case GlPlatform::Device:
+      ok = tryDevices(false) || tryDevices(true);
+      break;
+    case GlPlatform::Surfaceless:
+      ok = trySurfaceless();
+      break;
+    case GlPlatform::Automatic:
+      ok = tryDevices(false) || trySurfaceless() || tryDevices(true);
+      break;
   }
   if (!ok) {
     std::string message = "no headless OpenGL 4.5 context through EGL";
     for (const auto& t : tried) message += "; " + t;
-    message += " (install libegl-mesa0 and libgl1-mesa-dri for the CPU renderer, or the GPU's "
-               "EGL driver)";
+    message +=
+        " (install libegl-mesa0 and libgl1-mesa-dri for the CPU renderer, or the GPU's "
+        "EGL driver)";
     throw EnvironmentError(message);
   }
   if (options.debug) {

@@ -25,8 +25,10 @@ float Heightfield::heightAt(float rho, float angle) const {
   if (!(rho < radius)) return 0.0f;
   const float cap = 0.5f * height * (1.0f + std::cos(kPi * rho / radius));
   switch (shape) {
-    case HeightfieldShape::Bump: return cap;
-    case HeightfieldShape::Dent: return -cap;
+    case HeightfieldShape::Bump:
+      return cap;
+    case HeightfieldShape::Dent:
+      return -cap;
     case HeightfieldShape::Rock: {
       // Lumps that vanish at the centre and the rim, so the surface stays C1 there.
       const float s = std::sin(kPi * rho / radius);
@@ -54,8 +56,9 @@ int applyHeightfield(const Heightfield& field, const CameraIntrinsics& k, cv::Ma
                      cv::Mat& normals, cv::Mat* mask, float occluderMargin) {
   if (depth.type() != CV_32FC1 || normals.type() != CV_32FC3 || depth.size() != normals.size() ||
       depth.cols != k.width || depth.rows != k.height) {
-    throw PreconditionError("applyHeightfield: depth CV_32FC1 and normals CV_32FC3 of the "
-                            "intrinsics' size expected");
+    throw PreconditionError(
+        "applyHeightfield: depth CV_32FC1 and normals CV_32FC3 of the "
+        "intrinsics' size expected");
   }
   if (!(field.radius > 0.0f) || !std::isfinite(field.height) || !field.centre.allFinite() ||
       std::abs(field.up.norm() - 1.0f) > 1e-3f) {
@@ -71,8 +74,8 @@ int applyHeightfield(const Heightfield& field, const CameraIntrinsics& k, cv::Ma
   for (int i = 0; i < 64; ++i) {
     const float a = 2.0f * kPi * i / 64;
     for (float h : {-maxH, maxH}) {
-      const Eigen::Vector3f p = field.centre + field.radius * (std::cos(a) * u + std::sin(a) * w) +
-                                h * field.up;
+      const Eigen::Vector3f p =
+          field.centre + field.radius * (std::cos(a) * u + std::sin(a) * w) + h * field.up;
       if (!(p.z() > 1e-3f)) {  // the footprint reaches behind the camera: scan everything
         u0 = 0, v0 = 0, u1 = depth.cols - 1, v1 = depth.rows - 1;
         continue;
@@ -128,7 +131,7 @@ int applyHeightfield(const Heightfield& field, const CameraIntrinsics& k, cv::Ma
       if (hitT < 0.0f) continue;
       g(hitT, d);
       if (!(d.norm() < field.radius)) continue;  // the plane itself: unchanged
-      const float z = hitT;  // r.z = 1
+      const float z = hitT;                      // r.z = 1
       float& real = depth.at<float>(v, x);
       if (real > 0.0f && real < z - occluderMargin) continue;  // real geometry in front
       if (real > 0.0f) {

@@ -96,8 +96,7 @@ struct PlyElement {
 std::size_t plySize(const std::string& t) {
   if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
   if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
-  if (t == "int" || t == "uint" || t == "float" || t == "int32" || t == "uint32" ||
-      t == "float32")
+  if (t == "int" || t == "uint" || t == "float" || t == "int32" || t == "uint32" || t == "float32")
     return 4;
   if (t == "double" || t == "float64") return 8;
   return 0;
@@ -243,11 +242,29 @@ std::vector<T> readAccessor(const tinygltf::Model& model, int accessorIndex, int
       const unsigned char* p = buffer.data.data() + base + c * compSize;
       double v = 0.0;
       switch (acc.componentType) {
-        case TINYGLTF_COMPONENT_TYPE_FLOAT: { float f; std::memcpy(&f, p, 4); v = f; break; }
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: { std::uint32_t u; std::memcpy(&u, p, 4); v = u; break; }
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { std::uint16_t u; std::memcpy(&u, p, 2); v = u; break; }
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: v = *p; break;
-        default: throw InputError("mesh file '" + path + "': unsupported component type");
+        case TINYGLTF_COMPONENT_TYPE_FLOAT: {
+          float f;
+          std::memcpy(&f, p, 4);
+          v = f;
+          break;
+        }
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: {
+          std::uint32_t u;
+          std::memcpy(&u, p, 4);
+          v = u;
+          break;
+        }
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+          std::uint16_t u;
+          std::memcpy(&u, p, 2);
+          v = u;
+          break;
+        }
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+          v = *p;
+          break;
+        default:
+          throw InputError("mesh file '" + path + "': unsupported component type");
       }
       out[i * components + c] = static_cast<T>(v);
     }
@@ -275,7 +292,8 @@ Mesh loadGltf(const std::string& path) {
       local.matrix() = mat.cast<float>();
     } else {
       if (node.translation.size() == 3)
-        local.translate(Eigen::Vector3f(node.translation[0], node.translation[1], node.translation[2]));
+        local.translate(
+            Eigen::Vector3f(node.translation[0], node.translation[1], node.translation[2]));
       if (node.rotation.size() == 4)
         local.rotate(Eigen::Quaternionf(node.rotation[3], node.rotation[0], node.rotation[1],
                                         node.rotation[2]));

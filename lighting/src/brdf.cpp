@@ -51,13 +51,12 @@ Eigen::Vector3f evaluateCos(const Eigen::Vector3f& n, const Eigen::Vector3f& v,
   const float LoH = std::clamp(l.dot(h), 0.0f, 1.0f);
   float a = std::max(perceptualRoughness, kMinPerceptualRoughness);
   a *= a;
-  const Eigen::Vector3f fr = distributionGgx(NoH, a) * visibilitySmithGgxCorrelated(NoV, NoL, a) *
-                             fresnelSchlick(f0, LoH);
+  const Eigen::Vector3f fr =
+      distributionGgx(NoH, a) * visibilitySmithGgxCorrelated(NoV, NoL, a) * fresnelSchlick(f0, LoH);
   const float fd = diffuse == DiffuseModel::Lambert ? 1.0f / kPi : diffuseBurley(NoV, NoL, LoH, a);
   const Eigen::Vector2f ab = envBrdfApprox(NoV, perceptualRoughness);
   const Eigen::Vector3f diffuseWeight =
-      (Eigen::Vector3f::Ones() - (f0 * ab.x()).array().matrix() -
-       Eigen::Vector3f::Constant(ab.y()))
+      (Eigen::Vector3f::Ones() - (f0 * ab.x()).array().matrix() - Eigen::Vector3f::Constant(ab.y()))
           .cwiseMax(0.0f)
           .cwiseMin(1.0f);
   return (albedo.cwiseProduct(diffuseWeight) * fd + fr) * NoL;

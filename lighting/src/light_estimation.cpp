@@ -2,9 +2,9 @@
 
 #include "geomr/lighting/light_estimation.hpp"
 
-#include <cmath>
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <vector>
 
 #include <ceres/ceres.h>
@@ -55,8 +55,9 @@ std::optional<LightEstimate> estimateMainLight(const cv::Mat& color, const cv::M
   o.validate();
   if (color.type() != CV_8UC3 || depth.type() != CV_32FC1 || normals.type() != CV_32FC3 ||
       color.size() != depth.size() || normals.size() != depth.size()) {
-    throw PreconditionError("estimateMainLight: colour CV_8UC3, depth CV_32FC1 and normals "
-                            "CV_32FC3 of one size expected");
+    throw PreconditionError(
+        "estimateMainLight: colour CV_8UC3, depth CV_32FC1 and normals "
+        "CV_32FC3 of one size expected");
   }
   struct Sample {
     Eigen::Vector3d n;
@@ -92,10 +93,9 @@ std::optional<LightEstimate> estimateMainLight(const cv::Mat& color, const cv::M
     double ab[2] = {0.1, 0.3};
     ceres::Problem problem;
     for (const auto& sample : samples) {
-      problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<LambertResidual, 1, 2, 2>(
-              new LambertResidual{sample.n, sample.i}),
-          new ceres::CauchyLoss(o.cauchyScale), angles, ab);
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<LambertResidual, 1, 2, 2>(
+                                   new LambertResidual{sample.n, sample.i}),
+                               new ceres::CauchyLoss(o.cauchyScale), angles, ab);
     }
     problem.SetParameterLowerBound(ab, 0, 0.0);
     problem.SetParameterLowerBound(ab, 1, 0.0);

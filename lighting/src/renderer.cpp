@@ -77,8 +77,7 @@ struct Renderer::Impl {
   int width, height;
   gl::Texture shadowMaps;
   std::vector<gl::Framebuffer> shadowFbos;
-  gl::Texture hdr, shadowAov, ldr, ldrAa, realNormalOriginal, manipulationMask,
-      realDepthOriginal;
+  gl::Texture hdr, shadowAov, ldr, ldrAa, realNormalOriginal, manipulationMask, realDepthOriginal;
   gl::Framebuffer lightingFbo, tonemapFbo, fxaaFbo;
   gl::Program lighting, tonemap, fxaa, shadowMesh, shadowReal;
   gl::VertexArray emptyVao;
@@ -88,7 +87,11 @@ struct Renderer::Impl {
   gl::PassTimer timer;
 
   Impl(GlContext& c, const CameraIntrinsics& k, const RenderOptions& o)
-      : context(c), options(o), gbuffer(c, k, o.clip), width(k.width), height(k.height),
+      : context(c),
+        options(o),
+        gbuffer(c, k, o.clip),
+        width(k.width),
+        height(k.height),
         exposure(o.exposure.fixedExposure) {
     const int s = o.shadowMapSize;
     shadowMaps = gl::makeTexture2DArray(GL_DEPTH_COMPONENT32F, s, s, 2 * kMaxShadowedLights, true);
@@ -110,16 +113,16 @@ struct Renderer::Impl {
     fxaaFbo = gl::makeFramebuffer({ldrAa.id()}, 0);
     const std::vector<gl::ShaderLookup> lookups = {gl::lightingShaderSource,
                                                    gl::gbufferShaderSource};
-    lighting = gl::Program(lookups, {{GL_VERTEX_SHADER, "fullscreen.vert"},
-                                     {GL_FRAGMENT_SHADER, "lighting.frag"}});
-    tonemap = gl::Program(lookups, {{GL_VERTEX_SHADER, "fullscreen.vert"},
-                                    {GL_FRAGMENT_SHADER, "tonemap.frag"}});
+    lighting = gl::Program(
+        lookups, {{GL_VERTEX_SHADER, "fullscreen.vert"}, {GL_FRAGMENT_SHADER, "lighting.frag"}});
+    tonemap = gl::Program(
+        lookups, {{GL_VERTEX_SHADER, "fullscreen.vert"}, {GL_FRAGMENT_SHADER, "tonemap.frag"}});
     fxaa = gl::Program(lookups,
                        {{GL_VERTEX_SHADER, "fullscreen.vert"}, {GL_FRAGMENT_SHADER, "fxaa.frag"}});
-    shadowMesh = gl::Program(lookups, {{GL_VERTEX_SHADER, "shadow_mesh.vert"},
-                                       {GL_FRAGMENT_SHADER, "depth_only.frag"}});
-    shadowReal = gl::Program(lookups, {{GL_VERTEX_SHADER, "shadow_real.vert"},
-                                       {GL_FRAGMENT_SHADER, "depth_only.frag"}});
+    shadowMesh = gl::Program(
+        lookups, {{GL_VERTEX_SHADER, "shadow_mesh.vert"}, {GL_FRAGMENT_SHADER, "depth_only.frag"}});
+    shadowReal = gl::Program(
+        lookups, {{GL_VERTEX_SHADER, "shadow_real.vert"}, {GL_FRAGMENT_SHADER, "depth_only.frag"}});
     emptyVao = gl::makeEmptyVertexArray();
     c.checkErrors("renderer creation");
   }
@@ -229,8 +232,8 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
     }
   }
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-  glTextureSubImage2D(m.manipulationMask.id(), 0, 0, 0, width(), height(), GL_RED,
-                      GL_UNSIGNED_BYTE, manipulated.data);
+  glTextureSubImage2D(m.manipulationMask.id(), 0, 0, 0, width(), height(), GL_RED, GL_UNSIGNED_BYTE,
+                      manipulated.data);
   const bool anyManipulated = cv::countNonZero(manipulated) > 0;
   {
     const cv::Mat d = frame.depth.isContinuous() ? frame.depth : frame.depth.clone();
@@ -301,8 +304,7 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
   glViewport(0, 0, size, size);
   for (std::size_t i = 0; i < scene.lights.size(); ++i) {
     const Light& l = scene.lights[i];
-    if (!l.shadows || l.type == Light::Type::Point ||
-        (bounds.casters.empty() && !anyManipulated) ||
+    if (!l.shadows || l.type == Light::Type::Point || (bounds.casters.empty() && !anyManipulated) ||
         nextLayer >= 2 * kMaxShadowedLights) {
       continue;
     }
@@ -320,8 +322,8 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
     m.shadowMesh.use();
     for (std::size_t o = 0; o < draws.size(); ++o) {
       if (!scene.objects[o].castsShadows) continue;
-      m.shadowMesh.set("uLightClipFromObject", Eigen::Matrix4f(s.lightClipFromCamera *
-                                                               draws[o].objectToCamera));
+      m.shadowMesh.set("uLightClipFromObject",
+                       Eigen::Matrix4f(s.lightClipFromCamera * draws[o].objectToCamera));
       gs.meshes.get(draws[o].mesh).draw();
     }
     // Real casters: the depth image as a mesh; manipulated cells join the virtual casters.
@@ -435,7 +437,8 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
     const int level = 3;
     const int w = width(), h = height();
     const cv::Mat full = readTexture(m.hdr.id(), 0, w, h, CV_32FC4, GL_RGBA, GL_FLOAT);
-    const cv::Mat coverage = readTexture(gs.coverage.id(), 0, w, h, CV_8UC1, GL_RED, GL_UNSIGNED_BYTE);
+    const cv::Mat coverage =
+        readTexture(gs.coverage.id(), 0, w, h, CV_8UC1, GL_RED, GL_UNSIGNED_BYTE);
     // Log2-luminance histogram over [-12, 6] EV, 64 bins, every 8th pixel.
     constexpr int kBins = 64;
     constexpr float kLo = -12.0f, kHi = 6.0f;
@@ -493,8 +496,8 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
   if (aovs) {
     const cv::Mat hdr4 = readTexture(m.hdr.id(), 0, width(), height(), CV_32FC4, GL_RGBA, GL_FLOAT);
     cv::cvtColor(hdr4, out.hdr, cv::COLOR_RGBA2RGB);
-    out.shadow = readTexture(m.shadowAov.id(), 0, width(), height(), CV_8UC1, GL_RED,
-                             GL_UNSIGNED_BYTE);
+    out.shadow =
+        readTexture(m.shadowAov.id(), 0, width(), height(), CV_8UC1, GL_RED, GL_UNSIGNED_BYTE);
     const GBufferImages g = m.gbuffer.download();
     out.virtualMask = cv::Mat::zeros(height(), width(), CV_8UC1);
     for (int y = 0; y < height(); ++y) {

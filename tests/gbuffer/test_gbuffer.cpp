@@ -108,7 +108,7 @@ TEST(GBuffer, VirtualMaskMatchesAnalyticOcclusion) {
       if (got != want) ++wrong;
     }
   }
-  EXPECT_GT(visible, 1000);  // the sphere is mostly visible ...
+  EXPECT_GT(visible, 1000);                           // the sphere is mostly visible ...
   EXPECT_GT(cv::countNonZero(hit & ~expected), 300);  // ... and partly hidden by the hand
   EXPECT_EQ(wrong, 0) << "of " << checked << " pixels";
 }
@@ -206,7 +206,8 @@ TEST(GBuffer, BumpReplacesDepthAndNormalsByTheHeightfield) {
       worstHeight = std::max(worstHeight, std::abs(s - 0.5 * H * (1 + std::cos(M_PI * rho / R))));
       const double slope = -H * M_PI / (2 * R) * std::sin(M_PI * rho / R);
       const Eigen::Vector3d expectedN =
-          (up - slope * (rho > 0 ? Eigen::Vector3d(d / rho) : Eigen::Vector3d::Zero())).normalized();
+          (up - slope * (rho > 0 ? Eigen::Vector3d(d / rho) : Eigen::Vector3d::Zero()))
+              .normalized();
       const cv::Vec3f gn = g.normal.at<cv::Vec3f>(v, u);
       worstAngle = std::max(worstAngle, angleDeg({gn[0], gn[1], gn[2]}, expectedN.cast<float>()));
       ++checked;
@@ -227,8 +228,9 @@ TEST(GBuffer, WrongInputSizesArePreconditionErrors) {
 TEST(Mesh, MissingAndMalformedFilesAreInputErrors) {
   EXPECT_THROW(loadMesh("/nonexistent/mesh.obj"), InputError);
   test::TempDir dir;
-  test::writeText(dir / "bad.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
-                                   "end_header\n0\n");
+  test::writeText(dir / "bad.ply",
+                  "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                  "end_header\n0\n");
   EXPECT_THROW(loadMesh(dir / "bad.ply"), InputError);
   test::writeText(dir / "mesh.xyz", "1 2 3\n");
   EXPECT_THROW(loadMesh(dir / "mesh.xyz"), InputError);
@@ -236,8 +238,9 @@ TEST(Mesh, MissingAndMalformedFilesAreInputErrors) {
 
 TEST(Mesh, ObjAndPlyTetrahedronLoadAlike) {
   test::TempDir dir;
-  test::writeText(dir / "t.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
-                                 "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n");
+  test::writeText(dir / "t.obj",
+                  "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
+                  "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n");
   test::writeText(dir / "t.ply",
                   "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
                   "property float z\nelement face 4\nproperty list uchar int vertex_indices\n"

@@ -68,16 +68,16 @@ TEST(Brdf, DirectionalAlbedoNeverExceedsOne) {
             const Eigen::Vector3f l = 2.0f * v.dot(h) * h - v;
             const float NoL = n.dot(l), VoH = v.dot(h), NoH = n.dot(h);
             if (NoL <= 0.0f || VoH <= 0.0f) continue;
-            const Eigen::Vector3f fr =
-                brdf::evaluateCos(n, v, l, roughness, Eigen::Vector3f::Zero(), f0,
-                                  brdf::DiffuseModel::Lambert);
+            const Eigen::Vector3f fr = brdf::evaluateCos(
+                n, v, l, roughness, Eigen::Vector3f::Zero(), f0, brdf::DiffuseModel::Lambert);
             const double pdf = brdf::distributionGgx(NoH, a) * NoH / (4.0 * VoH);
             spec += fr.x() / pdf / (kU * kV);
           }
         }
         // Lambert: int (A w / pi) cos dw = A w, w = 1 - E_spec(n.v).
         const Eigen::Vector2f ab = brdf::envBrdfApprox(std::max(v.z(), 1e-4f), roughness);
-        const double total = spec + albedo * std::clamp(1.0f - (f0.x() * ab.x() + ab.y()), 0.0f, 1.0f);
+        const double total =
+            spec + albedo * std::clamp(1.0f - (f0.x() * ab.x() + ab.y()), 0.0f, 1.0f);
         // 2.5 % for the error of Karis's fit of E_spec against the integrated lobe, which
         // underestimates it towards grazing view (up to 7 % at 86 degrees; a DFG table from the
         // IBL module removes that error).
@@ -109,8 +109,11 @@ SceneObject facingPlane(float z, float size, const Material& m) {
 }
 
 FrameInput emptyFrame(const CameraIntrinsics& k) {
-  return {cv::Mat::zeros(k.height, k.width, CV_8UC3), cv::Mat::zeros(k.height, k.width, CV_32FC1),
-          cv::Mat::zeros(k.height, k.width, CV_32FC3), {}, {}};
+  return {cv::Mat::zeros(k.height, k.width, CV_8UC3),
+          cv::Mat::zeros(k.height, k.width, CV_32FC1),
+          cv::Mat::zeros(k.height, k.width, CV_32FC3),
+          {},
+          {}};
 }
 
 RenderOptions exactOptions() {
@@ -277,8 +280,8 @@ TEST(Shadows, SphereShadowOnRealFloorMatchesAnalyticShadow) {
   ShadowScene s;
   RenderOptions o = exactOptions();
   Renderer renderer(glContext(), s.k, o);
-  const RenderOutput out = renderer.render(
-      s.scene(), {s.floor.color, s.floor.depth, s.floor.normals, {}, {}}, true);
+  const RenderOutput out =
+      renderer.render(s.scene(), {s.floor.color, s.floor.depth, s.floor.normals, {}, {}}, true);
   int both = 0, either = 0, expectedCount = 0;
   for (int v = 0; v < s.k.height; ++v) {
     for (int u = 0; u < s.k.width; ++u) {
@@ -320,8 +323,8 @@ TEST(Shadows, RealGeometryShadowsVirtualObjects) {
   scene.lights = {sun};
   scene.environment.source = Environment::Source::Constant;
   Renderer renderer(glContext(), k, exactOptions());
-  const RenderOutput open = renderer.render(scene, {wall.color, wall.depth, wall.normals, {}, {}},
-                                            true);
+  const RenderOutput open =
+      renderer.render(scene, {wall.color, wall.depth, wall.normals, {}, {}}, true);
   // A real box face at z = 1.0 m between the ball and the light (x from -0.25 to 0.1 m).
   cv::Mat depth = wall.depth.clone();
   for (int v = 0; v < k.height; ++v)
@@ -426,7 +429,8 @@ TEST(Golden, SmallMixedRealityScene) {
   spot.innerAngle = 0.4f;
   scene.lights = {sun, spot};
   Renderer renderer(glContext(), k);
-  const RenderOutput out = renderer.render(scene, {floor.color, floor.depth, floor.normals, {}, {}});
+  const RenderOutput out =
+      renderer.render(scene, {floor.color, floor.depth, floor.normals, {}, {}});
   compareGolden(out.image, "small_scene.png");
 }
 

@@ -8,8 +8,8 @@
 #include <optional>
 #include <string>
 
-#include <Eigen/Core>
 #include <gtest/gtest.h>
+#include <Eigen/Core>
 #include <opencv2/core.hpp>
 
 #include "geomr/gbuffer/gl_context.hpp"

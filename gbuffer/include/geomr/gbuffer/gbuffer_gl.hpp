@@ -33,8 +33,7 @@ class MeshCache {
 };
 
 /// Texture units the real_surface.glsl samplers are bound to.
-constexpr GLuint kUnitRealDepth = 0, kUnitRealNormal = 1, kUnitCameraColor = 2,
-                 kUnitRegions = 3;
+constexpr GLuint kUnitRealDepth = 0, kUnitRealNormal = 1, kUnitCameraColor = 2, kUnitRegions = 3;
 
 struct GBufferState {
   GlContext* context = nullptr;

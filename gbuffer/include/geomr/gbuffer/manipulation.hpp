@@ -22,8 +22,8 @@ struct Heightfield {
   HeightfieldShape shape = HeightfieldShape::Bump;
   Eigen::Vector3f centre = Eigen::Vector3f::Zero();  ///< on the plane, metres
   Eigen::Vector3f up{0.0f, -1.0f, 0.0f};  ///< unit plane normal pointing out of the surface
-  float radius = 0.1f;  ///< footprint radius R, metres (> 0)
-  float height = 0.05f;  ///< H, metres (> 0; Dent makes it a depth)
+  float radius = 0.1f;                    ///< footprint radius R, metres (> 0)
+  float height = 0.05f;                   ///< H, metres (> 0; Dent makes it a depth)
 
   /// Signed height above the plane at in-plane distance rho (metres), 0 outside the footprint.
   float heightAt(float rho, float angle = 0.0f) const;

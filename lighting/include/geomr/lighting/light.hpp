@@ -20,10 +20,10 @@ struct Light {
   float intensity = 1.0f;
   Eigen::Vector3f direction{0.0f, 1.0f, 0.0f};  ///< direction of travel (directional, spot)
   Eigen::Vector3f position{0.0f, 0.0f, 0.0f};   ///< metres (point, spot)
-  float range = 10.0f;         ///< metres, > 0 (point, spot)
-  float innerAngle = 0.3f;     ///< spot half-angle of full intensity, radians
-  float outerAngle = 0.5f;     ///< spot half-angle where it reaches 0, radians (< pi/2)
-  bool shadows = true;         ///< directional and spot lights (point lights: none)
+  float range = 10.0f;                          ///< metres, > 0 (point, spot)
+  float innerAngle = 0.3f;                      ///< spot half-angle of full intensity, radians
+  float outerAngle = 0.5f;  ///< spot half-angle where it reaches 0, radians (< pi/2)
+  bool shadows = true;      ///< directional and spot lights (point lights: none)
 
   /// Throws PreconditionError naming `what` on non-finite or out-of-range values.
   void validate(const char* what) const;

@@ -33,7 +33,7 @@ struct LightEstimate {
   float illuminanceForAmbient(float ambient) const {
     return a > 1e-6f ? 3.14159265f * b / a * ambient : illuminance;
   }
-  float a = 0.0f, b = 0.0f;      ///< fitted model terms
+  float a = 0.0f, b = 0.0f;  ///< fitted model terms
   double finalCost = 0.0;
   int samples = 0;
 };

@@ -67,12 +67,12 @@ struct ExposureOptions {
 };
 
 struct RenderOptions {
-  int shadowMapSize = 2048;  ///< texels per side
-  int pcfRadius = 1;         ///< PCF kernel (2 r + 1)^2 bilinear taps; 0 = hard shadows
+  int shadowMapSize = 2048;    ///< texels per side
+  int pcfRadius = 1;           ///< PCF kernel (2 r + 1)^2 bilinear taps; 0 = hard shadows
   float shadowBias = 0.0005f;  ///< window depth
   int realShadowGridStep = 2;  ///< pixels per cell of the real-geometry caster mesh
   float softEdge = 0.01f;      ///< metres (occlusion edge, ARCore)
-  bool burleyDiffuse = true;  ///< false: Lambert
+  bool burleyDiffuse = true;   ///< false: Lambert
   float toneMapKnee = 0.6f;
   ExposureOptions exposure;
   bool fxaa = true;
@@ -83,13 +83,13 @@ struct RenderOptions {
 
 /// What render() returns. Images are in the output camera's pixel grid.
 struct RenderOutput {
-  cv::Mat image;  ///< CV_8UC3 RGB, tone-mapped sRGB
-  cv::Mat hdr;    ///< CV_32FC3 linear HDR radiance before exposure (aov only)
-  cv::Mat virtualMask;  ///< CV_8UC1 255 where a virtual object covers >= half the pixel (aov)
-  cv::Mat shadow;       ///< CV_8UC1 shadow factor on real surfaces, 255 = unshadowed (aov)
-  cv::Mat normal;       ///< CV_32FC3 G-Buffer normals, camera frame (aov)
-  cv::Mat depth;        ///< CV_32FC1 G-Buffer depth, metres (aov)
-  cv::Mat albedo;       ///< CV_8UC3 G-Buffer diffuse albedo (aov)
+  cv::Mat image;          ///< CV_8UC3 RGB, tone-mapped sRGB
+  cv::Mat hdr;            ///< CV_32FC3 linear HDR radiance before exposure (aov only)
+  cv::Mat virtualMask;    ///< CV_8UC1 255 where a virtual object covers >= half the pixel (aov)
+  cv::Mat shadow;         ///< CV_8UC1 shadow factor on real surfaces, 255 = unshadowed (aov)
+  cv::Mat normal;         ///< CV_32FC3 G-Buffer normals, camera frame (aov)
+  cv::Mat depth;          ///< CV_32FC1 G-Buffer depth, metres (aov)
+  cv::Mat albedo;         ///< CV_8UC3 G-Buffer diffuse albedo (aov)
   float exposure = 1.0f;  ///< the exposure used
   std::vector<std::pair<std::string, double>> gpuMs;  ///< GPU time per pass, milliseconds
 };
