@@ -206,9 +206,12 @@ Light readLight(Map& m, bool& estimated) {
     l.type = Light::Type::Point;
   } else if (type == "spot") {
     l.type = Light::Type::Spot;
+  } else if (type == "area") {
+    l.type = Light::Type::Area;
+    l.shadows = false;
   } else {
-    m.fail(m.node("type"),
-           m.what() + ".type: '" + type + "' (expected directional, point, spot or estimated)");
+    m.fail(m.node("type"), m.what() + ".type: '" + type +
+                               "' (expected directional, point, spot, area or estimated)");
   }
   m.vec3("color", l.color);
   m.number("intensity", l.intensity, 0.0f, 1e6f);
@@ -223,6 +226,12 @@ Light readLight(Map& m, bool& estimated) {
   l.innerAngle = inner * kDegree;
   l.outerAngle = outer * kDegree;
   m.read("shadows", l.shadows, "true or false");
+  if (m.vec2("size", l.size) && !(l.size.minCoeff() > 0.0f)) {
+    m.fail(m.node("size"), m.what() + ".size: must be > 0");
+  }
+  if (l.type == Light::Type::Area && l.shadows) {
+    m.fail(m.node("shadows"), m.what() + ": area lights cast no shadows");
+  }
   if (l.type == Light::Type::Spot && !(l.innerAngle < l.outerAngle)) {
     m.fail(m.self(), m.what() + ": inner_angle must be smaller than outer_angle");
   }

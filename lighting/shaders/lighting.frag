@@ -12,7 +12,10 @@ uniform float uShadowMapTexel;  // 1 / shadow map size
 
 #define MAX_LIGHTS 8
 uniform int uLightCount;
-uniform int uLightType[MAX_LIGHTS];  // 0 directional, 1 point, 2 spot
+uniform int uLightType[MAX_LIGHTS];  // 0 directional, 1 point, 2 spot, 3 rectangle (area)
+uniform vec3 uLightAxisU[MAX_LIGHTS];  // area: half extents of the rectangle, camera frame, m
+uniform vec3 uLightAxisV[MAX_LIGHTS];
+uniform int uAreaSamples;  // area: samples per side of the midpoint quadrature
 uniform vec3 uLightColor[MAX_LIGHTS];  // colour x intensity (illuminance, or intensity / m^2)
 uniform vec3 uLightDirection[MAX_LIGHTS];  // direction of travel, camera frame
 uniform vec3 uLightPosition[MAX_LIGHTS];   // camera frame, metres
@@ -140,11 +143,39 @@ float visibility(int i, vec3 p, vec3 n, vec3 l, bool realReceiver) {
   return v;
 }
 
+// A rectangular area light of radiance L (uLightColor) emitting along uLightDirection from one
+// side: the irradiance integral int L cos_r cos_e / d^2 dA by the midpoint rule over
+// uAreaSamples^2 cells (converges to the exact integral; no shadows). With `brdf` the
+// outgoing radiance of the surface, else the irradiance E of a white Lambertian / pi.
+vec3 areaLight(int i, Surface s, vec3 v, vec3 n, bool brdf) {
+  vec3 sum = vec3(0.0);
+  float k = float(uAreaSamples);
+  float cellArea = 4.0 * length(uLightAxisU[i]) * length(uLightAxisV[i]) / (k * k);
+  for (int a = 0; a < uAreaSamples; ++a) {
+    for (int b = 0; b < uAreaSamples; ++b) {
+      vec3 q = uLightPosition[i] + (2.0 * (float(a) + 0.5) / k - 1.0) * uLightAxisU[i] +
+               (2.0 * (float(b) + 0.5) / k - 1.0) * uLightAxisV[i];
+      vec3 d = q - s.position;
+      float d2 = max(dot(d, d), 1e-6);
+      vec3 l = d * inversesqrt(d2);
+      float cosE = max(dot(-l, uLightDirection[i]), 0.0);
+      float g = cosE * cellArea / d2;
+      if (g <= 0.0 || dot(n, l) <= 0.0) continue;
+      sum += brdf ? brdfCos(n, v, l, s.roughness, s.albedo, s.f0) * g : vec3(max(dot(n, l), 0.0) * g / PI);
+    }
+  }
+  return uLightColor[i] * sum;
+}
+
 // Full PBR shading of a surface.
 vec3 shade(Surface s, bool realReceiver) {
   vec3 v = normalize(-s.position);
   vec3 color = environmentLight(s, v);
   for (int i = 0; i < uLightCount; ++i) {
+    if (uLightType[i] == 3) {
+      color += areaLight(i, s, v, s.normal, true);
+      continue;
+    }
     vec3 l;
     vec3 e = incident(i, s.position, l);
     if (dot(s.normal, l) <= 0.0) continue;
@@ -161,6 +192,12 @@ vec3 shadowRatio(Surface s, vec3 originalNormal) {
   vec3 a = ambientRadiance();
   vec3 num = a, den = a;
   for (int i = 0; i < uLightCount; ++i) {
+    if (uLightType[i] == 3) {
+      vec3 v = normalize(-s.position);
+      num += areaLight(i, s, v, s.normal, false);
+      den += areaLight(i, s, v, originalNormal, false);
+      continue;
+    }
     vec3 l;
     vec3 e = incident(i, s.position, l) / PI;
     // Real casters darken numerator and denominator alike: where real geometry already shadows

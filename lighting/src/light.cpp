@@ -18,6 +18,9 @@ void Light::validate(const char* what) const {
     if (!position.allFinite()) fail("position must be finite");
     if (!(range > 0.0f) || !std::isfinite(range)) fail("range must be > 0");
   }
+  if (type == Type::Area && !(size.minCoeff() > 0.0f && size.allFinite())) {
+    fail("area light size must be > 0");
+  }
   if (type == Type::Spot &&
       !(innerAngle >= 0.0f && innerAngle < outerAngle && outerAngle < 1.5707f)) {
     fail("spot angles must satisfy 0 <= inner < outer < pi/2");

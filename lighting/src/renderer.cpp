@@ -304,8 +304,8 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
   glViewport(0, 0, size, size);
   for (std::size_t i = 0; i < scene.lights.size(); ++i) {
     const Light& l = scene.lights[i];
-    if (!l.shadows || l.type == Light::Type::Point || (bounds.casters.empty() && !anyManipulated) ||
-        nextLayer >= 2 * kMaxShadowedLights) {
+    if (!l.shadows || l.type == Light::Type::Point || l.type == Light::Type::Area ||
+        (bounds.casters.empty() && !anyManipulated) || nextLayer >= 2 * kMaxShadowedLights) {
       continue;
     }
     const Eigen::Vector3f travel = rotWorldToCamera * l.direction.normalized();
@@ -392,6 +392,7 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
   p.set("uKnee", m.options.toneMapKnee);
   p.set("uExposure", m.exposure);
   p.set("uLightCount", static_cast<int>(scene.lights.size()));
+  p.set("uAreaSamples", 8);
   for (std::size_t i = 0; i < scene.lights.size(); ++i) {
     const Light& l = scene.lights[i];
     auto name = [&](const char* base) {
@@ -401,7 +402,13 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
     };
     p.set(name("uLightType"), l.type == Light::Type::Directional ? 0
                               : l.type == Light::Type::Point     ? 1
-                                                                 : 2);
+                              : l.type == Light::Type::Spot      ? 2
+                                                                 : 3);
+    if (l.type == Light::Type::Area) {
+      const Eigen::Matrix3f frame = frameAlong(rotWorldToCamera * l.direction.normalized());
+      p.set(name("uLightAxisU"), Eigen::Vector3f(0.5f * l.size.x() * frame.row(0).transpose()));
+      p.set(name("uLightAxisV"), Eigen::Vector3f(0.5f * l.size.y() * frame.row(1).transpose()));
+    }
     p.set(name("uLightColor"), Eigen::Vector3f(l.color * l.intensity));
     p.set(name("uLightDirection"), Eigen::Vector3f(rotWorldToCamera * l.direction.normalized()));
     p.set(name("uLightPosition"),

@@ -510,3 +510,57 @@ TEST(Exposure, HistogramAdaptsTowardsTheTarget) {
 
 }  // namespace
 }  // namespace geomr
+
+namespace geomr {
+namespace {
+
+/// Irradiance at the origin (normal n) from a uniform Lambertian polygon of radiance L:
+/// E = L / 2 sum_i gamma_i (n . (v_i x v_i+1) / |v_i x v_i+1|), gamma_i the angle between the
+/// unit vectors to consecutive corners (Lambert's polygon formula).
+double polygonIrradiance(const std::vector<Eigen::Vector3d>& corners, const Eigen::Vector3d& n,
+                         double L) {
+  double sum = 0.0;
+  for (std::size_t i = 0; i < corners.size(); ++i) {
+    const Eigen::Vector3d a = corners[i].normalized(),
+                          b = corners[(i + 1) % corners.size()].normalized();
+    const Eigen::Vector3d c = a.cross(b);
+    sum += std::acos(std::clamp(a.dot(b), -1.0, 1.0)) * n.dot(c.normalized());
+  }
+  return 0.5 * L * std::abs(sum);
+}
+
+TEST(Radiometry, RectangularAreaLightMatchesLambertsPolygonFormula) {
+  // A Lambertian virtual plane facing the camera at z = 1 m; a 0.6 x 0.4 m rectangle 0.5 m in
+  // front of it and 0.2 m off-axis, emitting towards the plane.
+  const CameraIntrinsics k = test::smallCamera();
+  Renderer renderer(glContext(), k, exactOptions());
+  Material m;
+  m.baseColor = {0.7f, 0.7f, 0.7f};
+  m.reflectance = 0.0f;
+  m.roughness = 1.0f;
+  RenderScene scene;
+  scene.objects = {facingPlane(1.0f, 3.0f, m)};
+  scene.environment.source = Environment::Source::Constant;
+  Light panel;
+  panel.type = Light::Type::Area;
+  panel.position = {0.2f, 0.0f, 0.5f};
+  panel.direction = {0.0f, 0.0f, 1.0f};  // emits towards +z, the plane
+  panel.size = {0.6f, 0.4f};
+  panel.intensity = 2.0f;
+  panel.shadows = false;
+  scene.lights = {panel};
+  const RenderOutput out = renderer.render(scene, emptyFrame(k), true);
+  // The renderer's rectangle axes: frameAlong(+z) gives x = (y x z) = +x, y = +y.
+  const Eigen::Vector3d p = pixelRay(k, 80, 60) / pixelRay(k, 80, 60).z();  // on the plane
+  std::vector<Eigen::Vector3d> corners;
+  for (const auto& [sx, sy] : {std::pair{-1, -1}, {1, -1}, {1, 1}, {-1, 1}}) {
+    corners.push_back(Eigen::Vector3d(0.2 + 0.3 * sx, 0.2 * sy, 0.5) - p);
+  }
+  const double E = polygonIrradiance(corners, Eigen::Vector3d(0, 0, -1), 2.0);
+  const double expected = 0.7 * E / M_PI;
+  // 8 x 8 midpoint quadrature of a rectangle 0.5 m away: well within 1 %.
+  EXPECT_NEAR(out.hdr.at<cv::Vec3f>(60, 80)[0], expected, 0.01 * expected);
+}
+
+}  // namespace
+}  // namespace geomr

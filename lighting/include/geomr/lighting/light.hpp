@@ -10,11 +10,14 @@
 
 namespace geomr {
 
-/// A punctual light. Radiometry: the radiance a white Lambertian surface facing a directional
-/// light returns is intensity / pi (intensity = illuminance E in GeoMR's linear radiance units);
-/// point and spot lights give E = intensity / d^2 (d in metres), windowed to 0 at `range`.
+/// A light. Radiometry: the radiance a white Lambertian surface facing a directional light
+/// returns is intensity / pi (intensity = illuminance E in GeoMR's linear radiance units); point
+/// and spot lights give E = intensity / d^2 (d in metres), windowed to 0 at `range`. An area light
+/// is a rectangle of `size` (metres, along two axes perpendicular to `direction`) centred at
+/// `position`, emitting radiance `intensity` x `color` to the side `direction` points to, without
+/// shadows; it is integrated numerically over the rectangle.
 struct Light {
-  enum class Type { Directional, Point, Spot };
+  enum class Type { Directional, Point, Spot, Area };
   Type type = Type::Directional;
   Eigen::Vector3f color{1.0f, 1.0f, 1.0f};  ///< linear RGB
   float intensity = 1.0f;
@@ -22,8 +25,9 @@ struct Light {
   Eigen::Vector3f position{0.0f, 0.0f, 0.0f};   ///< metres (point, spot)
   float range = 10.0f;                          ///< metres, > 0 (point, spot)
   float innerAngle = 0.3f;                      ///< spot half-angle of full intensity, radians
-  float outerAngle = 0.5f;  ///< spot half-angle where it reaches 0, radians (< pi/2)
-  bool shadows = true;      ///< directional and spot lights (point lights: none)
+  float outerAngle = 0.5f;           ///< spot half-angle where it reaches 0, radians (< pi/2)
+  Eigen::Vector2f size{0.5f, 0.5f};  ///< area: width, height in metres
+  bool shadows = true;               ///< directional and spot lights (point and area lights: none)
 
   /// Throws PreconditionError naming `what` on non-finite or out-of-range values.
   void validate(const char* what) const;
