@@ -252,5 +252,30 @@ TEST(Mesh, ObjAndPlyTetrahedronLoadAlike) {
   EXPECT_TRUE(b.bounds().max().isApprox(Eigen::Vector3f(1, 1, 1)));
 }
 
+TEST(Mesh, GltfTriangleWithNodeTranslation) {
+  // One triangle (0,0,0), (1,0,0), (0,1,0) in an embedded buffer, its node moved by (0, 0, 2).
+  test::TempDir dir;
+  test::writeText(dir / "t.gltf", R"({
+  "asset": {"version": "2.0"},
+  "scene": 0, "scenes": [{"nodes": [0]}],
+  "nodes": [{"mesh": 0, "translation": [0, 0, 2]}],
+  "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+  "buffers": [{"byteLength": 44,
+    "uri": "data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAABAAIAAAA="}],
+  "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36},
+                  {"buffer": 0, "byteOffset": 36, "byteLength": 6}],
+  "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                 "min": [0, 0, 0], "max": [1, 1, 0]},
+                {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}]
+})");
+  const Mesh m = loadMesh(dir / "t.gltf");
+  ASSERT_EQ(m.triangleCount(), 1u);
+  EXPECT_TRUE(m.positions[1].isApprox(Eigen::Vector3f(1, 0, 2)));
+  // Computed normal of the counter-clockwise triangle: +z.
+  EXPECT_TRUE(m.normals[0].isApprox(Eigen::Vector3f(0, 0, 1)));
+  test::writeText(dir / "bad.gltf", "{\"asset\": ");
+  EXPECT_THROW(loadMesh(dir / "bad.gltf"), InputError);
+}
+
 }  // namespace
 }  // namespace geomr
