@@ -8,10 +8,13 @@ add_executable(geomr
   geomr/cmd_synth.cpp
   geomr/cmd_normals_eval.cpp
   geomr/cmd_ibl.cpp
-  geomr/cmd_env.cpp)
+  geomr/cmd_env.cpp
+  geomr/scene_file.cpp
+  geomr/cmd_render.cpp)
 target_link_libraries(geomr PRIVATE geomr::environment geomr::lighting geomr::normals
                                     geomr::reconstruction CLI11::CLI11
-                                    nlohmann_json::nlohmann_json opencv_imgproc)
+                                    nlohmann_json::nlohmann_json yaml-cpp opencv_imgproc
+                                    opencv_videoio)
 target_compile_definitions(geomr PRIVATE GEOMR_DATA_DIR="${GEOMR_DATA_DIR}"
                                          GEOMR_VERSION="${PROJECT_VERSION}")
 target_include_directories(geomr PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/common)

@@ -14,3 +14,4 @@ geomr_benchmark(bench_guided_filter opencv_imgcodecs opencv_imgproc opencv_ximgp
 geomr_benchmark(bench_conditioning opencv_imgcodecs opencv_imgproc)
 geomr_benchmark(bench_normals geomr::normals opencv_imgcodecs)
 geomr_benchmark(bench_environment geomr::environment)
+geomr_benchmark(bench_render geomr::lighting geomr::normals)

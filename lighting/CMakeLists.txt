@@ -1,9 +1,26 @@
-# Image-based lighting (SPEC section 8), CPU reference path: cube maps, DFG, prefiltering.
+# Lighting (SPEC sections 7 and 8): BRDF (GLSL + CPU reference), lights, shadow maps,
+# differential shading of real surfaces, HDR, exposure, tone mapping, FXAA, main-light
+# estimation; image-based lighting (cube maps, DFG, prefiltering) with a CPU reference path.
 geomr_module(lighting
   SOURCES
     src/cubemap.cpp
     src/ibl.cpp
+    src/brdf.cpp
+    src/tone_mapping.cpp
+    src/light.cpp
+    src/environment_textures.cpp
+    src/renderer.cpp
+    src/light_estimation.cpp
   PUBLIC_DEPENDS
-    geomr::reconstruction opencv_core
+    geomr::gbuffer opencv_core
   PRIVATE_DEPENDS
-    opencv_imgproc opencv_imgcodecs)
+    opencv_imgproc opencv_imgcodecs Ceres::ceres)
+geomr_embed_shaders(geomr_lighting FUNCTION lightingShaderSource FILES
+  shaders/brdf.glsl
+  shaders/tonemap.glsl
+  shaders/lighting.frag
+  shaders/tonemap.frag
+  shaders/fxaa.frag
+  shaders/shadow_mesh.vert
+  shaders/shadow_real.vert
+  shaders/depth_only.frag)

@@ -17,5 +17,6 @@ void addSynthCommand(CLI::App& app, const GlobalArgs& global);
 void addNormalsEvalCommand(CLI::App& app, const GlobalArgs& global);
 void addIblCommand(CLI::App& app, const GlobalArgs& global);
 void addEnvCommand(CLI::App& app, const GlobalArgs& global);  // env and env-eval
+void addRenderCommand(CLI::App& app, const GlobalArgs& global);
 
 }  // namespace geomr::cli

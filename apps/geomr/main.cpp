@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   geomr::cli::addSynthCommand(app, global);
   geomr::cli::addNormalsEvalCommand(app, global);
   geomr::cli::addDemoCommand(app, global);
+  geomr::cli::addRenderCommand(app, global);
   geomr::cli::addIblCommand(app, global);
   geomr::cli::addEnvCommand(app, global);
   try {

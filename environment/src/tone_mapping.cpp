@@ -27,15 +27,6 @@ float ToneCurve::inverse(float display) const {
   return c / (1.0f + 1.0f / white - c) / exposure;
 }
 
-float srgbToLinear(float c) {
-  return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f);
-}
-
-float linearToSrgb(float l) {
-  l = std::clamp(l, 0.0f, 1.0f);
-  return l <= 0.0031308f ? 12.92f * l : 1.055f * std::pow(l, 1.0f / 2.4f) - 0.055f;
-}
-
 cv::Mat inverseToneMap(const cv::Mat& rgb8, const ToneCurve& curve) {
   curve.validate();
   if (rgb8.type() != CV_8UC3) throw PreconditionError("inverseToneMap: expected CV_8UC3");

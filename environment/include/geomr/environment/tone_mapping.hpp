@@ -11,6 +11,8 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "geomr/lighting/tone_mapping.hpp"  // srgbToLinear, linearToSrgb
+
 namespace geomr {
 
 struct ToneCurve {
@@ -25,9 +27,6 @@ struct ToneCurve {
   float inverse(float display) const;
 };
 
-/// sRGB transfer functions (IEC 61966-2-1), values in [0, 1].
-float srgbToLinear(float encoded);
-float linearToSrgb(float linear);
 
 /// Camera image (CV_8UC3 RGB, sRGB encoded) to linear HDR radiance (CV_32FC3 RGB): sRGB decoding,
 /// then ToneCurve::inverse (a 256-entry table per call).
