@@ -16,7 +16,10 @@ geomr_module(reconstruction
     src/hole_filling.cpp
     src/guided_filter.cpp
     src/depth_conditioner.cpp
+    src/mesh.cpp
+    src/tsdf_volume.cpp
   PUBLIC_DEPENDS
     opencv_core Eigen3::Eigen
   PRIVATE_DEPENDS
-    opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json PkgConfig::OPENNI2)
+    opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json PkgConfig::OPENNI2
+    OpenVDB::openvdb TBB::tbb)

@@ -35,3 +35,5 @@ target_link_libraries(test_normals PRIVATE geomr::normals)
 geomr_test(test_cli apps/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_cli geomr)
+
+geomr_test(test_fusion reconstruction/test_tsdf.cpp)
