@@ -11,3 +11,4 @@ target_compile_definitions(geomr PRIVATE GEOMR_DATA_DIR="${GEOMR_DATA_DIR}"
                                          GEOMR_VERSION="${PROJECT_VERSION}")
 target_include_directories(geomr PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/common)
 geomr_warnings(geomr)
+target_sources(geomr PRIVATE geomr/cmd_fuse.cpp)

@@ -36,4 +36,6 @@ geomr_test(test_cli apps/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_cli geomr)
 
-geomr_test(test_fusion reconstruction/test_tsdf.cpp)
+geomr_test(test_fusion reconstruction/test_tsdf.cpp apps/test_fuse_cli.cpp)
+target_link_libraries(test_fusion PRIVATE nlohmann_json::nlohmann_json)
+add_dependencies(test_fusion geomr)

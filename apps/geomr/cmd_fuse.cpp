@@ -1,0 +1,237 @@
+// geomr fuse SOURCE --out mesh.ply [--voxel 0.01] [--trunc 0.04] [--frames A:B] [--stats FILE]
+
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <iostream>
+#include <memory>
+#include <optional>
+
+#include <nlohmann/json.hpp>
+
+#include "cli_common.hpp"
+#include "commands.hpp"
+#include "geomr/reconstruction/depth_conditioner.hpp"
+#include "geomr/reconstruction/error.hpp"
+#include "geomr/reconstruction/image_io.hpp"
+#include "geomr/reconstruction/mesh.hpp"
+#include "geomr/reconstruction/tsdf_volume.hpp"
+#include "progress.hpp"
+
+namespace geomr::cli {
+
+namespace {
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+double msSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+struct FuseArgs {
+  SourceArgs source;
+  std::string out;
+  std::string frames;
+  std::string stats;
+  std::string vdb;
+  double voxel = 0.01;
+  std::optional<double> trunc;
+  double maxDepth = 4.0;
+  float maxWeight = 128.0f;
+  float minWeight = 0.0f;
+  bool condition = false;
+  bool noColor = false;
+};
+
+/// Peak resident set size of this process in bytes (Linux reports kilobytes).
+std::size_t peakRssBytes() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<std::size_t>(usage.ru_maxrss) * 1024;
+}
+
+bool registered(const RgbdFrame& f) {
+  return f.depthToColor.matrix().isIdentity(1e-9) && f.colorIntrinsics == f.depthIntrinsics &&
+         f.color.size() == f.depth.size();
+}
+
+void runFuse(const FuseArgs& args, const GlobalArgs& global) {
+  const auto wallStart = Clock::now();
+  TsdfVolumeOptions vo;
+  vo.voxelSize = args.voxel;
+  vo.truncation = args.trunc.value_or(4.0 * args.voxel);
+  vo.maxDepth = args.maxDepth;
+  vo.maxWeight = args.maxWeight;
+  vo.minWeight = args.minWeight;
+  vo.color = !args.noColor;
+  try {
+    vo.validate();
+  } catch (const PreconditionError& e) {
+    throw InputError(std::string("fuse options: ") + e.what());
+  }
+  TsdfVolume volume(vo);
+
+  std::unique_ptr<FrameSource> source = args.source.open();
+  const SourceInfo& info = source->info();
+  if (!info.hasDepth) throw InputError("source '" + args.source.spec + "' has no depth to fuse");
+  if (!info.hasPoses) {
+    throw InputError("source '" + args.source.spec +
+                     "' has no camera poses; geomr fuse needs camera-to-world poses "
+                     "(tracking sources without poses is not implemented)");
+  }
+  ReadOptions read;
+  read.skipBadFrames = args.source.skipBadFrames;
+  if (!args.frames.empty()) parseFrameRange(args.frames, read);
+  std::optional<std::size_t> total;
+  if (info.frameCount) {
+    const std::size_t end = std::min(read.last.value_or(*info.frameCount), *info.frameCount);
+    total = end > read.first ? end - read.first : 0;
+  }
+
+  std::optional<DepthConditioner> conditioner;
+  if (args.condition) conditioner.emplace();
+  Progress progress("fuse", total, global.quiet);
+  double readMs = 0.0, conditionMs = 0.0, integrateMs = 0.0, allocateMs = 0.0, updateMs = 0.0;
+  std::size_t done = 0, blocksTouched = 0;
+  bool warnedColor = false;
+  auto readStart = Clock::now();
+  const ReadSummary summary = readFrames(
+      *source, read,
+      [&](const RgbdFrame& frame) {
+        readMs += msSince(readStart);
+        if (!frame.cameraToWorld) {
+          throw FrameError(frame.index, "has no camera-to-world pose");
+        }
+        cv::Mat depth, color;
+        CameraIntrinsics k;
+        RigidTransform pose;
+        if (conditioner) {
+          const auto t0 = Clock::now();
+          const ConditionedFrame c = conditioner->process(frame);
+          conditionMs += msSince(t0);
+          depth = c.depth;
+          color = c.color;
+          k = c.intrinsics;
+          pose = *c.cameraToWorld;
+        } else {
+          // Raw depth in the depth camera's grid; the pose is the colour camera's.
+          depth = frame.depth;
+          k = frame.depthIntrinsics;
+          pose = *frame.cameraToWorld * frame.depthToColor;
+          if (registered(frame)) {
+            color = frame.color;
+          } else if (!warnedColor && !global.quiet && !args.noColor) {
+            std::cerr << "warning: colour is not registered to depth; fusing without colour "
+                         "(use --condition to map depth to colour)\n";
+            warnedColor = true;
+          }
+        }
+        if (args.noColor) color.release();
+        try {
+          const IntegrationStats s = volume.integrate(depth, k, pose, color);
+          integrateMs += s.totalMs;
+          allocateMs += s.allocateMs;
+          updateMs += s.updateMs;
+          blocksTouched += s.blocks;
+        } catch (const FrameError&) {
+          throw;
+        } catch (const InputError& e) {
+          // An empty or unusable frame: a FrameError so that --skip-bad-frames can go on.
+          throw FrameError(frame.index, e.what());
+        }
+        progress.update(++done);
+        readStart = Clock::now();
+        return true;
+      },
+      [&](const FrameError& e) {
+        if (!global.quiet) std::cerr << "warning: skipped " << e.what() << "\n";
+        readStart = Clock::now();
+      });
+  progress.finish();
+  if (done == 0) throw InputError("no frame of '" + args.source.spec + "' could be fused");
+
+  const TsdfMemoryStats memory = volume.memoryStats();
+  auto t0 = Clock::now();
+  const TriangleMesh mesh = volume.extractMesh();
+  const double meshMs = msSince(t0);
+  t0 = Clock::now();
+  writePly(args.out, mesh);
+  const double writeMs = msSince(t0);
+  if (!args.vdb.empty()) volume.writeVdb(args.vdb);
+
+  const double n = static_cast<double>(done);
+  const double wallMs = msSince(wallStart);
+  json stats = {
+      {"source", args.source.spec},
+      {"frames", done},
+      {"frames_skipped", summary.framesSkipped},
+      {"depth", conditioner ? "conditioned" : "raw"},
+      {"voxel_size_m", vo.voxelSize},
+      {"truncation_m", vo.truncation},
+      {"max_depth_m", vo.maxDepth},
+      {"max_weight", vo.maxWeight},
+      {"min_weight", vo.minWeight},
+      {"color", vo.color},
+      {"ms_per_frame",
+       {{"read", readMs / n},
+        {"condition", conditionMs / n},
+        {"integrate", integrateMs / n},
+        {"integrate_allocate", allocateMs / n},
+        {"integrate_update", updateMs / n}}},
+      {"blocks_touched_per_frame", static_cast<double>(blocksTouched) / n},
+      {"mesh",
+       {{"path", args.out},
+        {"vertices", mesh.vertices.size()},
+        {"triangles", mesh.triangles.size()},
+        {"extract_ms", meshMs},
+        {"write_ms", writeMs}}},
+      {"memory",
+       {{"blocks", memory.blocks},
+        {"active_voxels", memory.activeVoxels},
+        {"grid_bytes", memory.bytes},
+        {"peak_rss_bytes", peakRssBytes()}}},
+      {"wall_ms", wallMs},
+  };
+  if (!args.stats.empty()) writeTextAtomic(args.stats, stats.dump(2) + "\n");
+  if (!global.quiet) {
+    std::cerr << "fuse: " << done << " frames, integrate " << integrateMs / n
+              << " ms per frame, " << memory.activeVoxels << " voxels in " << memory.blocks
+              << " blocks (" << memory.bytes / (1024.0 * 1024.0) << " MiB), mesh "
+              << mesh.triangles.size() << " triangles in " << meshMs << " ms -> " << args.out
+              << "\n";
+  }
+}
+
+}  // namespace
+
+void addFuseCommand(CLI::App& app, const GlobalArgs& global) {
+  auto args = std::make_shared<FuseArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "fuse",
+      "Fuse posed depth frames into a sparse TSDF (OpenVDB) and write its marching-cubes mesh "
+      "as a binary PLY with vertex colours. Uses the raw depth in the depth camera's grid by "
+      "default (right for registered datasets such as 7-Scenes); --condition runs the depth "
+      "conditioner (map to colour, crop, fill, smooth) first. The source must provide poses.");
+  args->source.addTo(*cmd);
+  cmd->add_option("--out", args->out, "Output mesh (.ply)")->required();
+  cmd->add_option("--voxel", args->voxel, "Voxel size in metres")->capture_default_str();
+  cmd->add_option("--trunc", args->trunc, "Truncation distance in metres (default: 4 voxels)");
+  cmd->add_option("--max-depth", args->maxDepth, "Ignore depth beyond this many metres")
+      ->capture_default_str();
+  cmd->add_option("--max-weight", args->maxWeight, "Cap of the per-voxel weight (frames)")
+      ->capture_default_str();
+  cmd->add_option("--min-weight", args->minWeight,
+                  "Mesh only voxels seen at least this often (weight)")
+      ->capture_default_str();
+  cmd->add_option("--frames", args->frames, "Half-open 0-based frame range A:B (default: all)");
+  cmd->add_option("--stats", args->stats,
+                  "Write a JSON summary: timings per frame, memory, mesh size");
+  cmd->add_option("--vdb", args->vdb, "Also write the tsdf, weight and color grids (.vdb)");
+  cmd->add_flag("--condition", args->condition,
+                "Condition depth first (DepthConditioner defaults) and fuse in the colour grid");
+  cmd->add_flag("--no-color", args->noColor, "Keep no colour in the volume or the mesh");
+  cmd->callback([args, &global] { runFuse(*args, global); });
+}
+
+}  // namespace geomr::cli
