@@ -12,3 +12,4 @@ target_compile_definitions(geomr PRIVATE GEOMR_DATA_DIR="${GEOMR_DATA_DIR}"
 target_include_directories(geomr PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/common)
 geomr_warnings(geomr)
 target_sources(geomr PRIVATE geomr/cmd_fuse.cpp)
+target_link_libraries(geomr PRIVATE TBB::tbb)

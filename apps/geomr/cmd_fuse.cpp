@@ -9,6 +9,7 @@
 #include <optional>
 
 #include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
@@ -42,6 +43,7 @@ struct FuseArgs {
   float minWeight = 0.0f;
   bool condition = false;
   bool noColor = false;
+  int threads = 0;
 };
 
 /// Peak resident set size of this process in bytes (Linux reports kilobytes).
@@ -58,6 +60,11 @@ bool registered(const RgbdFrame& f) {
 
 void runFuse(const FuseArgs& args, const GlobalArgs& global) {
   const auto wallStart = Clock::now();
+  std::optional<tbb::global_control> threadLimit;
+  if (args.threads > 0) {
+    threadLimit.emplace(tbb::global_control::max_allowed_parallelism,
+                        static_cast<std::size_t>(args.threads));
+  }
   TsdfVolumeOptions vo;
   vo.voxelSize = args.voxel;
   vo.truncation = args.trunc.value_or(4.0 * args.voxel);
@@ -173,6 +180,8 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
       {"max_weight", vo.maxWeight},
       {"min_weight", vo.minWeight},
       {"color", vo.color},
+      {"threads", static_cast<int>(tbb::global_control::active_value(
+                      tbb::global_control::max_allowed_parallelism))},
       {"ms_per_frame",
        {{"read", readMs / n},
         {"condition", conditionMs / n},
@@ -231,6 +240,8 @@ void addFuseCommand(CLI::App& app, const GlobalArgs& global) {
   cmd->add_flag("--condition", args->condition,
                 "Condition depth first (DepthConditioner defaults) and fuse in the colour grid");
   cmd->add_flag("--no-color", args->noColor, "Keep no colour in the volume or the mesh");
+  cmd->add_option("--threads", args->threads, "Worker threads (default: all cores)")
+      ->check(CLI::NonNegativeNumber);
   cmd->callback([args, &global] { runFuse(*args, global); });
 }
 

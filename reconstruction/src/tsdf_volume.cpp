@@ -193,6 +193,23 @@ struct TsdfVolume::Impl {
   }
 
   MeshChunk meshBlock(const Coord& origin) const;
+
+  /// Undistorted (x / z, y / z) of every pixel of `k`, row-major; cached for the last intrinsics.
+  const std::vector<Eigen::Vector2f>& rayTable(const CameraIntrinsics& k) {
+    if (rays.empty() || !(raysFor == k)) {
+      rays.resize(std::size_t(k.width) * k.height);
+      tbb::parallel_for(0, k.height, [&](int v) {
+        for (int u = 0; u < k.width; ++u) {
+          const Eigen::Vector3d r = k.backproject(u, v, 1.0);
+          rays[std::size_t(v) * k.width + u] = Eigen::Vector2f(float(r.x()), float(r.y()));
+        }
+      });
+      raysFor = k;
+    }
+    return rays;
+  }
+  std::vector<Eigen::Vector2f> rays;
+  CameraIntrinsics raysFor;
 };
 
 TsdfVolume::TsdfVolume(const TsdfVolumeOptions& options) : mImpl(std::make_unique<Impl>()) {
@@ -251,56 +268,72 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
   const Eigen::Vector3d twc = cameraToWorld.translation();
   const bool distorted = k.hasDistortion();
 
+  const std::vector<Eigen::Vector2f>& rays = m.rayTable(k);  // (x / z, y / z) per pixel
+  const Eigen::Matrix3f rwcF = rwc.cast<float>();
+  const Eigen::Vector3f twcF = twc.cast<float>();
+
   // 1. Blocks the band [d - trunc, d + trunc] along each pixel's ray passes through, by a 3D DDA
   //    (Amanatides & Woo 1987) over the block grid. Block b holds voxels 8b .. 8b + 7, whose cells
-  //    cover the index-space interval [8b - 0.5, 8b + 7.5).
+  //    cover the index-space interval [8b - 0.5, 8b + 7.5). Neighbouring pixels almost always
+  //    share the blocks of both ends of their segment: those skip the walk.
   tbb::enumerable_thread_specific<MaskTree> masks;
   std::atomic<std::size_t> validPixels{0};
+  const float toBlock = float(invVoxel) / kLeafDim, halfVoxelInBlocks = 0.5f / kLeafDim;
   tbb::parallel_for(tbb::blocked_range<int>(0, depth.rows, 8), [&](const tbb::blocked_range<int>& r) {
     MaskTree& mask = masks.local();
     openvdb::tree::ValueAccessor<MaskTree> acc(mask);
     std::size_t valid = 0;
-    Coord last(std::numeric_limits<int>::max());
+    Coord lastMarked(std::numeric_limits<int>::max());
+    auto mark = [&](const Coord& c) {
+      if (c != lastMarked) {
+        acc.setValueOn(c);
+        lastMarked = c;
+      }
+    };
     for (int v = r.begin(); v < r.end(); ++v) {
       const float* row = depth.ptr<float>(v);
+      const Eigen::Vector2f* rayRow = rays.data() + std::size_t(v) * depth.cols;
+      Eigen::Vector3i lastA(std::numeric_limits<int>::max(), 0, 0), lastB = lastA;
       for (int u = 0; u < depth.cols; ++u) {
         const float d = row[u];
         if (!(d >= minD && d <= maxD)) continue;
         ++valid;
-        const Eigen::Vector3d ray = distorted ? k.backproject(u, v, 1.0)
-                                              : Eigen::Vector3d((u - k.cx) / k.fx,
-                                                                (v - k.cy) / k.fy, 1.0);
-        const double norm = ray.norm();
-        const double zNear = std::max(0.0, d - trunc / norm), zFar = d + trunc / norm;
-        const Eigen::Vector3d a = ((rwc * (ray * zNear) + twc) * invVoxel).array() + 0.5;
-        const Eigen::Vector3d b = ((rwc * (ray * zFar) + twc) * invVoxel).array() + 0.5;
-        const Eigen::Vector3d ga = a / kLeafDim, gb = b / kLeafDim, dir = gb - ga;
-        int cell[3], end[3], step[3];
-        double tMax[3], tDelta[3];
+        const Eigen::Vector3f ray(rayRow[u].x(), rayRow[u].y(), 1.0f);
+        const float halfBand = trunc / ray.norm();  // truncation in units of z along this ray
+        const Eigen::Vector3f dirWorld = rwcF * ray;
+        const float zNear = std::max(0.0f, d - halfBand), zFar = d + halfBand;
+        const Eigen::Vector3f ga = (twcF + dirWorld * zNear) * toBlock +
+                                   Eigen::Vector3f::Constant(halfVoxelInBlocks);
+        const Eigen::Vector3f gb = (twcF + dirWorld * zFar) * toBlock +
+                                   Eigen::Vector3f::Constant(halfVoxelInBlocks);
+        const Eigen::Vector3i ca = ga.array().floor().cast<int>();
+        const Eigen::Vector3i cb = gb.array().floor().cast<int>();
+        if (ca == lastA && cb == lastB) continue;
+        lastA = ca;
+        lastB = cb;
+        mark(Coord(ca.x(), ca.y(), ca.z()));
+        if (ca == cb) continue;
+        const Eigen::Vector3f dir = gb - ga;
+        int cell[3] = {ca.x(), ca.y(), ca.z()}, step[3];
+        float tMax[3], tDelta[3];
         for (int i = 0; i < 3; ++i) {
-          cell[i] = int(std::floor(ga[i]));
-          end[i] = int(std::floor(gb[i]));
           step[i] = dir[i] > 0 ? 1 : -1;
-          if (std::abs(dir[i]) < 1e-12) {
-            tMax[i] = tDelta[i] = std::numeric_limits<double>::infinity();
+          if (std::abs(dir[i]) < 1e-9f) {
+            tMax[i] = tDelta[i] = std::numeric_limits<float>::infinity();
           } else {
-            const double boundary = cell[i] + (dir[i] > 0 ? 1.0 : 0.0);
+            const float boundary = float(cell[i]) + (dir[i] > 0 ? 1.0f : 0.0f);
             tMax[i] = (boundary - ga[i]) / dir[i];
-            tDelta[i] = 1.0 / std::abs(dir[i]);
+            tDelta[i] = 1.0f / std::abs(dir[i]);
           }
         }
         for (int guard = 0; guard < 64; ++guard) {
-          const Coord c(cell[0], cell[1], cell[2]);
-          if (c != last) {
-            acc.setValueOn(c);
-            last = c;
-          }
-          if (cell[0] == end[0] && cell[1] == end[1] && cell[2] == end[2]) break;
           const int axis = tMax[0] < tMax[1] ? (tMax[0] < tMax[2] ? 0 : 2)
                                              : (tMax[1] < tMax[2] ? 1 : 2);
-          if (tMax[axis] > 1.0) break;
+          if (tMax[axis] > 1.0f) break;
           cell[axis] += step[axis];
           tMax[axis] += tDelta[axis];
+          mark(Coord(cell[0], cell[1], cell[2]));
+          if (cell[0] == cb.x() && cell[1] == cb.y() && cell[2] == cb.z()) break;
         }
       }
     }
@@ -356,43 +389,41 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
   if (o.angleWeighting) {
     angleWeights = cv::Mat(depth.size(), CV_32FC1, cv::Scalar(kMinObservationWeight));
     const float jump = 0.5f * trunc;
-    tbb::parallel_for(tbb::blocked_range<int>(0, depth.rows), [&](const tbb::blocked_range<int>& r) {
-      auto point = [&](int u, int v, float d) {
-        return Eigen::Vector3f(d * float((u - k.cx) / k.fx), d * float((v - k.cy) / k.fy), d);
-      };
+    const int cols = depth.cols, rows = depth.rows;
+    tbb::parallel_for(tbb::blocked_range<int>(0, rows, 8), [&](const tbb::blocked_range<int>& r) {
       for (int v = r.begin(); v < r.end(); ++v) {
         const float* row = depth.ptr<float>(v);
+        const float* up = v > 0 ? depth.ptr<float>(v - 1) : nullptr;
+        const float* down = v + 1 < rows ? depth.ptr<float>(v + 1) : nullptr;
+        const Eigen::Vector2f* rayRow = rays.data() + std::size_t(v) * cols;
+        const Eigen::Vector2f* rayUp = v > 0 ? rayRow - cols : nullptr;
+        const Eigen::Vector2f* rayDown = down ? rayRow + cols : nullptr;
         float* out = angleWeights.ptr<float>(v);
-        for (int u = 0; u < depth.cols; ++u) {
+        auto usable = [&](float dn, float d) {
+          return dn >= minD && dn <= maxD && std::abs(dn - d) <= jump;
+        };
+        auto point = [](const Eigen::Vector2f& ray, float d) {
+          return Eigen::Vector3f(ray.x() * d, ray.y() * d, d);
+        };
+        for (int u = 0; u < cols; ++u) {
           const float d = row[u];
           if (!(d >= minD && d <= maxD)) continue;
-          // One-sided where a neighbour is missing or across a depth jump.
-          auto neighbour = [&](int du, int dv, Eigen::Vector3f& p) {
-            const int uu = u + du, vv = v + dv;
-            if (uu < 0 || vv < 0 || uu >= depth.cols || vv >= depth.rows) return false;
-            const float dn = depth.at<float>(vv, uu);
-            if (!(dn >= minD && dn <= maxD) || std::abs(dn - d) > jump) return false;
-            p = point(uu, vv, dn);
-            return true;
-          };
-          const Eigen::Vector3f c = point(u, v, d);
-          Eigen::Vector3f a, b;
-          Eigen::Vector3f tu, tv;
-          const bool right = neighbour(1, 0, a), left = neighbour(-1, 0, b);
-          if (right && left) tu = a - b;
-          else if (right) tu = a - c;
-          else if (left) tu = c - b;
-          else continue;
-          const bool down = neighbour(0, 1, a), up = neighbour(0, -1, b);
-          if (down && up) tv = a - b;
-          else if (down) tv = a - c;
-          else if (up) tv = c - b;
-          else continue;
+          const Eigen::Vector3f c = point(rayRow[u], d);
+          // Central differences, one-sided where a neighbour is missing or across a depth jump.
+          const bool right = u + 1 < cols && usable(row[u + 1], d);
+          const bool left = u > 0 && usable(row[u - 1], d);
+          const bool below = down && usable(down[u], d);
+          const bool above = up && usable(up[u], d);
+          if (!(right || left) || !(below || above)) continue;
+          const Eigen::Vector3f tu = (right ? point(rayRow[u + 1], row[u + 1]) : c) -
+                                     (left ? point(rayRow[u - 1], row[u - 1]) : c);
+          const Eigen::Vector3f tv = (below ? point(rayDown[u], down[u]) : c) -
+                                     (above ? point(rayUp[u], up[u]) : c);
           const Eigen::Vector3f nrm = tu.cross(tv);
-          const float len = nrm.norm() * c.norm();
-          if (len <= 0.0f) continue;
-          const float cosA = std::abs(nrm.dot(c)) / len;
-          out[u] = std::max(kMinObservationWeight, cosA * cosA);
+          const float len2 = nrm.squaredNorm() * c.squaredNorm();
+          if (len2 <= 0.0f) continue;
+          const float dot = nrm.dot(c);
+          out[u] = std::max(kMinObservationWeight, dot * dot / len2);  // cos^2
         }
       }
     });
@@ -409,8 +440,26 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
   const float edgeJump = 0.5f * trunc;
   const Eigen::Vector3f stepX = rcw.col(0) * voxel, stepY = rcw.col(1) * voxel,
                         stepZ = rcw.col(2) * voxel;
+  const float* depthData = depth.ptr<float>();
+  const std::size_t depthStride = depth.step1();
+  const float* weightData = angleWeights.empty() ? nullptr : angleWeights.ptr<float>();
+  const std::size_t weightStride = angleWeights.empty() ? 0 : angleWeights.step1();
+  const float zSkip = std::max(minD - trunc, 1e-6f);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tsdfLeaves.size(), 4),
                     [&](const tbb::blocked_range<std::size_t>& r) {
+    // Locals, not references into the closure: the compiler must otherwise reload every
+    // parameter after each store through a float pointer (it may alias them).
+    const float minD_ = minD, maxD_ = maxD, trunc_ = trunc, zSkip_ = zSkip, maxW_ = maxW;
+    const float fx_ = fx, fy_ = fy, cx_ = cx, cy_ = cy, uMax_ = uMax, vMax_ = vMax;
+    const float edgeJump_ = edgeJump, voxel_ = voxel;
+    const bool bilinear_ = bilinear, distorted_ = distorted;
+    const float* const depthData_ = depthData;
+    const float* const weightData_ = weightData;
+    const std::size_t depthStride_ = depthStride, weightStride_ = weightStride;
+    const Eigen::Matrix3f rcw_ = rcw;
+    const Eigen::Vector3f tcw_ = tcw, stepX_ = stepX, stepY_ = stepY, stepZ_ = stepZ;
+    const std::uint8_t* const colorData = useColor ? color.ptr<std::uint8_t>() : nullptr;
+    const std::size_t colorStride = useColor ? color.step1() : 0;
     for (std::size_t l = r.begin(); l < r.end(); ++l) {
       FloatLeaf& tLeaf = *tsdfLeaves[l];
       FloatLeaf& wLeaf = *weightLeaves[l];
@@ -420,58 +469,71 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
       openvdb::Vec3s* cBuf = cLeaf ? cLeaf->buffer().data() : nullptr;
       const Coord& origin = tLeaf.origin();
       const Eigen::Vector3f base =
-          rcw * (Eigen::Vector3f(float(origin.x()), float(origin.y()), float(origin.z())) * voxel) +
-          tcw;
-      openvdb::Index n = 0;
+          rcw_ * (Eigen::Vector3f(float(origin.x()), float(origin.y()), float(origin.z())) * voxel_) +
+          tcw_;
       for (int i = 0; i < kLeafDim; ++i) {
         for (int j = 0; j < kLeafDim; ++j) {
-          Eigen::Vector3f p = base + stepX * float(i) + stepY * float(j);
-          for (int kk = 0; kk < kLeafDim; ++kk, ++n, p += stepZ) {
-            const float z = p.z();
-            if (z < minD - trunc || z <= 1e-6f) continue;
-            const float invZ = 1.0f / z;
-            const float xn = p.x() * invZ, yn = p.y() * invZ;
-            float u, v;
-            if (distorted) {
-              double xd = xn, yd = yn;
+          // One row of 8 voxels along z (contiguous in the leaf buffer): project all, then update.
+          const Eigen::Vector3f p0 = base + stepX_ * float(i) + stepY_ * float(j);
+          float zs[kLeafDim], us[kLeafDim], vs[kLeafDim], scale[kLeafDim];
+          for (int kk = 0; kk < kLeafDim; ++kk) {
+            const float x = p0.x() + stepZ_.x() * float(kk), y = p0.y() + stepZ_.y() * float(kk);
+            const float z = p0.z() + stepZ_.z() * float(kk);
+            const float invZ = 1.0f / std::max(z, 1e-6f);
+            const float xn = x * invZ, yn = y * invZ;
+            zs[kk] = z;
+            us[kk] = fx_ * xn + cx_;
+            vs[kk] = fy_ * yn + cy_;
+            scale[kk] = std::sqrt(1.0f + xn * xn + yn * yn);
+          }
+          if (distorted_) {
+            for (int kk = 0; kk < kLeafDim; ++kk) {
+              double xd = (us[kk] - cx_) / fx_, yd = (vs[kk] - cy_) / fy_;
               distortNormalised(k.distortion, xd, yd);
-              u = fx * float(xd) + cx;
-              v = fy * float(yd) + cy;
-            } else {
-              u = fx * xn + cx;
-              v = fy * yn + cy;
+              us[kk] = fx_ * float(xd) + cx_;
+              vs[kk] = fy_ * float(yd) + cy_;
             }
-            if (!(u >= -0.5f && u < uMax && v >= -0.5f && v < vMax)) continue;
+          }
+          const openvdb::Index rowStart = openvdb::Index((i << 6) | (j << 3));
+          for (int kk = 0; kk < kLeafDim; ++kk) {
+            const float z = zs[kk], u = us[kk], v = vs[kk];
+            if (z < zSkip_ || !(u >= -0.5f && u < uMax_ && v >= -0.5f && v < vMax_)) continue;
             const int iu = int(u + 0.5f), iv = int(v + 0.5f);
-            float d = depth.at<float>(iv, iu);
-            if (!(d >= minD && d <= maxD)) continue;
-            if (bilinear && u >= 0.0f && v >= 0.0f && u < uMax - 0.5f && v < vMax - 0.5f) {
+            float d = depthData_[std::size_t(iv) * depthStride_ + iu];
+            if (!(d >= minD_ && d <= maxD_)) continue;
+            if (bilinear_ && u >= 0.0f && v >= 0.0f && u < uMax_ - 0.5f && v < vMax_ - 0.5f) {
               // Bilinear depth inside a continuous 2 x 2 patch: the measured surface between
               // pixel centres, not the staircase of the nearest pixel.
               const int u0 = int(u), v0 = int(v);
               const float au = u - float(u0), av = v - float(v0);
-              const float* r0 = depth.ptr<float>(v0) + u0;
-              const float* r1 = depth.ptr<float>(v0 + 1) + u0;
+              const float* r0 = depthData_ + std::size_t(v0) * depthStride_ + u0;
+              const float* r1 = r0 + depthStride_;
               const float d00 = r0[0], d01 = r0[1], d10 = r1[0], d11 = r1[1];
               const float lo = std::min(std::min(d00, d01), std::min(d10, d11));
               const float hi = std::max(std::max(d00, d01), std::max(d10, d11));
-              if (lo >= minD && hi <= maxD && hi - lo < edgeJump) {
-                d = (d00 + au * (d01 - d00)) + av * ((d10 + au * (d11 - d10)) - (d00 + au * (d01 - d00)));
+              // Written so that a NaN among the four fails the test.
+              if (d00 >= minD_ && d01 >= minD_ && d10 >= minD_ && d11 >= minD_ && hi - lo < edgeJump_) {
+                const float top = d00 + au * (d01 - d00), bottom = d10 + au * (d11 - d10);
+                d = top + av * (bottom - top);
               }
             }
-            const float sdf = (d - z) * std::sqrt(1.0f + xn * xn + yn * yn);
-            if (sdf < -trunc) continue;
-            const float obs = std::min(sdf, trunc);
-            const float wObs = angleWeights.empty() ? 1.0f : angleWeights.at<float>(iv, iu);
+            const float sdf = (d - z) * scale[kk];
+            if (sdf < -trunc_) continue;
+            const openvdb::Index n = rowStart + openvdb::Index(kk);
+            const float obs = std::min(sdf, trunc_);
+            const float wObs = weightData_ ? weightData_[std::size_t(iv) * weightStride_ + iu] : 1.0f;
             const float w = wBuf[n];
             const float wNew = w + wObs;
-            tBuf[n] = (tBuf[n] * w + obs * wObs) / wNew;
+            const float inv = 1.0f / wNew;
+            tBuf[n] = (tBuf[n] * w + obs * wObs) * inv;
             if (cBuf) {
-              const cv::Vec3b& c = color.at<cv::Vec3b>(iv, iu);
+              const std::uint8_t* c = colorData + std::size_t(iv) * colorStride + 3 * iu;
               openvdb::Vec3s& avg = cBuf[n];
-              avg = (avg * w + openvdb::Vec3s(c[0], c[1], c[2]) * wObs) / wNew;
+              avg = openvdb::Vec3s((avg.x() * w + float(c[0]) * wObs) * inv,
+                                   (avg.y() * w + float(c[1]) * wObs) * inv,
+                                   (avg.z() * w + float(c[2]) * wObs) * inv);
             }
-            wBuf[n] = std::min(wNew, maxW);
+            wBuf[n] = std::min(wNew, maxW_);
             tLeaf.setValueOn(n);
             wLeaf.setValueOn(n);
             if (cLeaf) cLeaf->setValueOn(n);
