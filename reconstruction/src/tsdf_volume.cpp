@@ -49,6 +49,12 @@ void initOpenVdb() {
   std::call_once(once, [] { openvdb::initialize(); });
 }
 
+/// floor() as an int without a libm call (the baseline x86-64 target has no SSE4.1 roundss).
+inline int floorToInt(float x) {
+  const int i = static_cast<int>(x);
+  return i - (x < static_cast<float>(i));
+}
+
 /// 64-bit key of a voxel coordinate (21 bits per axis, offset so that negatives pack).
 std::uint64_t packCoord(const Coord& c) {
   constexpr std::int64_t kOffset = 1 << 20;
@@ -306,8 +312,8 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
                                    Eigen::Vector3f::Constant(halfVoxelInBlocks);
         const Eigen::Vector3f gb = (twcF + dirWorld * zFar) * toBlock +
                                    Eigen::Vector3f::Constant(halfVoxelInBlocks);
-        const Eigen::Vector3i ca = ga.array().floor().cast<int>();
-        const Eigen::Vector3i cb = gb.array().floor().cast<int>();
+        const Eigen::Vector3i ca(floorToInt(ga.x()), floorToInt(ga.y()), floorToInt(ga.z()));
+        const Eigen::Vector3i cb(floorToInt(gb.x()), floorToInt(gb.y()), floorToInt(gb.z()));
         if (ca == lastA && cb == lastB) continue;
         lastA = ca;
         lastB = cb;
@@ -436,7 +442,7 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
   const float voxel = float(o.voxelSize), maxW = o.maxWeight;
   const float fx = float(k.fx), fy = float(k.fy), cx = float(k.cx), cy = float(k.cy);
   const float uMax = float(depth.cols) - 0.5f, vMax = float(depth.rows) - 0.5f;
-  const bool bilinear = o.interpolateDepth;
+  const bool bilinear = o.interpolateDepth && depth.cols >= 2 && depth.rows >= 2;
   const float edgeJump = 0.5f * trunc;
   const Eigen::Vector3f stepX = rcw.col(0) * voxel, stepY = rcw.col(1) * voxel,
                         stepZ = rcw.col(2) * voxel;
@@ -501,7 +507,13 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
             const int iu = int(u + 0.5f), iv = int(v + 0.5f);
             float d = depthData_[std::size_t(iv) * depthStride_ + iu];
             if (!(d >= minD_ && d <= maxD_)) continue;
-            if (bilinear_ && u >= 0.0f && v >= 0.0f && u < uMax_ - 0.5f && v < vMax_ - 0.5f) {
+            // Bilinear depth moves d by less than edgeJump: decide "far behind" on the nearest
+            // pixel, and interpolate only near the band.
+            const float sdfNearest = (d - z) * scale[kk];
+            const float margin = edgeJump_ * scale[kk];
+            if (sdfNearest < -trunc_ - margin) continue;
+            if (bilinear_ && sdfNearest < trunc_ + margin && u >= 0.0f && v >= 0.0f &&
+                u < uMax_ - 0.5f && v < vMax_ - 0.5f) {
               // Bilinear depth inside a continuous 2 x 2 patch: the measured surface between
               // pixel centres, not the staircase of the nearest pixel.
               const int u0 = int(u), v0 = int(v);
@@ -512,7 +524,8 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
               const float lo = std::min(std::min(d00, d01), std::min(d10, d11));
               const float hi = std::max(std::max(d00, d01), std::max(d10, d11));
               // Written so that a NaN among the four fails the test.
-              if (d00 >= minD_ && d01 >= minD_ && d10 >= minD_ && d11 >= minD_ && hi - lo < edgeJump_) {
+              if (d00 >= minD_ && d01 >= minD_ && d10 >= minD_ && d11 >= minD_ &&
+                  hi - lo < edgeJump_) {
                 const float top = d00 + au * (d01 - d00), bottom = d10 + au * (d11 - d10);
                 d = top + av * (bottom - top);
               }
@@ -526,7 +539,9 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
             const float wNew = w + wObs;
             const float inv = 1.0f / wNew;
             tBuf[n] = (tBuf[n] * w + obs * wObs) * inv;
-            if (cBuf) {
+            // Colour only from observations inside the band: free space in front says nothing
+            // about the surface's colour (and skipping it saves much of the colour traffic).
+            if (cBuf && sdf < trunc_) {
               const std::uint8_t* c = colorData + std::size_t(iv) * colorStride + 3 * iu;
               openvdb::Vec3s& avg = cBuf[n];
               avg = openvdb::Vec3s((avg.x() * w + float(c[0]) * wObs) * inv,
