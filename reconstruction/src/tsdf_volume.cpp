@@ -129,7 +129,7 @@ struct TsdfVolume::Impl {
 
   // Incremental meshing: per-block chunks and the blocks changed since the last extraction.
   std::unordered_map<std::uint64_t, MeshChunk> chunks;
-  std::unordered_set<std::uint64_t> dirty;
+  MaskTree dirtyBlocks;  // block coordinates (voxel / 8) of blocks changed since the last mesh
 
   float trunc() const { return static_cast<float>(options.truncation); }
   float minWeight() const { return options.minWeight; }
@@ -189,13 +189,10 @@ struct TsdfVolume::Impl {
     return true;
   }
 
-  /// Marks the blocks `chunks` must re-mesh after the voxels of the block at `origin` changed:
-  /// the block itself and the 7 whose cubes reach into it (those at -x, -y, -z).
+  /// Records that the voxels of the block at `origin` (voxel coordinates) changed. extractMesh()
+  /// re-meshes it and the 7 blocks whose cubes reach into it (those at -x, -y, -z).
   void markDirty(const Coord& origin) {
-    for (int i = 0; i < 2; ++i)
-      for (int j = 0; j < 2; ++j)
-        for (int k = 0; k < 2; ++k)
-          dirty.insert(packCoord(origin.offsetBy(-i * kLeafDim, -j * kLeafDim, -k * kLeafDim)));
+    dirtyBlocks.setValueOn(Coord(origin.x() >> 3, origin.y() >> 3, origin.z() >> 3));
   }
 
   MeshChunk meshBlock(const Coord& origin) const;
@@ -286,6 +283,13 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
   std::atomic<std::size_t> validPixels{0};
   const float toBlock = float(invVoxel) / kLeafDim, halfVoxelInBlocks = 0.5f / kLeafDim;
   tbb::parallel_for(tbb::blocked_range<int>(0, depth.rows, 8), [&](const tbb::blocked_range<int>& r) {
+    // Locals, not references into the closure (see the voxel update below).
+    const float minD_ = minD, maxD_ = maxD, trunc_ = trunc, toBlock_ = toBlock;
+    const float halfVoxelInBlocks_ = halfVoxelInBlocks;
+    const Eigen::Matrix3f rwcF_ = rwcF;
+    const Eigen::Vector3f twcF_ = twcF;
+    const Eigen::Vector2f* const rays_ = rays.data();
+    const int cols = depth.cols;
     MaskTree& mask = masks.local();
     openvdb::tree::ValueAccessor<MaskTree> acc(mask);
     std::size_t valid = 0;
@@ -298,20 +302,20 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
     };
     for (int v = r.begin(); v < r.end(); ++v) {
       const float* row = depth.ptr<float>(v);
-      const Eigen::Vector2f* rayRow = rays.data() + std::size_t(v) * depth.cols;
+      const Eigen::Vector2f* rayRow = rays_ + std::size_t(v) * cols;
       Eigen::Vector3i lastA(std::numeric_limits<int>::max(), 0, 0), lastB = lastA;
-      for (int u = 0; u < depth.cols; ++u) {
+      for (int u = 0; u < cols; ++u) {
         const float d = row[u];
-        if (!(d >= minD && d <= maxD)) continue;
+        if (!(d >= minD_ && d <= maxD_)) continue;
         ++valid;
         const Eigen::Vector3f ray(rayRow[u].x(), rayRow[u].y(), 1.0f);
-        const float halfBand = trunc / ray.norm();  // truncation in units of z along this ray
-        const Eigen::Vector3f dirWorld = rwcF * ray;
+        const float halfBand = trunc_ / ray.norm();  // truncation in units of z along this ray
+        const Eigen::Vector3f dirWorld = rwcF_ * ray;
         const float zNear = std::max(0.0f, d - halfBand), zFar = d + halfBand;
-        const Eigen::Vector3f ga = (twcF + dirWorld * zNear) * toBlock +
-                                   Eigen::Vector3f::Constant(halfVoxelInBlocks);
-        const Eigen::Vector3f gb = (twcF + dirWorld * zFar) * toBlock +
-                                   Eigen::Vector3f::Constant(halfVoxelInBlocks);
+        const Eigen::Vector3f ga = (twcF_ + dirWorld * zNear) * toBlock_ +
+                                   Eigen::Vector3f::Constant(halfVoxelInBlocks_);
+        const Eigen::Vector3f gb = (twcF_ + dirWorld * zFar) * toBlock_ +
+                                   Eigen::Vector3f::Constant(halfVoxelInBlocks_);
         const Eigen::Vector3i ca(floorToInt(ga.x()), floorToInt(ga.y()), floorToInt(ga.z()));
         const Eigen::Vector3i cb(floorToInt(gb.x()), floorToInt(gb.y()), floorToInt(gb.z()));
         if (ca == lastA && cb == lastB) continue;
@@ -363,6 +367,7 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
     openvdb::tree::ValueAccessor<FloatTree> tAcc(tsdfTree), wAcc(weightTree);
     std::optional<openvdb::tree::ValueAccessor<ColorTree>> cAcc;
     if (m.color) cAcc.emplace(m.color->tree());
+    openvdb::tree::ValueAccessor<MaskTree> dirtyAcc(m.dirtyBlocks);
     const std::size_t count = touched.activeVoxelCount();
     tsdfLeaves.reserve(count);
     weightLeaves.reserve(count);
@@ -378,7 +383,7 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
       tsdfLeaves.push_back(t);
       weightLeaves.push_back(wAcc.touchLeaf(origin));
       if (cAcc) colorLeaves.push_back(cAcc->touchLeaf(origin));
-      m.markDirty(origin);
+      dirtyAcc.setValueOn(b);
     }
   }
   stats.blocks = tsdfLeaves.size();
@@ -886,11 +891,20 @@ MeshChunk TsdfVolume::Impl::meshBlock(const Coord& origin) const {
 TriangleMesh TsdfVolume::extractMesh() {
   Impl& m = *mImpl;
   // Re-mesh the dirty blocks that exist; forget chunks of blocks that went away.
+  std::unordered_set<std::uint64_t> dirty;
+  for (auto it = m.dirtyBlocks.cbeginValueOn(); it; ++it) {
+    const Coord b = it.getCoord();
+    for (int i = 0; i < 2; ++i)
+      for (int j = 0; j < 2; ++j)
+        for (int k = 0; k < 2; ++k)
+          dirty.insert(packCoord(Coord((b.x() - i) * kLeafDim, (b.y() - j) * kLeafDim,
+                                       (b.z() - k) * kLeafDim)));
+  }
   std::vector<Coord> work;
-  work.reserve(m.dirty.size());
+  work.reserve(dirty.size());
   {
     auto acc = m.tsdf->getConstAccessor();
-    for (const std::uint64_t key : m.dirty) {
+    for (const std::uint64_t key : dirty) {
       constexpr std::int64_t kOffset = 1 << 20;
       const Coord c(int(std::int64_t(key >> 42) - kOffset),
                     int(std::int64_t((key >> 21) & 0x1FFFFF) - kOffset),
@@ -915,7 +929,7 @@ TriangleMesh TsdfVolume::extractMesh() {
       m.chunks[key] = std::move(fresh[i]);
     }
   }
-  m.dirty.clear();
+  m.dirtyBlocks.clear();
 
   // Weld: an edge vertex computed by two blocks (cubes at a block's +x/+y/+z side) is one vertex.
   TriangleMesh mesh;
