@@ -55,6 +55,16 @@ inline int floorToInt(float x) {
   return i - (x < static_cast<float>(i));
 }
 
+inline int floorToInt(double x) {
+  const int i = static_cast<int>(x);
+  return i - (x < static_cast<double>(i));
+}
+
+/// Nearest voxel of an index-space point.
+inline Coord nearestVoxel(const Eigen::Vector3d& p) {
+  return Coord(floorToInt(p.x() + 0.5), floorToInt(p.y() + 0.5), floorToInt(p.z() + 0.5));
+}
+
 /// 64-bit key of a voxel coordinate (21 bits per axis, offset so that negatives pack).
 std::uint64_t packCoord(const Coord& c) {
   constexpr std::int64_t kOffset = 1 << 20;
@@ -141,16 +151,39 @@ struct TsdfVolume::Impl {
   bool trilinear(FloatAcc& tsdfAcc, FloatAcc& weightAcc, ColorAcc* colorAcc,
                  const Eigen::Vector3d& p, float& f, Eigen::Vector3f* grad,
                  Eigen::Vector3f* rgb) const {
-    const Eigen::Vector3d fl = p.array().floor();
-    const Coord base(int(fl.x()), int(fl.y()), int(fl.z()));
+    const Coord base(floorToInt(p.x()), floorToInt(p.y()), floorToInt(p.z()));
+    const Eigen::Vector3d fl(base.x(), base.y(), base.z());
     const float fx = float(p.x() - fl.x()), fy = float(p.y() - fl.y()), fz = float(p.z() - fl.z());
     float v[2][2][2];
-    for (int i = 0; i < 2; ++i) {
-      for (int j = 0; j < 2; ++j) {
-        for (int k = 0; k < 2; ++k) {
-          const Coord c = base.offsetBy(i, j, k);
-          if (!tsdfAcc.probeValue(c, v[i][j][k])) return false;
-          if (options.minWeight > 0.0f && weightAcc.getValue(c) < options.minWeight) return false;
+    const FloatLeaf* leaf = tsdfAcc.probeConstLeaf(base);
+    if (leaf && (base.x() & 7) < 7 && (base.y() & 7) < 7 && (base.z() & 7) < 7) {
+      // All 8 corners in one block (67 % of cells): read its buffer and mask directly.
+      const openvdb::Index o = FloatLeaf::coordToOffset(base);
+      const FloatLeaf* wLeaf =
+          options.minWeight > 0.0f ? weightAcc.probeConstLeaf(base) : nullptr;
+      const float* values = leaf->buffer().data();
+      const auto& mask = leaf->getValueMask();
+      for (int i = 0; i < 2; ++i) {
+        for (int j = 0; j < 2; ++j) {
+          for (int k = 0; k < 2; ++k) {
+            const openvdb::Index n = o + openvdb::Index((i << 6) + (j << 3) + k);
+            if (!mask.isOn(n)) return false;
+            if (wLeaf && wLeaf->getValue(n) < options.minWeight) return false;
+            v[i][j][k] = values[n];
+          }
+        }
+      }
+    } else {
+      if (!leaf) return false;  // corner (0, 0, 0) is not observed
+      for (int i = 0; i < 2; ++i) {
+        for (int j = 0; j < 2; ++j) {
+          for (int k = 0; k < 2; ++k) {
+            const Coord c = base.offsetBy(i, j, k);
+            if (!tsdfAcc.probeValue(c, v[i][j][k])) return false;
+            if (options.minWeight > 0.0f && weightAcc.getValue(c) < options.minWeight) {
+              return false;
+            }
+          }
         }
       }
     }
@@ -182,7 +215,7 @@ struct TsdfVolume::Impl {
                               lerp2(2, 1) - lerp2(2, 0));
     }
     if (rgb && colorAcc) {
-      const Coord c(int(std::lround(p.x())), int(std::lround(p.y())), int(std::lround(p.z())));
+      const Coord c = nearestVoxel(p);
       const openvdb::Vec3s col = colorAcc->getValue(c);
       *rgb = Eigen::Vector3f(col.x(), col.y(), col.z());
     }
@@ -632,7 +665,7 @@ TsdfMemoryStats TsdfVolume::memoryStats() const {
 
 std::optional<std::pair<float, float>> TsdfVolume::voxel(const Eigen::Vector3d& world) const {
   const Eigen::Vector3d p = world / mImpl->options.voxelSize;
-  const Coord c(int(std::lround(p.x())), int(std::lround(p.y())), int(std::lround(p.z())));
+  const Coord c = nearestVoxel(p);
   float value = 0.0f;
   if (!mImpl->tsdf->tree().probeValue(c, value)) return std::nullopt;
   return std::make_pair(value, mImpl->weight->tree().getValue(c));
@@ -682,12 +715,26 @@ RayCastResult TsdfVolume::rayCast(const CameraIntrinsics& k, const RigidTransfor
         const double norm = rayCam.norm();                         // metres per unit z
         const Eigen::Vector3d dirIdx = rwc * rayCam / voxel;       // index units per unit z
         // Trilinear distance at depth zz on this ray; false outside observed voxels.
-        auto sampleAt = [&](double zz, float& f) {
+        // Trilinear distance at depth zz; false outside observed voxels. `skip` receives the
+        // depth where the ray leaves the absent block around the sample's nearest voxel (no
+        // sample before it can be valid), or zz where the block exists.
+        auto sampleAt = [&](double zz, float& f, double* skip = nullptr) {
           const Eigen::Vector3d p = originIdx + dirIdx * zz;
-          const Coord nearest(int(std::lround(p.x())), int(std::lround(p.y())),
-                              int(std::lround(p.z())));
-          return tAcc.probeConstLeaf(nearest) &&
-                 m.trilinear(tAcc, wAcc, kNoColor, p, f, nullptr, nullptr);
+          const Coord nearest = nearestVoxel(p);
+          if (!tAcc.probeConstLeaf(nearest)) {
+            if (skip) {
+              double exit = std::numeric_limits<double>::infinity();
+              for (int a = 0; a < 3; ++a) {
+                const double o = double(nearest[a] & ~(kLeafDim - 1));
+                if (dirIdx[a] > 1e-12) exit = std::min(exit, (o + kLeafDim - 0.5 - p[a]) / dirIdx[a]);
+                if (dirIdx[a] < -1e-12) exit = std::min(exit, (o - 0.5 - p[a]) / dirIdx[a]);
+              }
+              *skip = zz + exit;
+            }
+            return false;
+          }
+          if (skip) *skip = zz;
+          return m.trilinear(tAcc, wAcc, kNoColor, p, f, nullptr, nullptr);
         };
         const double halfVoxelZ = 0.5 * voxel / norm;
         double z = ro.minDepth, zPrev = z;
@@ -696,10 +743,11 @@ RayCastResult TsdfVolume::rayCast(const CameraIntrinsics& k, const RigidTransfor
         double zHit = 0.0;
         while (z <= ro.maxDepth) {
           float f = 0.0f;
-          if (!sampleAt(z, f)) {
+          double skipTo = z;
+          if (!sampleAt(z, f, &skipTo)) {
             prevValid = false;
             zPrev = z;
-            z += unknownStep / norm;
+            z = std::max(z + unknownStep / norm, skipTo + 1e-4 / norm);
             continue;
           }
           if (f < 0.0f) {
@@ -728,7 +776,7 @@ RayCastResult TsdfVolume::rayCast(const CameraIntrinsics& k, const RigidTransfor
               // step inaccurate.
               double zNeg = z;
               float fNeg = f;
-              for (int it = 0; it < 4; ++it) {
+              for (int it = 0; it < 3; ++it) {
                 const double zm = zPos + (zNeg - zPos) * fPos / (fPos - fNeg);
                 float fm = 0.0f;
                 if (!sampleAt(zm, fm)) break;
