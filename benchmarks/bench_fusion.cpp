@@ -36,7 +36,8 @@ std::unique_ptr<tbb::global_control> threads(const benchmark::State& state) {
 
 std::unique_ptr<geomr::TsdfVolume> fused(const geomr::TsdfVolumeOptions& o) {
   auto volume = std::make_unique<geomr::TsdfVolume>(o);
-  for (const auto& f : frames()) volume->integrate(f.depth, f.depthIntrinsics, *f.cameraToWorld, f.color);
+  for (const auto& f : frames())
+    volume->integrate(f.depth, f.depthIntrinsics, *f.cameraToWorld, f.color);
   return volume;
 }
 
@@ -94,7 +95,10 @@ void BM_ExtractMesh(benchmark::State& state, bool incremental) {
   }
   state.counters["triangles"] = double(triangles);
 }
-BENCHMARK_CAPTURE(BM_ExtractMesh, full, false)->Arg(0)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK_CAPTURE(BM_ExtractMesh, full, false)
+    ->Arg(0)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
 BENCHMARK_CAPTURE(BM_ExtractMesh, after_one_frame, true)->Arg(0)->Unit(benchmark::kMillisecond);
 
 }  // namespace

@@ -8,8 +8,8 @@
 #include <memory>
 #include <optional>
 
-#include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
+#include <nlohmann/json.hpp>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
@@ -204,11 +204,10 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
   };
   if (!args.stats.empty()) writeTextAtomic(args.stats, stats.dump(2) + "\n");
   if (!global.quiet) {
-    std::cerr << "fuse: " << done << " frames, integrate " << integrateMs / n
-              << " ms per frame, " << memory.activeVoxels << " voxels in " << memory.blocks
-              << " blocks (" << memory.bytes / (1024.0 * 1024.0) << " MiB), mesh "
-              << mesh.triangles.size() << " triangles in " << meshMs << " ms -> " << args.out
-              << "\n";
+    std::cerr << "fuse: " << done << " frames, integrate " << integrateMs / n << " ms per frame, "
+              << memory.activeVoxels << " voxels in " << memory.blocks << " blocks ("
+              << memory.bytes / (1024.0 * 1024.0) << " MiB), mesh " << mesh.triangles.size()
+              << " triangles in " << meshMs << " ms -> " << args.out << "\n";
   }
 }
 

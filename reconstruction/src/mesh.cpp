@@ -35,27 +35,57 @@ Scalar scalarType(const std::string& name, const std::string& path) {
 std::size_t scalarSize(Scalar s) {
   switch (s) {
     case Scalar::Int8:
-    case Scalar::UInt8: return 1;
+    case Scalar::UInt8:
+      return 1;
     case Scalar::Int16:
-    case Scalar::UInt16: return 2;
+    case Scalar::UInt16:
+      return 2;
     case Scalar::Int32:
     case Scalar::UInt32:
-    case Scalar::Float32: return 4;
-    case Scalar::Float64: return 8;
+    case Scalar::Float32:
+      return 4;
+    case Scalar::Float64:
+      return 8;
   }
   return 0;
 }
 
 double readScalar(const char* p, Scalar s) {
   switch (s) {
-    case Scalar::Int8: return *reinterpret_cast<const std::int8_t*>(p);
-    case Scalar::UInt8: return *reinterpret_cast<const std::uint8_t*>(p);
-    case Scalar::Int16: { std::int16_t v; std::memcpy(&v, p, 2); return v; }
-    case Scalar::UInt16: { std::uint16_t v; std::memcpy(&v, p, 2); return v; }
-    case Scalar::Int32: { std::int32_t v; std::memcpy(&v, p, 4); return v; }
-    case Scalar::UInt32: { std::uint32_t v; std::memcpy(&v, p, 4); return v; }
-    case Scalar::Float32: { float v; std::memcpy(&v, p, 4); return v; }
-    case Scalar::Float64: { double v; std::memcpy(&v, p, 8); return v; }
+    case Scalar::Int8:
+      return *reinterpret_cast<const std::int8_t*>(p);
+    case Scalar::UInt8:
+      return *reinterpret_cast<const std::uint8_t*>(p);
+    case Scalar::Int16: {
+      std::int16_t v;
+      std::memcpy(&v, p, 2);
+      return v;
+    }
+    case Scalar::UInt16: {
+      std::uint16_t v;
+      std::memcpy(&v, p, 2);
+      return v;
+    }
+    case Scalar::Int32: {
+      std::int32_t v;
+      std::memcpy(&v, p, 4);
+      return v;
+    }
+    case Scalar::UInt32: {
+      std::uint32_t v;
+      std::memcpy(&v, p, 4);
+      return v;
+    }
+    case Scalar::Float32: {
+      float v;
+      std::memcpy(&v, p, 4);
+      return v;
+    }
+    case Scalar::Float64: {
+      double v;
+      std::memcpy(&v, p, 8);
+      return v;
+    }
   }
   return 0.0;
 }

@@ -13,7 +13,6 @@
 #include <unordered_set>
 #include <vector>
 
-#include <Eigen/Geometry>
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Prune.h>
@@ -21,6 +20,7 @@
 #include <tbb/blocked_range2d.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <Eigen/Geometry>
 
 #include "geomr/reconstruction/error.hpp"
 #include "marching_cubes_tables.hpp"
@@ -159,8 +159,7 @@ struct TsdfVolume::Impl {
     if (leaf && (base.x() & 7) < 7 && (base.y() & 7) < 7 && (base.z() & 7) < 7) {
       // All 8 corners in one block (67 % of cells): read its buffer and mask directly.
       const openvdb::Index o = FloatLeaf::coordToOffset(base);
-      const FloatLeaf* wLeaf =
-          options.minWeight > 0.0f ? weightAcc.probeConstLeaf(base) : nullptr;
+      const FloatLeaf* wLeaf = options.minWeight > 0.0f ? weightAcc.probeConstLeaf(base) : nullptr;
       const float* values = leaf->buffer().data();
       const auto& mask = leaf->getValueMask();
       for (int i = 0; i < 2; ++i) {
@@ -275,8 +274,7 @@ const TsdfVolumeOptions& TsdfVolume::options() const { return mImpl->options; }
 std::size_t TsdfVolume::framesIntegrated() const { return mImpl->frames; }
 
 IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrinsics& k,
-                                       const RigidTransform& cameraToWorld,
-                                       const cv::Mat& color) {
+                                       const RigidTransform& cameraToWorld, const cv::Mat& color) {
   const auto start = Clock::now();
   Impl& m = *mImpl;
   const TsdfVolumeOptions& o = m.options;
@@ -315,73 +313,74 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
   tbb::enumerable_thread_specific<MaskTree> masks;
   std::atomic<std::size_t> validPixels{0};
   const float toBlock = float(invVoxel) / kLeafDim, halfVoxelInBlocks = 0.5f / kLeafDim;
-  tbb::parallel_for(tbb::blocked_range<int>(0, depth.rows, 8), [&](const tbb::blocked_range<int>& r) {
-    // Locals, not references into the closure (see the voxel update below).
-    const float minD_ = minD, maxD_ = maxD, trunc_ = trunc, toBlock_ = toBlock;
-    const float halfVoxelInBlocks_ = halfVoxelInBlocks;
-    const Eigen::Matrix3f rwcF_ = rwcF;
-    const Eigen::Vector3f twcF_ = twcF;
-    const Eigen::Vector2f* const rays_ = rays.data();
-    const int cols = depth.cols;
-    MaskTree& mask = masks.local();
-    openvdb::tree::ValueAccessor<MaskTree> acc(mask);
-    std::size_t valid = 0;
-    Coord lastMarked(std::numeric_limits<int>::max());
-    auto mark = [&](const Coord& c) {
-      if (c != lastMarked) {
-        acc.setValueOn(c);
-        lastMarked = c;
-      }
-    };
-    for (int v = r.begin(); v < r.end(); ++v) {
-      const float* row = depth.ptr<float>(v);
-      const Eigen::Vector2f* rayRow = rays_ + std::size_t(v) * cols;
-      Eigen::Vector3i lastA(std::numeric_limits<int>::max(), 0, 0), lastB = lastA;
-      for (int u = 0; u < cols; ++u) {
-        const float d = row[u];
-        if (!(d >= minD_ && d <= maxD_)) continue;
-        ++valid;
-        const Eigen::Vector3f ray(rayRow[u].x(), rayRow[u].y(), 1.0f);
-        const float halfBand = trunc_ / ray.norm();  // truncation in units of z along this ray
-        const Eigen::Vector3f dirWorld = rwcF_ * ray;
-        const float zNear = std::max(0.0f, d - halfBand), zFar = d + halfBand;
-        const Eigen::Vector3f ga = (twcF_ + dirWorld * zNear) * toBlock_ +
-                                   Eigen::Vector3f::Constant(halfVoxelInBlocks_);
-        const Eigen::Vector3f gb = (twcF_ + dirWorld * zFar) * toBlock_ +
-                                   Eigen::Vector3f::Constant(halfVoxelInBlocks_);
-        const Eigen::Vector3i ca(floorToInt(ga.x()), floorToInt(ga.y()), floorToInt(ga.z()));
-        const Eigen::Vector3i cb(floorToInt(gb.x()), floorToInt(gb.y()), floorToInt(gb.z()));
-        if (ca == lastA && cb == lastB) continue;
-        lastA = ca;
-        lastB = cb;
-        mark(Coord(ca.x(), ca.y(), ca.z()));
-        if (ca == cb) continue;
-        const Eigen::Vector3f dir = gb - ga;
-        int cell[3] = {ca.x(), ca.y(), ca.z()}, step[3];
-        float tMax[3], tDelta[3];
-        for (int i = 0; i < 3; ++i) {
-          step[i] = dir[i] > 0 ? 1 : -1;
-          if (std::abs(dir[i]) < 1e-9f) {
-            tMax[i] = tDelta[i] = std::numeric_limits<float>::infinity();
-          } else {
-            const float boundary = float(cell[i]) + (dir[i] > 0 ? 1.0f : 0.0f);
-            tMax[i] = (boundary - ga[i]) / dir[i];
-            tDelta[i] = 1.0f / std::abs(dir[i]);
+  tbb::parallel_for(
+      tbb::blocked_range<int>(0, depth.rows, 8), [&](const tbb::blocked_range<int>& r) {
+        // Locals, not references into the closure (see the voxel update below).
+        const float minD_ = minD, maxD_ = maxD, trunc_ = trunc, toBlock_ = toBlock;
+        const float halfVoxelInBlocks_ = halfVoxelInBlocks;
+        const Eigen::Matrix3f rwcF_ = rwcF;
+        const Eigen::Vector3f twcF_ = twcF;
+        const Eigen::Vector2f* const rays_ = rays.data();
+        const int cols = depth.cols;
+        MaskTree& mask = masks.local();
+        openvdb::tree::ValueAccessor<MaskTree> acc(mask);
+        std::size_t valid = 0;
+        Coord lastMarked(std::numeric_limits<int>::max());
+        auto mark = [&](const Coord& c) {
+          if (c != lastMarked) {
+            acc.setValueOn(c);
+            lastMarked = c;
+          }
+        };
+        for (int v = r.begin(); v < r.end(); ++v) {
+          const float* row = depth.ptr<float>(v);
+          const Eigen::Vector2f* rayRow = rays_ + std::size_t(v) * cols;
+          Eigen::Vector3i lastA(std::numeric_limits<int>::max(), 0, 0), lastB = lastA;
+          for (int u = 0; u < cols; ++u) {
+            const float d = row[u];
+            if (!(d >= minD_ && d <= maxD_)) continue;
+            ++valid;
+            const Eigen::Vector3f ray(rayRow[u].x(), rayRow[u].y(), 1.0f);
+            const float halfBand = trunc_ / ray.norm();  // truncation in units of z along this ray
+            const Eigen::Vector3f dirWorld = rwcF_ * ray;
+            const float zNear = std::max(0.0f, d - halfBand), zFar = d + halfBand;
+            const Eigen::Vector3f ga = (twcF_ + dirWorld * zNear) * toBlock_ +
+                                       Eigen::Vector3f::Constant(halfVoxelInBlocks_);
+            const Eigen::Vector3f gb = (twcF_ + dirWorld * zFar) * toBlock_ +
+                                       Eigen::Vector3f::Constant(halfVoxelInBlocks_);
+            const Eigen::Vector3i ca(floorToInt(ga.x()), floorToInt(ga.y()), floorToInt(ga.z()));
+            const Eigen::Vector3i cb(floorToInt(gb.x()), floorToInt(gb.y()), floorToInt(gb.z()));
+            if (ca == lastA && cb == lastB) continue;
+            lastA = ca;
+            lastB = cb;
+            mark(Coord(ca.x(), ca.y(), ca.z()));
+            if (ca == cb) continue;
+            const Eigen::Vector3f dir = gb - ga;
+            int cell[3] = {ca.x(), ca.y(), ca.z()}, step[3];
+            float tMax[3], tDelta[3];
+            for (int i = 0; i < 3; ++i) {
+              step[i] = dir[i] > 0 ? 1 : -1;
+              if (std::abs(dir[i]) < 1e-9f) {
+                tMax[i] = tDelta[i] = std::numeric_limits<float>::infinity();
+              } else {
+                const float boundary = float(cell[i]) + (dir[i] > 0 ? 1.0f : 0.0f);
+                tMax[i] = (boundary - ga[i]) / dir[i];
+                tDelta[i] = 1.0f / std::abs(dir[i]);
+              }
+            }
+            for (int guard = 0; guard < 64; ++guard) {
+              const int axis =
+                  tMax[0] < tMax[1] ? (tMax[0] < tMax[2] ? 0 : 2) : (tMax[1] < tMax[2] ? 1 : 2);
+              if (tMax[axis] > 1.0f) break;
+              cell[axis] += step[axis];
+              tMax[axis] += tDelta[axis];
+              mark(Coord(cell[0], cell[1], cell[2]));
+              if (cell[0] == cb.x() && cell[1] == cb.y() && cell[2] == cb.z()) break;
+            }
           }
         }
-        for (int guard = 0; guard < 64; ++guard) {
-          const int axis = tMax[0] < tMax[1] ? (tMax[0] < tMax[2] ? 0 : 2)
-                                             : (tMax[1] < tMax[2] ? 1 : 2);
-          if (tMax[axis] > 1.0f) break;
-          cell[axis] += step[axis];
-          tMax[axis] += tDelta[axis];
-          mark(Coord(cell[0], cell[1], cell[2]));
-          if (cell[0] == cb.x() && cell[1] == cb.y() && cell[2] == cb.z()) break;
-        }
-      }
-    }
-    validPixels += valid;
-  });
+        validPixels += valid;
+      });
   IntegrationStats stats;
   stats.validPixels = validPixels.load();
   if (stats.validPixels == 0) {
@@ -461,8 +460,8 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
           if (!(right || left) || !(below || above)) continue;
           const Eigen::Vector3f tu = (right ? point(rayRow[u + 1], row[u + 1]) : c) -
                                      (left ? point(rayRow[u - 1], row[u - 1]) : c);
-          const Eigen::Vector3f tv = (below ? point(rayDown[u], down[u]) : c) -
-                                     (above ? point(rayUp[u], up[u]) : c);
+          const Eigen::Vector3f tv =
+              (below ? point(rayDown[u], down[u]) : c) - (above ? point(rayUp[u], up[u]) : c);
           const Eigen::Vector3f nrm = tu.cross(tv);
           const float len2 = nrm.squaredNorm() * c.squaredNorm();
           if (len2 <= 0.0f) continue;
@@ -489,112 +488,117 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
   const float* weightData = angleWeights.empty() ? nullptr : angleWeights.ptr<float>();
   const std::size_t weightStride = angleWeights.empty() ? 0 : angleWeights.step1();
   const float zSkip = std::max(minD - trunc, 1e-6f);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tsdfLeaves.size(), 4),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-    // Locals, not references into the closure: the compiler must otherwise reload every
-    // parameter after each store through a float pointer (it may alias them).
-    const float minD_ = minD, maxD_ = maxD, trunc_ = trunc, zSkip_ = zSkip, maxW_ = maxW;
-    const float fx_ = fx, fy_ = fy, cx_ = cx, cy_ = cy, uMax_ = uMax, vMax_ = vMax;
-    const float edgeJump_ = edgeJump, voxel_ = voxel;
-    const bool bilinear_ = bilinear, distorted_ = distorted;
-    const float* const depthData_ = depthData;
-    const float* const weightData_ = weightData;
-    const std::size_t depthStride_ = depthStride, weightStride_ = weightStride;
-    const Eigen::Matrix3f rcw_ = rcw;
-    const Eigen::Vector3f tcw_ = tcw, stepX_ = stepX, stepY_ = stepY, stepZ_ = stepZ;
-    const std::uint8_t* const colorData = useColor ? color.ptr<std::uint8_t>() : nullptr;
-    const std::size_t colorStride = useColor ? color.step1() : 0;
-    for (std::size_t l = r.begin(); l < r.end(); ++l) {
-      FloatLeaf& tLeaf = *tsdfLeaves[l];
-      FloatLeaf& wLeaf = *weightLeaves[l];
-      ColorLeaf* cLeaf = useColor ? colorLeaves[l] : nullptr;
-      float* tBuf = tLeaf.buffer().data();
-      float* wBuf = wLeaf.buffer().data();
-      openvdb::Vec3s* cBuf = cLeaf ? cLeaf->buffer().data() : nullptr;
-      const Coord& origin = tLeaf.origin();
-      const Eigen::Vector3f base =
-          rcw_ * (Eigen::Vector3f(float(origin.x()), float(origin.y()), float(origin.z())) * voxel_) +
-          tcw_;
-      for (int i = 0; i < kLeafDim; ++i) {
-        for (int j = 0; j < kLeafDim; ++j) {
-          // One row of 8 voxels along z (contiguous in the leaf buffer): project all, then update.
-          const Eigen::Vector3f p0 = base + stepX_ * float(i) + stepY_ * float(j);
-          float zs[kLeafDim], us[kLeafDim], vs[kLeafDim], scale[kLeafDim];
-          for (int kk = 0; kk < kLeafDim; ++kk) {
-            const float x = p0.x() + stepZ_.x() * float(kk), y = p0.y() + stepZ_.y() * float(kk);
-            const float z = p0.z() + stepZ_.z() * float(kk);
-            const float invZ = 1.0f / std::max(z, 1e-6f);
-            const float xn = x * invZ, yn = y * invZ;
-            zs[kk] = z;
-            us[kk] = fx_ * xn + cx_;
-            vs[kk] = fy_ * yn + cy_;
-            scale[kk] = std::sqrt(1.0f + xn * xn + yn * yn);
-          }
-          if (distorted_) {
-            for (int kk = 0; kk < kLeafDim; ++kk) {
-              double xd = (us[kk] - cx_) / fx_, yd = (vs[kk] - cy_) / fy_;
-              distortNormalised(k.distortion, xd, yd);
-              us[kk] = fx_ * float(xd) + cx_;
-              vs[kk] = fy_ * float(yd) + cy_;
-            }
-          }
-          const openvdb::Index rowStart = openvdb::Index((i << 6) | (j << 3));
-          for (int kk = 0; kk < kLeafDim; ++kk) {
-            const float z = zs[kk], u = us[kk], v = vs[kk];
-            if (z < zSkip_ || !(u >= -0.5f && u < uMax_ && v >= -0.5f && v < vMax_)) continue;
-            const int iu = int(u + 0.5f), iv = int(v + 0.5f);
-            float d = depthData_[std::size_t(iv) * depthStride_ + iu];
-            if (!(d >= minD_ && d <= maxD_)) continue;
-            // Bilinear depth moves d by less than edgeJump: decide "far behind" on the nearest
-            // pixel, and interpolate only near the band.
-            const float sdfNearest = (d - z) * scale[kk];
-            const float margin = edgeJump_ * scale[kk];
-            if (sdfNearest < -trunc_ - margin) continue;
-            if (bilinear_ && sdfNearest < trunc_ + margin && u >= 0.0f && v >= 0.0f &&
-                u < uMax_ - 0.5f && v < vMax_ - 0.5f) {
-              // Bilinear depth inside a continuous 2 x 2 patch: the measured surface between
-              // pixel centres, not the staircase of the nearest pixel.
-              const int u0 = int(u), v0 = int(v);
-              const float au = u - float(u0), av = v - float(v0);
-              const float* r0 = depthData_ + std::size_t(v0) * depthStride_ + u0;
-              const float* r1 = r0 + depthStride_;
-              const float d00 = r0[0], d01 = r0[1], d10 = r1[0], d11 = r1[1];
-              const float lo = std::min(std::min(d00, d01), std::min(d10, d11));
-              const float hi = std::max(std::max(d00, d01), std::max(d10, d11));
-              // Written so that a NaN among the four fails the test.
-              if (d00 >= minD_ && d01 >= minD_ && d10 >= minD_ && d11 >= minD_ &&
-                  hi - lo < edgeJump_) {
-                const float top = d00 + au * (d01 - d00), bottom = d10 + au * (d11 - d10);
-                d = top + av * (bottom - top);
+  tbb::parallel_for(
+      tbb::blocked_range<std::size_t>(0, tsdfLeaves.size(), 4),
+      [&](const tbb::blocked_range<std::size_t>& r) {
+        // Locals, not references into the closure: the compiler must otherwise reload every
+        // parameter after each store through a float pointer (it may alias them).
+        const float minD_ = minD, maxD_ = maxD, trunc_ = trunc, zSkip_ = zSkip, maxW_ = maxW;
+        const float fx_ = fx, fy_ = fy, cx_ = cx, cy_ = cy, uMax_ = uMax, vMax_ = vMax;
+        const float edgeJump_ = edgeJump, voxel_ = voxel;
+        const bool bilinear_ = bilinear, distorted_ = distorted;
+        const float* const depthData_ = depthData;
+        const float* const weightData_ = weightData;
+        const std::size_t depthStride_ = depthStride, weightStride_ = weightStride;
+        const Eigen::Matrix3f rcw_ = rcw;
+        const Eigen::Vector3f tcw_ = tcw, stepX_ = stepX, stepY_ = stepY, stepZ_ = stepZ;
+        const std::uint8_t* const colorData = useColor ? color.ptr<std::uint8_t>() : nullptr;
+        const std::size_t colorStride = useColor ? color.step1() : 0;
+        for (std::size_t l = r.begin(); l < r.end(); ++l) {
+          FloatLeaf& tLeaf = *tsdfLeaves[l];
+          FloatLeaf& wLeaf = *weightLeaves[l];
+          ColorLeaf* cLeaf = useColor ? colorLeaves[l] : nullptr;
+          float* tBuf = tLeaf.buffer().data();
+          float* wBuf = wLeaf.buffer().data();
+          openvdb::Vec3s* cBuf = cLeaf ? cLeaf->buffer().data() : nullptr;
+          const Coord& origin = tLeaf.origin();
+          const Eigen::Vector3f base =
+              rcw_ * (Eigen::Vector3f(float(origin.x()), float(origin.y()), float(origin.z())) *
+                      voxel_) +
+              tcw_;
+          for (int i = 0; i < kLeafDim; ++i) {
+            for (int j = 0; j < kLeafDim; ++j) {
+              // One row of 8 voxels along z (contiguous in the leaf buffer): project all, then
+              // update.
+              const Eigen::Vector3f p0 = base + stepX_ * float(i) + stepY_ * float(j);
+              float zs[kLeafDim], us[kLeafDim], vs[kLeafDim], scale[kLeafDim];
+              for (int kk = 0; kk < kLeafDim; ++kk) {
+                const float x = p0.x() + stepZ_.x() * float(kk),
+                            y = p0.y() + stepZ_.y() * float(kk);
+                const float z = p0.z() + stepZ_.z() * float(kk);
+                const float invZ = 1.0f / std::max(z, 1e-6f);
+                const float xn = x * invZ, yn = y * invZ;
+                zs[kk] = z;
+                us[kk] = fx_ * xn + cx_;
+                vs[kk] = fy_ * yn + cy_;
+                scale[kk] = std::sqrt(1.0f + xn * xn + yn * yn);
+              }
+              if (distorted_) {
+                for (int kk = 0; kk < kLeafDim; ++kk) {
+                  double xd = (us[kk] - cx_) / fx_, yd = (vs[kk] - cy_) / fy_;
+                  distortNormalised(k.distortion, xd, yd);
+                  us[kk] = fx_ * float(xd) + cx_;
+                  vs[kk] = fy_ * float(yd) + cy_;
+                }
+              }
+              const openvdb::Index rowStart = openvdb::Index((i << 6) | (j << 3));
+              for (int kk = 0; kk < kLeafDim; ++kk) {
+                const float z = zs[kk], u = us[kk], v = vs[kk];
+                if (z < zSkip_ || !(u >= -0.5f && u < uMax_ && v >= -0.5f && v < vMax_)) continue;
+                const int iu = int(u + 0.5f), iv = int(v + 0.5f);
+                float d = depthData_[std::size_t(iv) * depthStride_ + iu];
+                if (!(d >= minD_ && d <= maxD_)) continue;
+                // Bilinear depth moves d by less than edgeJump: decide "far behind" on the nearest
+                // pixel, and interpolate only near the band.
+                const float sdfNearest = (d - z) * scale[kk];
+                const float margin = edgeJump_ * scale[kk];
+                if (sdfNearest < -trunc_ - margin) continue;
+                if (bilinear_ && sdfNearest < trunc_ + margin && u >= 0.0f && v >= 0.0f &&
+                    u < uMax_ - 0.5f && v < vMax_ - 0.5f) {
+                  // Bilinear depth inside a continuous 2 x 2 patch: the measured surface between
+                  // pixel centres, not the staircase of the nearest pixel.
+                  const int u0 = int(u), v0 = int(v);
+                  const float au = u - float(u0), av = v - float(v0);
+                  const float* r0 = depthData_ + std::size_t(v0) * depthStride_ + u0;
+                  const float* r1 = r0 + depthStride_;
+                  const float d00 = r0[0], d01 = r0[1], d10 = r1[0], d11 = r1[1];
+                  const float lo = std::min(std::min(d00, d01), std::min(d10, d11));
+                  const float hi = std::max(std::max(d00, d01), std::max(d10, d11));
+                  // Written so that a NaN among the four fails the test.
+                  if (d00 >= minD_ && d01 >= minD_ && d10 >= minD_ && d11 >= minD_ &&
+                      hi - lo < edgeJump_) {
+                    const float top = d00 + au * (d01 - d00), bottom = d10 + au * (d11 - d10);
+                    d = top + av * (bottom - top);
+                  }
+                }
+                const float sdf = (d - z) * scale[kk];
+                if (sdf < -trunc_) continue;
+                const openvdb::Index n = rowStart + openvdb::Index(kk);
+                const float obs = std::min(sdf, trunc_);
+                const float wObs =
+                    weightData_ ? weightData_[std::size_t(iv) * weightStride_ + iu] : 1.0f;
+                const float w = wBuf[n];
+                const float wNew = w + wObs;
+                const float inv = 1.0f / wNew;
+                tBuf[n] = (tBuf[n] * w + obs * wObs) * inv;
+                // Colour only from observations inside the band: free space in front says nothing
+                // about the surface's colour (and skipping it saves much of the colour traffic).
+                if (cBuf && sdf < trunc_) {
+                  const std::uint8_t* c = colorData + std::size_t(iv) * colorStride + 3 * iu;
+                  openvdb::Vec3s& avg = cBuf[n];
+                  avg = openvdb::Vec3s((avg.x() * w + float(c[0]) * wObs) * inv,
+                                       (avg.y() * w + float(c[1]) * wObs) * inv,
+                                       (avg.z() * w + float(c[2]) * wObs) * inv);
+                }
+                wBuf[n] = std::min(wNew, maxW_);
+                tLeaf.setValueOn(n);
+                wLeaf.setValueOn(n);
+                if (cLeaf) cLeaf->setValueOn(n);
               }
             }
-            const float sdf = (d - z) * scale[kk];
-            if (sdf < -trunc_) continue;
-            const openvdb::Index n = rowStart + openvdb::Index(kk);
-            const float obs = std::min(sdf, trunc_);
-            const float wObs = weightData_ ? weightData_[std::size_t(iv) * weightStride_ + iu] : 1.0f;
-            const float w = wBuf[n];
-            const float wNew = w + wObs;
-            const float inv = 1.0f / wNew;
-            tBuf[n] = (tBuf[n] * w + obs * wObs) * inv;
-            // Colour only from observations inside the band: free space in front says nothing
-            // about the surface's colour (and skipping it saves much of the colour traffic).
-            if (cBuf && sdf < trunc_) {
-              const std::uint8_t* c = colorData + std::size_t(iv) * colorStride + 3 * iu;
-              openvdb::Vec3s& avg = cBuf[n];
-              avg = openvdb::Vec3s((avg.x() * w + float(c[0]) * wObs) * inv,
-                                   (avg.y() * w + float(c[1]) * wObs) * inv,
-                                   (avg.z() * w + float(c[2]) * wObs) * inv);
-            }
-            wBuf[n] = std::min(wNew, maxW_);
-            tLeaf.setValueOn(n);
-            wLeaf.setValueOn(n);
-            if (cLeaf) cLeaf->setValueOn(n);
           }
         }
-      }
-    }
-  });
+      });
   // Blocks touched by a colourless frame still need the colour grid's topology.
   if (m.color && !useColor) {
     for (std::size_t l = 0; l < tsdfLeaves.size(); ++l) {
@@ -622,22 +626,22 @@ std::size_t TsdfVolume::prune() {
     std::vector<char> changed(tLeaves.size(), 0);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tLeaves.size()),
                       [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t l = r.begin(); l < r.end(); ++l) {
-        FloatLeaf* t = tLeaves[l];
-        FloatLeaf* w = wLeaves[l];
-        if (!w) continue;
-        std::size_t count = 0;
-        for (openvdb::Index n = 0; n < FloatLeaf::SIZE; ++n) {
-          if (!t->isValueOn(n) || w->getValue(n) >= minW) continue;
-          t->setValueOff(n, m.tsdf->background());
-          w->setValueOff(n, 0.0f);
-          if (m.color) cLeaves[l]->setValueOff(n, openvdb::Vec3s(0.0f));
-          ++count;
-        }
-        if (count) changed[l] = 1;
-        removed += count;
-      }
-    });
+                        for (std::size_t l = r.begin(); l < r.end(); ++l) {
+                          FloatLeaf* t = tLeaves[l];
+                          FloatLeaf* w = wLeaves[l];
+                          if (!w) continue;
+                          std::size_t count = 0;
+                          for (openvdb::Index n = 0; n < FloatLeaf::SIZE; ++n) {
+                            if (!t->isValueOn(n) || w->getValue(n) >= minW) continue;
+                            t->setValueOff(n, m.tsdf->background());
+                            w->setValueOff(n, 0.0f);
+                            if (m.color) cLeaves[l]->setValueOff(n, openvdb::Vec3s(0.0f));
+                            ++count;
+                          }
+                          if (count) changed[l] = 1;
+                          removed += count;
+                        }
+                      });
     for (std::size_t l = 0; l < tLeaves.size(); ++l) {
       if (changed[l]) m.markDirty(tLeaves[l]->origin());
     }
@@ -712,8 +716,8 @@ RayCastResult TsdfVolume::rayCast(const CameraIntrinsics& k, const RigidTransfor
     for (int v = r.begin(); v < r.end(); ++v) {
       for (int u = 0; u < k.width; ++u) {
         const Eigen::Vector3d rayCam = k.backproject(u, v, 1.0);  // z = 1
-        const double norm = rayCam.norm();                         // metres per unit z
-        const Eigen::Vector3d dirIdx = rwc * rayCam / voxel;       // index units per unit z
+        const double norm = rayCam.norm();                        // metres per unit z
+        const Eigen::Vector3d dirIdx = rwc * rayCam / voxel;      // index units per unit z
         // Trilinear distance at depth zz on this ray; false outside observed voxels.
         // Trilinear distance at depth zz; false outside observed voxels. `skip` receives the
         // depth where the ray leaves the absent block around the sample's nearest voxel (no
@@ -726,7 +730,8 @@ RayCastResult TsdfVolume::rayCast(const CameraIntrinsics& k, const RigidTransfor
               double exit = std::numeric_limits<double>::infinity();
               for (int a = 0; a < 3; ++a) {
                 const double o = double(nearest[a] & ~(kLeafDim - 1));
-                if (dirIdx[a] > 1e-12) exit = std::min(exit, (o + kLeafDim - 0.5 - p[a]) / dirIdx[a]);
+                if (dirIdx[a] > 1e-12)
+                  exit = std::min(exit, (o + kLeafDim - 0.5 - p[a]) / dirIdx[a]);
                 if (dirIdx[a] < -1e-12) exit = std::min(exit, (o - 0.5 - p[a]) / dirIdx[a]);
               }
               *skip = zz + exit;
@@ -809,10 +814,8 @@ RayCastResult TsdfVolume::rayCast(const CameraIntrinsics& k, const RigidTransfor
         for (int a = 0; a < 3 && central; ++a) {
           Eigen::Vector3d d = Eigen::Vector3d::Zero();
           d[a] = 1.0;
-          central = m.trilinear(tAcc, wAcc, kNoColor, p + d, fp[a],
-                                nullptr, nullptr) &&
-                    m.trilinear(tAcc, wAcc, kNoColor, p - d, fm[a],
-                                nullptr, nullptr);
+          central = m.trilinear(tAcc, wAcc, kNoColor, p + d, fp[a], nullptr, nullptr) &&
+                    m.trilinear(tAcc, wAcc, kNoColor, p - d, fm[a], nullptr, nullptr);
         }
         if (!m.trilinear(tAcc, wAcc, cAcc ? &*cAcc : nullptr, p, f, &grad, &rgb)) {
           // The refined point can sit in a cell the march did not sample; keep the depth.
@@ -825,9 +828,9 @@ RayCastResult TsdfVolume::rayCast(const CameraIntrinsics& k, const RigidTransfor
         out.depth.at<float>(v, u) = float(zHit);
         out.normals.at<cv::Vec3f>(v, u) = cv::Vec3f(n.x(), n.y(), n.z());
         if (wantColor) {
-          out.color.at<cv::Vec3b>(v, u) = cv::Vec3b(cv::saturate_cast<uchar>(rgb.x()),
-                                                    cv::saturate_cast<uchar>(rgb.y()),
-                                                    cv::saturate_cast<uchar>(rgb.z()));
+          out.color.at<cv::Vec3b>(v, u) =
+              cv::Vec3b(cv::saturate_cast<uchar>(rgb.x()), cv::saturate_cast<uchar>(rgb.y()),
+                        cv::saturate_cast<uchar>(rgb.z()));
         }
       }
     }
@@ -945,8 +948,8 @@ TriangleMesh TsdfVolume::extractMesh() {
     for (int i = 0; i < 2; ++i)
       for (int j = 0; j < 2; ++j)
         for (int k = 0; k < 2; ++k)
-          dirty.insert(packCoord(Coord((b.x() - i) * kLeafDim, (b.y() - j) * kLeafDim,
-                                       (b.z() - k) * kLeafDim)));
+          dirty.insert(packCoord(
+              Coord((b.x() - i) * kLeafDim, (b.y() - j) * kLeafDim, (b.z() - k) * kLeafDim)));
   }
   std::vector<Coord> work;
   work.reserve(dirty.size());
@@ -967,8 +970,9 @@ TriangleMesh TsdfVolume::extractMesh() {
   std::vector<MeshChunk> fresh(work.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, work.size(), 8),
                     [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t i = r.begin(); i < r.end(); ++i) fresh[i] = m.meshBlock(work[i]);
-  });
+                      for (std::size_t i = r.begin(); i < r.end(); ++i)
+                        fresh[i] = m.meshBlock(work[i]);
+                    });
   for (std::size_t i = 0; i < work.size(); ++i) {
     const std::uint64_t key = packCoord(work[i]);
     if (fresh[i].triangles.empty()) {

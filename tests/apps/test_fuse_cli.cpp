@@ -45,7 +45,8 @@ TEST(CliFuse, BundledFramesGiveAColouredMeshAndStats) {
   EXPECT_EQ(s["mesh"]["vertices"], mesh.vertices.size());
   EXPECT_GT(s["ms_per_frame"]["integrate"].get<double>(), 0.0);
   EXPECT_GT(s["memory"]["active_voxels"].get<double>(), 0.0);
-  EXPECT_GT(s["memory"]["grid_bytes"].get<double>(), 4.0 * s["memory"]["active_voxels"].get<double>());
+  EXPECT_GT(s["memory"]["grid_bytes"].get<double>(),
+            4.0 * s["memory"]["active_voxels"].get<double>());
   EXPECT_GE(s["memory"]["peak_rss_bytes"].get<double>(), s["memory"]["grid_bytes"].get<double>());
   // Atomic writes leave no temporary files behind.
   std::size_t files = 0;
@@ -67,7 +68,8 @@ TEST(CliFuse, ErrorsAreOneLine) {
   expectError({"fuse", test::sevenScenesDir(), "--out", dir / "m.ply", "--trunc", "0.001"},
               "truncation");
   // A single TUM frame has no pose.
-  expectError({"fuse", test::dataPath("rgbd/single/tum"), "--out", dir / "m.ply"}, "no camera poses");
+  expectError({"fuse", test::dataPath("rgbd/single/tum"), "--out", dir / "m.ply"},
+              "no camera poses");
   expectError({"fuse", test::sevenScenesDir(), "--out", dir / "m.ply", "--frames", "20:30"},
               "out of range");
 }

@@ -79,13 +79,13 @@ Scene plane(const Eigen::Vector3d& n, double offset) {
 
 /// The slab zFront <= z <= zBack, infinite in x and y.
 Scene slab(double zFront, double zBack) {
-  return [zFront, zBack](const Eigen::Vector3d& o,
-                         const Eigen::Vector3d& d) -> std::optional<double> {
-    if (std::abs(d.z()) < 1e-12) return std::nullopt;
-    const double face = d.z() > 0 ? zFront : zBack;
-    const double t = (face - o.z()) / d.z();
-    return t > 0 ? std::optional<double>(t) : std::nullopt;
-  };
+  return
+      [zFront, zBack](const Eigen::Vector3d& o, const Eigen::Vector3d& d) -> std::optional<double> {
+        if (std::abs(d.z()) < 1e-12) return std::nullopt;
+        const double face = d.z() > 0 ? zFront : zBack;
+        const double t = (face - o.z()) / d.z();
+        return t > 0 ? std::optional<double>(t) : std::nullopt;
+      };
 }
 
 /// Distance of the zero crossing of the fused field from `surface` along `normal` (metres),
@@ -148,7 +148,10 @@ TEST(TsdfOptions, RejectsInvalidValues) {
   bad([](TsdfVolumeOptions& o) { o.maxWeight = 0.0f; });
   bad([](TsdfVolumeOptions& o) { o.minWeight = -1.0f; });
   bad([](TsdfVolumeOptions& o) { o.minWeight = 200.0f; });  // above maxWeight
-  bad([](TsdfVolumeOptions& o) { o.minDepth = 3.0; o.maxDepth = 2.0; });
+  bad([](TsdfVolumeOptions& o) {
+    o.minDepth = 3.0;
+    o.maxDepth = 2.0;
+  });
 }
 
 class TsdfBadInput : public ::testing::Test {
@@ -221,8 +224,7 @@ class TsdfSphere : public ::testing::Test {
     for (double elev : {-60.0, -20.0, 20.0, 60.0}) {
       for (int i = 0; i < 6; ++i) {
         const double az = 2 * kPi * (i + 0.5 * (elev > 0)) / 6, el = elev * kPi / 180;
-        eyes.push_back(kCentre + 0.9 * Eigen::Vector3d(std::cos(el) * std::sin(az),
-                                                       -std::sin(el),
+        eyes.push_back(kCentre + 0.9 * Eigen::Vector3d(std::cos(el) * std::sin(az), -std::sin(el),
                                                        std::cos(el) * std::cos(az)));
       }
     }
@@ -380,8 +382,8 @@ TEST(TsdfPlane, ZeroCrossingAndRayCastMatchThePlane) {
       ASSERT_GT(d, 0.0f) << "no hit at pixel " << u << ", " << v;
       worstDepth = std::max(worstDepth, double(std::abs(d - t)));
       const cv::Vec3f nr = r.normals.at<cv::Vec3f>(v, u);
-      worstNormal = std::max(worstNormal,
-                             std::acos(std::min(1.0, nCam.dot(Eigen::Vector3d(nr[0], nr[1], nr[2])))));
+      worstNormal = std::max(
+          worstNormal, std::acos(std::min(1.0, nCam.dot(Eigen::Vector3d(nr[0], nr[1], nr[2])))));
       ++compared;
     }
   }
@@ -407,10 +409,10 @@ SlabThickness fuseSlab(double zFront, double zBack, double trunc) {
   const double mid = 0.5 * (zFront + zBack);
   for (int i = 0; i < 3; ++i) {
     const Eigen::Vector3d jitter(0.03 * i, -0.02 * i, 0);
-    const RigidTransform front = lookAt(Eigen::Vector3d(0, 0, mid - 1.0) + jitter,
-                                        Eigen::Vector3d(0, 0, mid) + jitter);
-    const RigidTransform back = lookAt(Eigen::Vector3d(0, 0, mid + 1.0) - jitter,
-                                       Eigen::Vector3d(0, 0, mid) - jitter);
+    const RigidTransform front =
+        lookAt(Eigen::Vector3d(0, 0, mid - 1.0) + jitter, Eigen::Vector3d(0, 0, mid) + jitter);
+    const RigidTransform back =
+        lookAt(Eigen::Vector3d(0, 0, mid + 1.0) - jitter, Eigen::Vector3d(0, 0, mid) - jitter);
     volume.integrate(render(s, k, front), k, front);
     volume.integrate(render(s, k, back), k, back);
   }
@@ -546,7 +548,8 @@ class MeshRayIntersector {
       }
       // Inflated by half the sampling step of hits(), so that the sample nearest to a hit
       // point always finds the triangle.
-      const Eigen::Vector3i a = cell(lo.array() - 0.25f * kCell), b = cell(hi.array() + 0.25f * kCell);
+      const Eigen::Vector3i a = cell(lo.array() - 0.25f * kCell),
+                            b = cell(hi.array() + 0.25f * kCell);
       for (int x = a.x(); x <= b.x(); ++x)
         for (int y = a.y(); y <= b.y(); ++y)
           for (int z = a.z(); z <= b.z(); ++z) mCells[key({x, y, z})].push_back(t);
@@ -586,9 +589,7 @@ class MeshRayIntersector {
 
  private:
   static constexpr float kCell = 0.02f;
-  static Eigen::Vector3i cell(const Eigen::Array3f& p) {
-    return (p / kCell).floor().cast<int>();
-  }
+  static Eigen::Vector3i cell(const Eigen::Array3f& p) { return (p / kCell).floor().cast<int>(); }
   static std::uint64_t key(const Eigen::Vector3i& c) {
     return (std::uint64_t(c.x() + (1 << 20)) << 42) | (std::uint64_t(c.y() + (1 << 20)) << 21) |
            std::uint64_t(c.z() + (1 << 20));

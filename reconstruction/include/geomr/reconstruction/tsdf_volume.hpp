@@ -57,19 +57,19 @@ struct TsdfVolumeOptions {
 
 /// What one integrate() call did.
 struct IntegrationStats {
-  std::size_t validPixels = 0;   ///< depth pixels inside [minDepth, maxDepth]
-  std::size_t blocks = 0;        ///< blocks (8^3 voxel leaves) the band touched
-  std::size_t newBlocks = 0;     ///< of which allocated by this frame
-  double allocateMs = 0.0;       ///< finding and allocating the touched blocks
-  double updateMs = 0.0;         ///< updating their voxels
+  std::size_t validPixels = 0;  ///< depth pixels inside [minDepth, maxDepth]
+  std::size_t blocks = 0;       ///< blocks (8^3 voxel leaves) the band touched
+  std::size_t newBlocks = 0;    ///< of which allocated by this frame
+  double allocateMs = 0.0;      ///< finding and allocating the touched blocks
+  double updateMs = 0.0;        ///< updating their voxels
   double totalMs = 0.0;
 };
 
 /// Size of the volume in memory.
 struct TsdfMemoryStats {
-  std::size_t blocks = 0;         ///< allocated leaf nodes of the distance grid
-  std::size_t activeVoxels = 0;   ///< observed voxels
-  std::size_t bytes = 0;          ///< all grids (OpenVDB memUsage()), bytes
+  std::size_t blocks = 0;        ///< allocated leaf nodes of the distance grid
+  std::size_t activeVoxels = 0;  ///< observed voxels
+  std::size_t bytes = 0;         ///< all grids (OpenVDB memUsage()), bytes
 };
 
 /// Depth and normals of the fused surface seen from a camera.
