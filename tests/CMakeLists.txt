@@ -56,3 +56,7 @@ target_compile_definitions(test_lighting PRIVATE
 geomr_test(test_render_cli apps/test_render_cli.cpp)
 target_link_libraries(test_render_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_render_cli geomr)
+
+geomr_test(test_fusion reconstruction/test_tsdf.cpp apps/test_fuse_cli.cpp)
+target_link_libraries(test_fusion PRIVATE nlohmann_json::nlohmann_json)
+add_dependencies(test_fusion geomr)

@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   geomr::cli::addRenderCommand(app, global);
   geomr::cli::addIblCommand(app, global);
   geomr::cli::addEnvCommand(app, global);
+  geomr::cli::addFuseCommand(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
