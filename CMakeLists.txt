@@ -22,6 +22,7 @@ set(GEOMR_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data" CACHE PATH "Bundled data f
 
 add_subdirectory(reconstruction)
 add_subdirectory(normals)
+add_subdirectory(environment)
 add_subdirectory(apps)
 
 if(GEOMR_BUILD_TESTS)

@@ -13,5 +13,6 @@ struct GlobalArgs {
 void addInfoCommand(CLI::App& app, const GlobalArgs& global);
 void addDemoCommand(CLI::App& app, const GlobalArgs& global);
 void addConditionCommand(CLI::App& app, const GlobalArgs& global);
+void addInpaintCommand(CLI::App& app, const GlobalArgs& global);
 
 }  // namespace geomr::cli

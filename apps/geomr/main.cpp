@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   geomr::cli::addInfoCommand(app, global);
   geomr::cli::addConditionCommand(app, global);
   geomr::cli::addDemoCommand(app, global);
+  geomr::cli::addInpaintCommand(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,0 +1,104 @@
+// geomr inpaint PANORAMA --mask MASK --out FILE [--method nn|pullpush] [--model FILE]
+
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <string>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "cli_common.hpp"
+#include "commands.hpp"
+#include "geomr/environment/inpainting.hpp"
+#include "geomr/reconstruction/error.hpp"
+
+namespace geomr::cli {
+
+namespace {
+namespace fs = std::filesystem;
+using environment::InpaintMethod;
+
+struct InpaintArgs {
+  std::string panorama;
+  std::string mask;
+  std::string out;
+  InpaintMethod method = InpaintMethod::Network;
+  std::string model;
+  float borderFalloff = environment::InpaintOptions{}.borderFalloff;
+};
+
+cv::Mat readMask(const std::string& path) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) {
+    throw InputError("mask '" + path + "' does not exist or is not a file");
+  }
+  cv::Mat m = cv::imread(path, cv::IMREAD_GRAYSCALE);
+  if (m.empty()) throw InputError("mask '" + path + "' cannot be read as an image");
+  return m;
+}
+
+std::string defaultModel() { return (fs::path(bundledDataDir()) / "models/inpainting.onnx").string(); }
+
+void runInpaint(const InpaintArgs& args, const GlobalArgs& global) {
+  const cv::Mat panorama = environment::readPanorama(args.panorama);
+  const cv::Mat mask = readMask(args.mask);
+  if (mask.size() != panorama.size()) {
+    throw InputError("mask '" + args.mask + "' is " + std::to_string(mask.cols) + "x" +
+                     std::to_string(mask.rows) + " but panorama '" + args.panorama + "' is " +
+                     std::to_string(panorama.cols) + "x" + std::to_string(panorama.rows));
+  }
+  const auto start = std::chrono::steady_clock::now();
+  cv::Mat result;
+  if (args.method == InpaintMethod::PullPush) {
+    result = environment::completePullPush(panorama, mask);
+  } else {
+    environment::InpaintOptions options;
+    options.borderFalloff = args.borderFalloff;
+    environment::Inpainter inpainter(args.model.empty() ? defaultModel() : args.model, options);
+    result = inpainter.complete(panorama, mask);
+  }
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  if (const fs::path parent = fs::path(args.out).parent_path(); !parent.empty()) {
+    fs::create_directories(parent);
+  }
+  environment::writePanorama(args.out, result);
+  if (!global.quiet) {
+    const double holes = 100.0 * (1.0 - cv::countNonZero(mask) / static_cast<double>(mask.total()));
+    std::cerr << "inpaint: " << (args.method == InpaintMethod::PullPush ? "pull-push" : "network")
+              << ", " << panorama.cols << "x" << panorama.rows << ", " << holes << " % holes, "
+              << ms << " ms -> " << args.out << "\n";
+  }
+}
+
+}  // namespace
+
+void addInpaintCommand(CLI::App& app, const GlobalArgs& global) {
+  auto args = std::make_shared<InpaintArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "inpaint",
+      "Complete an equirectangular HDR panorama where MASK is 0 (SPEC 9.4): known pixels are kept, "
+      "holes filled by the trained network (nn) or by pull-push. PANORAMA and an .hdr/.exr FILE "
+      "are linear; a .png/.jpg FILE is tone-mapped for display");
+  cmd->add_option("PANORAMA", args->panorama, "Panorama (.hdr, .exr; W = 2H), linear RGB")
+      ->required();
+  cmd->add_option("--mask", args->mask, "8-bit mask of the panorama's size, 255 = known, 0 = hole")
+      ->required();
+  cmd->add_option("--out", args->out, "Output panorama (.hdr, .exr, .png, .jpg)")->required();
+  const std::map<std::string, InpaintMethod> methods{{"nn", InpaintMethod::Network},
+                                                     {"pullpush", InpaintMethod::PullPush}};
+  cmd->add_option("--method", args->method, "nn (default) or pullpush")
+      ->transform(CLI::CheckedTransformer(methods, CLI::ignore_case));
+  cmd->add_option("--model", args->model,
+                  "ONNX model (default: the bundled data/models/inpainting.onnx)");
+  cmd->add_option("--border-falloff", args->borderFalloff,
+                  "Band, in 1/256 of the width, over which the fill meets the known pixels; 0 = "
+                  "correct the whole fill")
+      ->check(CLI::NonNegativeNumber);
+  cmd->callback([args, &global] { runInpaint(*args, global); });
+}
+
+}  // namespace geomr::cli
