@@ -35,3 +35,8 @@ target_link_libraries(test_normals PRIVATE geomr::normals)
 geomr_test(test_cli apps/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_cli geomr)
+
+geomr_test(test_environment environment/test_inpainting.cpp)
+target_link_libraries(test_environment PRIVATE geomr::environment opencv_imgcodecs opencv_imgproc)
+target_compile_definitions(test_environment PRIVATE
+  GEOMR_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
