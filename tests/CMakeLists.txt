@@ -40,3 +40,4 @@ geomr_test(test_environment environment/test_inpainting.cpp)
 target_link_libraries(test_environment PRIVATE geomr::environment opencv_imgcodecs opencv_imgproc)
 target_compile_definitions(test_environment PRIVATE
   GEOMR_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+add_dependencies(test_environment geomr)

@@ -279,5 +279,45 @@ TEST(ToneMapping, RoundTripsAndMapsTheGeometricMeanTo034) {
   EXPECT_LT(maxRelDiff(back, x), 1e-4);
 }
 
+// ---------------------------------------------------------------------------------------------
+// geomr inpaint
+
+TEST(InpaintCli, FillsAFileAndReportsBadInputClearly) {
+  test::TempDir dir;
+  const cv::Mat pano = syntheticPanorama(256);
+  cv::Mat bgr;
+  cv::cvtColor(pano, bgr, cv::COLOR_RGB2BGR);
+  ASSERT_TRUE(cv::imwrite(dir / "pano.hdr", bgr));
+  ASSERT_TRUE(cv::imwrite(dir / "mask.png", holeMask(pano.size())));
+  ASSERT_TRUE(cv::imwrite(dir / "small.png", cv::Mat(64, 128, CV_8UC1, cv::Scalar(255))));
+
+  for (const char* method : {"nn", "pullpush"}) {
+    const auto ok = test::runCli({"inpaint", dir / "pano.hdr", "--mask", dir / "mask.png", "--out",
+                                  dir / (std::string(method) + ".exr"), "--method", method,
+                                  "--model", modelPath(), "--quiet"});
+    EXPECT_EQ(ok.exitCode, 0) << method << ": " << ok.err;
+  }
+  ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
+  const cv::Mat out = cv::imread(dir / "nn.exr", cv::IMREAD_ANYDEPTH | cv::IMREAD_COLOR);
+  ASSERT_EQ(out.size(), pano.size());
+  EXPECT_TRUE(cv::checkRange(out));
+
+  const auto mismatch = test::runCli(
+      {"inpaint", dir / "pano.hdr", "--mask", dir / "small.png", "--out", dir / "x.exr"});
+  EXPECT_EQ(mismatch.exitCode, 1);
+  EXPECT_NE(mismatch.err.find("geomr: error: mask"), std::string::npos) << mismatch.err;
+  EXPECT_NE(mismatch.err.find("128x64"), std::string::npos) << mismatch.err;
+
+  const auto noModel = test::runCli({"inpaint", dir / "pano.hdr", "--mask", dir / "mask.png",
+                                     "--out", dir / "x.exr", "--model", dir / "none.onnx"});
+  EXPECT_EQ(noModel.exitCode, 1);
+  EXPECT_NE(noModel.err.find("none.onnx"), std::string::npos) << noModel.err;
+
+  const auto badExt = test::runCli({"inpaint", dir / "pano.hdr", "--mask", dir / "mask.png",
+                                    "--out", dir / "x.tif", "--method", "pullpush"});
+  EXPECT_EQ(badExt.exitCode, 1);
+  EXPECT_NE(badExt.err.find("unknown extension"), std::string::npos) << badExt.err;
+}
+
 }  // namespace
 }  // namespace geomr::environment
