@@ -30,8 +30,8 @@ void scene(int width, cv::Mat& pano, cv::Mat& mask) {
   cv::rectangle(mask, cv::Rect(0, 0, width, int(30 * s)), cv::Scalar(0), cv::FILLED);
   cv::ellipse(mask, cv::Point(int(80 * s), int(70 * s)), cv::Size(int(40 * s), int(20 * s)), 0, 0,
               360, cv::Scalar(0), cv::FILLED);
-  cv::ellipse(mask, cv::Point(int(190 * s), int(90 * s)), cv::Size(int(50 * s), int(25 * s)), 0,
-              0, 360, cv::Scalar(0), cv::FILLED);
+  cv::ellipse(mask, cv::Point(int(190 * s), int(90 * s)), cv::Size(int(50 * s), int(25 * s)), 0, 0,
+              360, cv::Scalar(0), cv::FILLED);
 }
 
 void BM_NetworkForward(benchmark::State& state) {

@@ -40,7 +40,9 @@ cv::Mat readMask(const std::string& path) {
   return m;
 }
 
-std::string defaultModel() { return (fs::path(bundledDataDir()) / "models/inpainting.onnx").string(); }
+std::string defaultModel() {
+  return (fs::path(bundledDataDir()) / "models/inpainting.onnx").string();
+}
 
 void runInpaint(const InpaintArgs& args, const GlobalArgs& global) {
   const cv::Mat panorama = environment::readPanorama(args.panorama);

@@ -214,8 +214,7 @@ const InpaintOptions& Inpainter::options() const { return mImpl->options; }
 
 cv::Mat Inpainter::forward(const cv::Mat& input) {
   if (input.dims != 4 || input.size[0] != 1 || input.size[1] != 4 ||
-      input.size[2] != kNetworkHeight || input.size[3] != kNetworkWidth ||
-      input.type() != CV_32F) {
+      input.size[2] != kNetworkHeight || input.size[3] != kNetworkWidth || input.type() != CV_32F) {
     throw PreconditionError("Inpainter::forward: input must be a CV_32F blob 1x4x128x256");
   }
   mImpl->net.setInput(input);
@@ -343,7 +342,8 @@ void writePanorama(const std::string& path, const cv::Mat& panorama) {
     throw PreconditionError("writePanorama: panorama must be CV_32FC3 linear RGB");
   }
   std::string ext = std::filesystem::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
   if (ext == ".hdr" || ext == ".exr") {
     writeImageAtomic(path, panorama, true);
     return;

@@ -124,9 +124,8 @@ cv::Mat pullPushFill(const cv::Mat& image, const cv::Mat& weights, const PullPus
   for (int y = 0; y < image.rows; ++y) {
     const float* src = image.ptr<float>(y);
     for (int x = 0; x < image.cols; ++x) {
-      const float w = weights.type() == CV_8UC1
-                          ? (weights.at<unsigned char>(y, x) ? 1.f : 0.f)
-                          : std::clamp(weights.at<float>(y, x), 0.f, 1.f);
+      const float w = weights.type() == CV_8UC1 ? (weights.at<unsigned char>(y, x) ? 1.f : 0.f)
+                                                : std::clamp(weights.at<float>(y, x), 0.f, 1.f);
       const std::size_t i = static_cast<std::size_t>(y) * image.cols + x;
       base.weight[i] = w;
       if (w > 0.f) {

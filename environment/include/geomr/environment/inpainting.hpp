@@ -82,9 +82,9 @@ class Inpainter {
   /// 256 x 128 (input area-averaged over known pixels, output upsampled bilinearly with the
   /// horizontal wrap-around), with a soft transition at the hole border (InpaintOptions).
   /// Hole pixels of the input are never read (they may be NaN). An all-known mask returns a copy
-  /// of the input; an all-unknown mask returns the network's unconditioned guess, scaled to a geometric-mean
-  /// luminance of 0.18.
-  /// Throws InputError on a wrong type, a size that is not 2:1, or a mask of another size.
+  /// of the input; an all-unknown mask returns the network's unconditioned guess, scaled to a
+  /// geometric-mean luminance of 0.18. Throws InputError on a wrong type, a size that is not 2:1,
+  /// or a mask of another size.
   cv::Mat complete(const cv::Mat& panorama, const cv::Mat& knownMask);
 
   /// The raw network: `input` is a CV_32F blob 1 x 4 x 128 x 256 (channels: 2t - 1 of R, G, B with
