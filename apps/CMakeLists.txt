@@ -11,7 +11,8 @@ add_executable(geomr
   geomr/cmd_env.cpp
   geomr/scene_file.cpp
   geomr/cmd_render.cpp
-  geomr/cmd_fuse.cpp)
+  geomr/cmd_fuse.cpp
+  geomr/cmd_inpaint.cpp)
 target_link_libraries(geomr PRIVATE geomr::environment geomr::lighting geomr::normals
                                     geomr::reconstruction CLI11::CLI11
                                     nlohmann_json::nlohmann_json yaml-cpp opencv_imgproc
@@ -20,3 +21,4 @@ target_compile_definitions(geomr PRIVATE GEOMR_DATA_DIR="${GEOMR_DATA_DIR}"
                                          GEOMR_VERSION="${PROJECT_VERSION}")
 target_include_directories(geomr PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/common)
 geomr_warnings(geomr)
+target_link_libraries(geomr PRIVATE geomr::environment opencv_imgcodecs)

@@ -1,6 +1,6 @@
-# Environment estimation from the camera (SPEC section 9, methods 1-3), CPU reference path.
-# Files of the ibl branch: tone_mapping, single_image, lookup_texture, stitching,
-# environment_estimator, evaluation. (The inpainting files of method 4 are added beside these.)
+# Environment estimation from the camera (SPEC section 9): single image, LUT and stitching (CPU
+# reference path), neural completion and the pull-push baseline (9.4). OpenCV DNN stays private:
+# no public header includes it.
 geomr_module(environment
   SOURCES
     src/tone_mapping.cpp
@@ -9,7 +9,9 @@ geomr_module(environment
     src/stitching.cpp
     src/environment_estimator.cpp
     src/evaluation.cpp
+    src/pull_push.cpp
+    src/inpainting.cpp
   PUBLIC_DEPENDS
-    geomr::lighting
+    geomr::lighting opencv_core
   PRIVATE_DEPENDS
-    opencv_imgproc)
+    opencv_dnn opencv_imgproc opencv_imgcodecs)

@@ -40,9 +40,12 @@ add_dependencies(test_cli geomr)
 geomr_test(test_ibl lighting/test_ibl.cpp)
 target_link_libraries(test_ibl PRIVATE geomr::lighting)
 
-geomr_test(test_environment environment/test_environment_estimation.cpp)
+geomr_test(test_environment environment/test_environment_estimation.cpp
+           environment/test_inpainting.cpp)
 target_link_libraries(test_environment PRIVATE geomr::environment opencv_imgcodecs opencv_imgproc
                                                nlohmann_json::nlohmann_json)
+target_compile_definitions(test_environment PRIVATE
+  GEOMR_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 add_dependencies(test_environment geomr)
 
 geomr_test(test_gbuffer gbuffer/test_gbuffer.cpp)

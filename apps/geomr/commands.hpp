@@ -19,5 +19,6 @@ void addIblCommand(CLI::App& app, const GlobalArgs& global);
 void addEnvCommand(CLI::App& app, const GlobalArgs& global);  // env and env-eval
 void addRenderCommand(CLI::App& app, const GlobalArgs& global);
 void addFuseCommand(CLI::App& app, const GlobalArgs& global);
+void addInpaintCommand(CLI::App& app, const GlobalArgs& global);
 
 }  // namespace geomr::cli
