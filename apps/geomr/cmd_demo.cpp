@@ -1,6 +1,7 @@
 // geomr demo [--out DIR]: the furthest pipeline that exists, on the data bundled in the repository:
 // sources, depth conditioning, and the mixed-reality renderer over the 7-Scenes sequence.
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -10,6 +11,7 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "geomr/normals/plane_detection.hpp"
 #include "geomr/reconstruction/depth_conditioner.hpp"
 #include "geomr/reconstruction/edge_alignment.hpp"
 #include "geomr/reconstruction/error.hpp"
@@ -29,25 +31,27 @@ struct DemoArgs {
 };
 
 /// The mixed-reality scene of the demo over the bundled 7-Scenes sequence (world frame = its pose
-/// frame). The table plane was measured in that frame from frame 0: a point (-0.477, 0.075,
-/// 1.629) m and the up normal (0.027, -0.883, -0.468); positions below lie on it. When plane
-/// detection lands, these come from the detected table instead.
+/// frame). Positions were authored on the table as measured by hand in frame 0 (kAuthoredTable);
+/// runDemo moves them onto the table that plane detection finds in frame 0, keeping each
+/// object's height above it (BALL, TORUS, ROCK and ROCK_NORMAL are filled in).
 constexpr const char* kDemoScene =
-    R"(# geomr demo: a mirror ball and a glossy torus on the kitchen table, a virtual rock grown out of the
-# table, lit by the main light estimated from the RGB-D frames. Edit and re-run with
+    R"(# geomr demo: a mirror ball and a glossy torus on the detected kitchen table, a virtual rock grown
+# out of the table, lit by the main light estimated from the RGB-D frames; reflections of the
+# environment stitched from the camera frames (the LUT fills what is not seen yet). Edit and
+# re-run with
 #   geomr render scene.yaml --out render --video render/demo.mp4 --aov
 source: SOURCE
 objects:
   - name: mirror_ball
     mesh: sphere
     radius: 0.08
-    position: [-0.4357, -0.0392, 1.6766]
+    position: BALL
     material: {base_color: [0.95, 0.95, 0.95], roughness: 0.08, metalness: 1.0}
   - name: glossy_torus          # behind the mug: the mug hides part of it
     mesh: torus
     major_radius: 0.09
     minor_radius: 0.03
-    position: [-0.7477, -0.2052, 2.0781]
+    position: TORUS
     rotation: [28, 0, 0]        # object up (-y) onto the table normal
     material: {base_color: [0.8, 0.12, 0.05], roughness: 0.25, reflectance: 0.6}
 real_surfaces:
@@ -55,10 +59,68 @@ real_surfaces:
 lights:
   - {type: estimated, intensity: 1.0, shadows: true}
 manipulations:
-  - {shape: rock, position: [-0.5467, 0.1281, 1.5284], normal: [0.0275, -0.8832, -0.4681],
-     radius: 0.1, height: 0.06}
+  - {shape: rock, position: ROCK, normal: ROCK_NORMAL, radius: 0.1, height: 0.06}
+environment: {type: estimated, method: stitch+lut, size: 64, every: 4}
 render: {exposure: 1.0, fxaa: true, shadow_map_size: 2048, pcf_radius: 1}
 )";
+
+/// The table the demo positions were authored on (world frame, measured by hand in frame 0).
+const Eigen::Vector3d kAuthoredTablePoint(-0.477, 0.075, 1.629);
+const Eigen::Vector3d kAuthoredTableNormal = Eigen::Vector3d(0.0275, -0.8832, -0.4681).normalized();
+const Eigen::Vector3d kAuthoredBall(-0.4357, -0.0392, 1.6766), kAuthoredTorus(-0.7477, -0.2052,
+                                                                               2.0781),
+    kAuthoredRock(-0.5467, 0.1281, 1.5284);
+
+/// A plane in the world frame: dot(normal, p) + offset = 0, normal up (towards the camera side).
+struct WorldPlane {
+  Eigen::Vector3d normal = kAuthoredTableNormal;
+  double offset = -kAuthoredTableNormal.dot(kAuthoredTablePoint);
+  bool detected = false;
+  std::size_t inliers = 0;
+};
+
+/// The table in frame 0 of `source`: of the detected planes whose normal is within 15 degrees of
+/// the authored table normal, the one nearest the authored table point. Falls back to the
+/// authored plane (detected = false) when none qualifies.
+WorldPlane detectTable(const std::string& source) {
+  const RgbdFrame frame = openSource(source)->read(0);
+  const ConditionedFrame c = DepthConditioner().process(frame);
+  const PlaneDetection planes = detectPlanes(c.depth, c.intrinsics);
+  WorldPlane best;
+  double bestDistance = 0.10;  // metres: farther than this from the authored table is not it
+  for (const Plane& p : planes.planes) {
+    const Plane w = p.transformed(c.cameraToWorld.value_or(RigidTransform::identity()));
+    const Eigen::Vector3d n(w.normal[0], w.normal[1], w.normal[2]);
+    if (n.dot(kAuthoredTableNormal) < std::cos(15.0 * 3.14159265358979323846 / 180.0)) continue;
+    const double distance = std::abs(n.dot(kAuthoredTablePoint) + w.offset);
+    if (distance < bestDistance) {
+      bestDistance = distance;
+      best = {n, w.offset, true, p.inliers};
+    }
+  }
+  return best;
+}
+
+/// `authored` moved from the authored table onto `table`, at the same height above it.
+Eigen::Vector3d onTable(const Eigen::Vector3d& authored, const WorldPlane& table) {
+  const double height = kAuthoredTableNormal.dot(authored - kAuthoredTablePoint);
+  const Eigen::Vector3d foot = authored - height * kAuthoredTableNormal;
+  const Eigen::Vector3d onPlane = foot - (table.normal.dot(foot) + table.offset) * table.normal;
+  return onPlane + height * table.normal;
+}
+
+std::string yamlVector(const Eigen::Vector3d& v) {
+  char text[96];
+  std::snprintf(text, sizeof text, "[%.4f, %.4f, %.4f]", v.x(), v.y(), v.z());
+  return text;
+}
+
+void replaceAll(std::string& text, const std::string& key, const std::string& value) {
+  for (std::size_t at = text.find(key); at != std::string::npos; at = text.find(key, at)) {
+    text.replace(at, key.size(), value);
+    at += value.size();
+  }
+}
 
 void writeIndex(const fs::path& out, const nlohmann::json& stats) {
   std::string html =
@@ -193,7 +255,16 @@ void runDemo(const DemoArgs& args, const GlobalArgs& global) {
   // Mixed reality (SPEC 6, 7): the demo scene rendered over the 7-Scenes sequence.
   std::string sceneText = kDemoScene;
   const std::string sourcePath = (fs::path(data) / "rgbd/7scenes-redkitchen").string();
-  sceneText.replace(sceneText.find("SOURCE"), 6, "'" + sourcePath + "'");
+  const WorldPlane table = detectTable(sourcePath);
+  replaceAll(sceneText, "SOURCE", "'" + sourcePath + "'");
+  replaceAll(sceneText, "ROCK_NORMAL", yamlVector(table.normal));
+  replaceAll(sceneText, "BALL", yamlVector(onTable(kAuthoredBall, table)));
+  replaceAll(sceneText, "TORUS", yamlVector(onTable(kAuthoredTorus, table)));
+  replaceAll(sceneText, "ROCK", yamlVector(onTable(kAuthoredRock, table)));
+  if (!global.quiet) {
+    std::cerr << "demo: table " << (table.detected ? "detected" : "NOT detected (authored plane)")
+              << ", normal " << yamlVector(table.normal) << ", " << table.inliers << " pixels\n";
+  }
   const fs::path scenePath = fs::path(args.out) / "scene.yaml";
   writeTextAtomic(scenePath.string(), sceneText);
   RenderRunOptions run;

@@ -1,7 +1,9 @@
 // geomr render SCENE.yaml --out DIR [--source SOURCE] [--frames A:B] [--video FILE] [--aov]
 //                         [--stats FILE]
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -13,9 +15,11 @@
 #include "cli_common.hpp"
 #include "commands.hpp"
 #include "geomr/gbuffer/gl_context.hpp"
+#include "geomr/environment/environment_estimator.hpp"
+#include "geomr/lighting/ibl.hpp"
 #include "geomr/lighting/light_estimation.hpp"
 #include "geomr/lighting/tone_mapping.hpp"
-#include "geomr/normals/normal_estimation.hpp"
+#include "geomr/normals/plane_blended_normals.hpp"
 #include "geomr/reconstruction/depth_conditioner.hpp"
 #include "geomr/reconstruction/error.hpp"
 #include "geomr/reconstruction/image_io.hpp"
@@ -83,6 +87,7 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
 
   RenderScene scene = file.scene;
   DepthConditioner conditioner;
+  PlaneBlendedNormals planeNormals;  // normals of real surfaces: plane-blended (SPEC 4)
   std::unique_ptr<Renderer> renderer;
   std::optional<CameraIntrinsics> intrinsics;
   std::optional<cv::VideoWriter> video;
@@ -90,14 +95,21 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
   LightEstimationOptions estimation;
   estimation.toneMapKnee = file.options.toneMapKnee;
   MainLightTracker tracker(estimation);
-
-  std::optional<std::size_t> total;
-  if (source->info().frameCount) {
-    const std::size_t end =
-        std::min(read.last.value_or(*source->info().frameCount), *source->info().frameCount);
-    total = end > read.first ? end - read.first : 0;
+  // Environment estimated from the camera frames (scene `environment: {type: estimated}`).
+  std::unique_ptr<EnvironmentEstimator> environment;
+  std::optional<PrefilteredEnvironment> probe;
+  PrefilterOptions prefilter;
+  if (file.estimatedEnvironment) {
+    EnvironmentOptions eo;
+    eo.method = file.estimatedEnvironment->method;
+    eo.faceSize = file.estimatedEnvironment->faceSize;
+    environment = std::make_unique<EnvironmentEstimator>(eo);
+    prefilter.specular.size = eo.faceSize;
+    prefilter.specular.levels = std::min(7, 1 + static_cast<int>(std::log2(eo.faceSize)));
+    prefilter.irradianceSize = std::min(32, eo.faceSize);
   }
-  Progress progress("render", total, global.quiet);
+
+  Progress progress("render", framesToRead(source->info(), read), global.quiet);
   std::map<std::string, double> gpuSum, cpuSum;
   json perFrame = json::array();
   std::size_t done = 0;
@@ -108,7 +120,8 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
     const ConditionedFrame c = conditioner.process(frame);
     cpuSum["condition"] += msSince(t0);
     t0 = Clock::now();
-    const cv::Mat normals = estimateNormals(c.depth, c.intrinsics);
+    const PlaneBlendedNormals::Result blended = planeNormals.process(c.depth, c.intrinsics, c.cameraToWorld);
+    const cv::Mat& normals = blended.normals;
     cpuSum["normals"] += msSince(t0);
     if (!renderer) {
       intrinsics = c.intrinsics;
@@ -134,6 +147,25 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
         input.regions(rect).setTo(static_cast<int>(r + 1));
         scene.realMaterials.push_back(file.regions[r].material);
       }
+    }
+    if (environment) {
+      t0 = Clock::now();
+      environment->add(c.color, c.intrinsics, c.cameraToWorld);
+      if (!probe || done % static_cast<std::size_t>(file.estimatedEnvironment->every) == 0) {
+        const Cubemap estimate = environment->environment();
+        if (probe) {
+          refilterEnvironment(*probe, estimate, prefilter);
+        } else {
+          probe = prefilterEnvironment(estimate, prefilter);
+        }
+        auto maps = std::make_shared<EnvironmentMaps>();
+        for (const Cubemap& mip : probe->specular) maps->specular.push_back(mip.faces);
+        maps->irradiance = probe->irradiance.faces;
+        maps->dfg = probe->dfg;
+        scene.environment.source = Environment::Source::Maps;
+        scene.environment.maps = maps;
+      }
+      cpuSum["environment"] += msSince(t0);
     }
     if (!file.estimatedLights.empty()) {
       t0 = Clock::now();

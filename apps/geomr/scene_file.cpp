@@ -327,16 +327,37 @@ SceneFile readSceneFile(const std::string& path) {
   if (m.has("environment")) {
     Map em(m.node("environment"), path, "environment");
     std::string type = "camera";
-    em.read("type", type, "camera, constant or none");
+    em.read("type", type, "camera, constant, estimated or none");
     Environment& env = out.scene.environment;
     if (type == "camera") {
       env.source = Environment::Source::CameraImage;
+    } else if (type == "estimated") {
+      // Until the first estimate exists the camera image lights the scene.
+      env.source = Environment::Source::CameraImage;
+      SceneFile::EstimatedEnvironment est;
+      std::string method = toString(est.method);
+      if (em.read("method", method, "single, lut, stitch or stitch+lut")) {
+        try {
+          est.method = parseEnvironmentMethod(method);
+        } catch (const InputError& e) {
+          em.fail(em.node("method"), std::string("environment.method: ") + e.what());
+        }
+      }
+      float size = static_cast<float>(est.faceSize), every = static_cast<float>(est.every);
+      em.number("size", size, 8.0f, 512.0f);
+      em.number("every", every, 1.0f, 1e6f);
+      est.faceSize = 1 << static_cast<int>(std::lround(std::log2(size)));
+      if (est.faceSize != static_cast<int>(size)) {
+        em.fail(em.node("size"), "environment.size: expected a power of two");
+      }
+      est.every = static_cast<int>(every);
+      out.estimatedEnvironment = est;
     } else if (type == "constant" || type == "none") {
       env.source = Environment::Source::Constant;
       env.radiance.setZero();
     } else {
       em.fail(em.node("type"),
-              "environment.type: '" + type + "' (expected camera, constant or none)");
+              "environment.type: '" + type + "' (expected camera, constant, estimated or none)");
     }
     if (em.vec3("radiance", env.radiance) && type != "constant") {
       em.fail(em.node("radiance"), "environment.radiance: only for type constant");

@@ -5,6 +5,7 @@
 #include <optional>
 #include <string>
 
+#include "geomr/environment/environment_estimator.hpp"
 #include "geomr/lighting/renderer.hpp"
 
 namespace geomr::cli {
@@ -24,6 +25,15 @@ struct SceneFile {
   RenderOptions options;
   /// Lights of `type: estimated` (index into scene.lights): fitted per frame from RGB-D.
   std::vector<std::size_t> estimatedLights;
+  /// `environment: {type: estimated, method, size, every}`: the environment is estimated from
+  /// the camera frames (SPEC section 9) and prefiltered into the light probe (SPEC section 8)
+  /// every `every` frames.
+  struct EstimatedEnvironment {
+    EnvironmentMethod method = EnvironmentMethod::StitchLut;
+    int faceSize = 64;  ///< texels per cube face of the estimate and of the specular mip 0
+    int every = 4;      ///< frames between refilters (the estimate itself takes every frame)
+  };
+  std::optional<EstimatedEnvironment> estimatedEnvironment;
 };
 
 /// Reads and validates a scene file. Throws InputError "FILE:LINE: message" on bad content.

@@ -69,6 +69,39 @@ TEST(CliRender, IssueSceneFileRendersFramesAovsAndStats) {
   }
 }
 
+TEST(CliRender, EstimatedEnvironmentLightsTheMirrorBall) {
+  // A mirror ball reflects the environment estimated from the frames: against a black
+  // environment (type none) its pixels are far brighter.
+  test::TempDir dir;
+  test::copySevenScenes(dir / "seq", 2);
+  // The demo's ball, on the kitchen table in front of the camera.
+  const std::string base = "source: " + (dir / "seq") + R"(
+objects:
+  - {mesh: sphere, radius: 0.08, position: [-0.4357, -0.0392, 1.6766],
+     material: {base_color: [0.95, 0.95, 0.95], roughness: 0.08, metalness: 1.0}}
+lights:
+  - {type: directional, direction: [0.3, 1.0, 0.2], intensity: 3.0, shadows: false}
+)";
+  test::writeText(dir / "est.yaml",
+                  base + "environment: {type: estimated, method: stitch+lut, size: 32, every: 1}\n");
+  test::writeText(dir / "none.yaml", base + "environment: {type: none}\n");
+  auto r = runCli({"render", dir / "est.yaml", "--out", dir / "est", "--aov", "--stats",
+                   dir / "est/stats.json"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  r = runCli({"render", dir / "none.yaml", "--out", dir / "none", "--aov"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  const cv::Mat mask = cv::imread(dir / "est/aov/virtual_mask_000001.png", cv::IMREAD_UNCHANGED);
+  const cv::Mat a = cv::imread(dir / "est/frame_000001.png"), b = cv::imread(dir / "none/frame_000001.png");
+  ASSERT_GT(cv::countNonZero(mask), 500);
+  cv::Mat diff;
+  cv::absdiff(a, b, diff);
+  // The reflection brightens the ball well beyond the black environment's render.
+  EXPECT_GT(cv::mean(diff, mask == 255)[0], 10.0);
+  std::ifstream s(dir / "est/stats.json");
+  const auto stats = nlohmann::json::parse(s);
+  EXPECT_GT(stats["cpu_ms_mean"]["environment"].get<double>(), 0.0);
+}
+
 struct BadScene {
   const char* text;
   const char* expected;  ///< part of the one-line error
@@ -87,6 +120,12 @@ TEST(CliRender, BadSceneFilesNameTheLine) {
       {"source: x\nframes: [3, 1]\n", "scene.yaml:2: scene.frames"},
       {"source: x\nobjects:\n  - mesh: sphere\n    material: {roughness: 2}\n",
        "scene.yaml:4: objects[0].material.roughness"},
+      {"source: x\nenvironment:\n  type: estimated\n  method: crystal_ball\n",
+       "scene.yaml:4: environment.method"},
+      {"source: x\nenvironment: {type: estimated, size: 100}\n",
+       "scene.yaml:2: environment.size: expected a power of two"},
+      {"source: x\nenvironment: {type: camera, every: 2}\n",
+       "scene.yaml:2: environment: unknown key 'every'"},
   };
   for (const auto& c : cases) {
     test::writeText(dir / "scene.yaml", c.text);
