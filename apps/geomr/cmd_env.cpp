@@ -1,5 +1,5 @@
-// geomr env SOURCE --method single|lut|stitch|stitch+lut --out DIR [--frames A:B] [--size N]
-//                  [--every K]
+// geomr env SOURCE --method single|lut|stitch|stitch+lut|stitch+nn --out DIR [--frames A:B]
+//                  [--size N] [--every K] [--model FILE] [--nn-every K]
 // geomr env-eval PANORAMA... --out DIR: synthetic camera paths through real panoramas, every method
 // scored against the truth.
 
@@ -50,6 +50,8 @@ struct EnvArgs {
   double centreFraction = 0.0;
   std::string lutCache = defaultCacheDir();
   std::vector<double> probe{0.0, 0.0, 0.0};
+  std::string model;  // stitch+nn; empty: the bundled data/models/inpainting.onnx
+  int nnEvery = 1;
 };
 
 /// Coverage of a cube map as an equirectangular 8-bit picture, 255 = fully seen.
@@ -79,6 +81,10 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
   o.centreFraction = a.centreFraction;
   o.lutCacheDir = a.lutCache;
   o.stitching.probePosition = cv::Vec3d(a.probe[0], a.probe[1], a.probe[2]);
+  o.inpaintModel =
+      a.model.empty() ? (fs::path(bundledDataDir()) / "models/inpainting.onnx").string() : a.model;
+  o.nnEvery = a.nnEvery;
+  if (a.nnEvery < 1) throw InputError("--nn-every must be >= 1");
   try {
     o.validate();
   } catch (const PreconditionError& e) {
@@ -148,6 +154,7 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
                 {"inverse_tone_mapping", {{"exposure", a.exposure}, {"white", a.white}}},
                 {"probe_position_m", a.probe},
                 {"lut_from_cache", est.lutFromCache()}};
+  if (o.method == EnvironmentMethod::StitchNn) stats["inpaint_model"] = o.inpaintModel;
   writeTextAtomic((out / "stats.json").string(), stats.dump(2) + "\n");
   if (!global.quiet) {
     std::cerr << "env: " << summary.framesRead << " frames, " << est.meanMillisecondsPerFrame()
@@ -315,7 +322,9 @@ void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
       "Estimate the environment from the camera (SPEC 9): DIR/panorama.exr (linear, "
       "equirectangular 2N x N), panorama.png (tone-mapped), coverage.png, stats.json");
   args->source.addTo(*cmd);
-  cmd->add_option("--method", args->method, "single | lut | stitch | stitch+lut (default)");
+  cmd->add_option("--method", args->method,
+                  "single | lut | stitch | stitch+lut (default) | stitch+nn (stitching "
+                  "alpha-blended over the neural completion, SPEC 9.4)");
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_option("--frames", args->frames, "Half-open 0-based frame range A:B (default: all)");
   cmd->add_option("--size", args->size,
@@ -331,6 +340,10 @@ void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
   cmd->add_option("--probe", args->probe,
                   "Probe position X Y Z, world frame, metres (default origin)")
       ->expected(3);
+  cmd->add_option("--model", args->model,
+                  "stitch+nn: ONNX inpainting model (default: bundled models/inpainting.onnx)");
+  cmd->add_option("--nn-every", args->nnEvery,
+                  "stitch+nn: run the network every K frames, reuse it in between (default 1)");
   cmd->callback([args, &global] { runEnv(*args, global); });
 
   auto eval = std::make_shared<EvalArgs>();

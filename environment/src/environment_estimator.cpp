@@ -1,7 +1,9 @@
 #include "geomr/environment/environment_estimator.hpp"
 
 #include <chrono>
+#include <cstdint>
 
+#include "geomr/environment/inpainting.hpp"
 #include "geomr/reconstruction/error.hpp"
 
 namespace geomr {
@@ -17,6 +19,14 @@ cv::Matx33f worldToCamera(const RigidTransform& pose) {
   return m;
 }
 
+bool stitches(EnvironmentMethod m) {
+  return m == EnvironmentMethod::Stitch || m == EnvironmentMethod::StitchLut ||
+         m == EnvironmentMethod::StitchNn;
+}
+
+/// stitch+nn: a stitched texel counts as known to the network above this coverage.
+constexpr float kKnownCoverage = 0.01f;
+
 }  // namespace
 
 EnvironmentMethod parseEnvironmentMethod(const std::string& name) {
@@ -24,7 +34,9 @@ EnvironmentMethod parseEnvironmentMethod(const std::string& name) {
   if (name == "lut") return EnvironmentMethod::Lut;
   if (name == "stitch") return EnvironmentMethod::Stitch;
   if (name == "stitch+lut") return EnvironmentMethod::StitchLut;
-  throw InputError("environment method '" + name + "': expected single, lut, stitch or stitch+lut");
+  if (name == "stitch+nn") return EnvironmentMethod::StitchNn;
+  throw InputError("environment method '" + name +
+                   "': expected single, lut, stitch, stitch+lut or stitch+nn");
 }
 
 const char* toString(EnvironmentMethod m) {
@@ -35,6 +47,8 @@ const char* toString(EnvironmentMethod m) {
       return "lut";
     case EnvironmentMethod::Stitch:
       return "stitch";
+    case EnvironmentMethod::StitchNn:
+      return "stitch+nn";
     default:
       return "stitch+lut";
   }
@@ -49,14 +63,15 @@ void EnvironmentOptions::validate() const {
   single.faceSize = faceSize;
   single.centreFraction = centreFraction;
   single.validate();
+  if (nnEvery < 1) throw PreconditionError("EnvironmentOptions::nnEvery must be >= 1");
 }
 
 EnvironmentEstimator::EnvironmentEstimator(const EnvironmentOptions& options) : mOptions(options) {
   mOptions.validate();
   mOptions.stitching.faceSize = mOptions.faceSize;
-  if (mOptions.method == EnvironmentMethod::Stitch ||
-      mOptions.method == EnvironmentMethod::StitchLut) {
-    mStitcher = std::make_unique<Stitcher>(mOptions.stitching);
+  if (stitches(mOptions.method)) mStitcher = std::make_unique<Stitcher>(mOptions.stitching);
+  if (mOptions.method == EnvironmentMethod::StitchNn) {
+    mInpainter = std::make_unique<environment::Inpainter>(mOptions.inpaintModel);
   }
 }
 
@@ -77,12 +92,13 @@ void EnvironmentEstimator::add(const cv::Mat& color, const CameraIntrinsics& k,
                                const std::optional<RigidTransform>& pose) {
   const auto start = std::chrono::steady_clock::now();
   const EnvironmentMethod m = mOptions.method;
-  if (!pose && (m == EnvironmentMethod::Stitch || m == EnvironmentMethod::StitchLut)) {
+  if (!pose && stitches(m)) {
     throw InputError(std::string("environment method '") + toString(m) +
                      "' needs camera poses; this frame has none");
   }
   const cv::Mat hdr = inverseToneMap(color, mOptions.camera);
-  if (m != EnvironmentMethod::Stitch) {
+  if (m == EnvironmentMethod::SingleImage || m == EnvironmentMethod::Lut ||
+      m == EnvironmentMethod::StitchLut) {
     Cubemap camera;
     if (m == EnvironmentMethod::SingleImage) {
       SingleImageOptions o;
@@ -108,8 +124,36 @@ void EnvironmentEstimator::add(const RgbdFrame& frame) {
 Cubemap EnvironmentEstimator::environment() const {
   if (mFrames == 0) return Cubemap::create(mOptions.faceSize);
   if (mOptions.method == EnvironmentMethod::Stitch) return mStitcher->radiance();
+  if (mOptions.method == EnvironmentMethod::StitchNn) {
+    if (mCompletedAt == 0 || mFrames - mCompletedAt >= std::size_t(mOptions.nnEvery)) {
+      mCompletion = completeStitched();
+      mCompletedAt = mFrames;
+    }
+    // premultiplied + (1 - alpha) * completion = alpha * stitched + (1 - alpha) * completion.
+    return mStitcher->composite(mCompletion);
+  }
   const Cubemap world = mLatestPose ? rotateCubemap(mLatest, worldToCamera(*mLatestPose)) : mLatest;
   return mOptions.method == EnvironmentMethod::StitchLut ? mStitcher->composite(world) : world;
+}
+
+Cubemap EnvironmentEstimator::completeStitched() const {
+  // The stitched panorama at about the cube's resolution (4N x 2N): premultiplied colour and
+  // coverage are resampled separately and divided, so the bilinear taps at the coverage border do
+  // not mix unseen black into the known radiance.
+  const int n = mOptions.faceSize, width = 4 * n;
+  const cv::Mat colour = cubemapToEquirect(mStitcher->premultiplied(), width);
+  const cv::Mat alpha = cubemapToEquirect(mStitcher->coverage(), width);
+  cv::Mat pano(colour.size(), CV_32FC3, cv::Scalar::all(0));
+  cv::Mat known(colour.size(), CV_8UC1, cv::Scalar::all(0));
+  for (int v = 0; v < pano.rows; ++v)
+    for (int u = 0; u < pano.cols; ++u) {
+      const float a = alpha.at<float>(v, u);
+      if (a > kKnownCoverage) {
+        pano.at<cv::Vec3f>(v, u) = colour.at<cv::Vec3f>(v, u) / a;
+        known.at<std::uint8_t>(v, u) = 255;
+      }
+    }
+  return equirectToCubemap(mInpainter->complete(pano, known), n);
 }
 
 Cubemap EnvironmentEstimator::coverage() const {

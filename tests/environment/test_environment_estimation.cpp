@@ -302,6 +302,111 @@ TEST(StitchLut, FillsWhatTheCameraHasNotSeen) {
                InputError);
 }
 
+/// stitch+nn (SPEC 9.4) against stitch on one rotation-only path: a ring of yaws at the horizon,
+/// pitch +-0.15 rad, so the ceiling and the floor stay unseen.
+class StitchNnTest : public ::testing::Test {
+ protected:
+  static EnvironmentOptions options(EnvironmentMethod method, int nnEvery = 1) {
+    EnvironmentOptions o;
+    o.method = method;
+    o.faceSize = 32;
+    o.camera = ToneCurve{autoExposure(pano()), 8.0f};
+    o.inpaintModel = test::dataPath("models/inpainting.onnx");
+    o.nnEvery = nnEvery;
+    return o;
+  }
+  static const cv::Mat& pano() {
+    static const cv::Mat p = bundledPanorama();
+    return p;
+  }
+  static void addFrames(EnvironmentEstimator& est, int first, int last) {
+    const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(160, 120, 60.0 * kPi / 180.0);
+    const ToneCurve camera{autoExposure(pano()), 8.0f};
+    for (int i = first; i < last; ++i) {
+      const RigidTransform pose(yawPitchRotation(2 * kPi * i / 12, i % 2 ? 0.15 : -0.15),
+                                Eigen::Vector3d::Zero());
+      est.add(renderCameraView(pano(), k, pose, camera), k, pose);
+    }
+  }
+};
+
+TEST_F(StitchNnTest, EqualsStitchWhereSeenAndFillsTheRest) {
+  EnvironmentEstimator stitch(options(EnvironmentMethod::Stitch));
+  EnvironmentEstimator nn(options(EnvironmentMethod::StitchNn));
+  addFrames(stitch, 0, 12);
+  addFrames(nn, 0, 12);
+  const Cubemap cov = nn.coverage(), a = stitch.environment(), b = nn.environment();
+  ASSERT_EQ(b.size(), 32);
+  ASSERT_EQ(b.type(), CV_32FC3);
+  int full = 0, unseen = 0;
+  for (int f = 0; f < 6; ++f)
+    for (int y = 0; y < 32; ++y)
+      for (int x = 0; x < 32; ++x) {
+        const float alpha = cov.faces[f].at<float>(y, x);
+        const cv::Vec3f s = a.faces[f].at<cv::Vec3f>(y, x), n = b.faces[f].at<cv::Vec3f>(y, x);
+        for (int c = 0; c < 3; ++c) {
+          ASSERT_TRUE(std::isfinite(n[c])) << f << " " << y << " " << x;
+          ASSERT_GE(n[c], 0.0f) << f << " " << y << " " << x;
+        }
+        if (alpha >= 1.0f) {
+          ++full;
+          EXPECT_LE(cv::norm(n - s, cv::NORM_INF), 1e-4) << f << " " << y << " " << x;
+        } else if (alpha == 0.0f) {
+          ++unseen;
+          EXPECT_GT(n[0] + n[1] + n[2], 0.0f) << "unfilled texel " << f << " " << y << " " << x;
+        }
+      }
+  EXPECT_GT(full, 6 * 32 * 32 / 10);  // both cases are exercised
+  EXPECT_GT(unseen, 6 * 32 * 32 / 10);
+  EXPECT_LT(cov.faces[kNegY].at<float>(16, 16), 0.01f);   // the ceiling was never seen ...
+  EXPECT_EQ(cv::norm(a.faces[kNegY], cv::NORM_L1), 0.0);  // stitch leaves it black ...
+  EXPECT_GT(cv::norm(b.faces[kNegY], cv::NORM_L1), 0.0);  // stitch+nn fills it
+  EXPECT_THROW(nn.add(cv::Mat(120, 160, CV_8UC3, cv::Scalar::all(0)),
+                      CameraIntrinsics::fromHorizontalFov(160, 120, 1.0), std::nullopt),
+               InputError);
+}
+
+TEST_F(StitchNnTest, NnEveryReusesTheLastCompletion) {
+  EnvironmentEstimator every(options(EnvironmentMethod::StitchNn, 1));
+  EnvironmentEstimator seldom(options(EnvironmentMethod::StitchNn, 100));
+  addFrames(every, 0, 3);
+  addFrames(seldom, 0, 3);
+  const Cubemap first = seldom.environment();  // the first call always runs the network
+  EXPECT_LE(cv::norm(first.faces[kNegY], every.environment().faces[kNegY], cv::NORM_INF), 1e-5);
+  addFrames(every, 3, 12);
+  addFrames(seldom, 3, 12);
+  // The ceiling stays unseen, so there the result is the completion itself: reused by `seldom`,
+  // recomputed from more of the room by `every`.
+  EXPECT_EQ(cv::norm(seldom.environment().faces[kNegY], first.faces[kNegY], cv::NORM_INF), 0.0);
+  EXPECT_GT(cv::norm(every.environment().faces[kNegY], first.faces[kNegY], cv::NORM_INF), 0.0);
+}
+
+TEST(StitchNn, MethodNameAndModelErrors) {
+  EXPECT_EQ(parseEnvironmentMethod("stitch+nn"), EnvironmentMethod::StitchNn);
+  EXPECT_STREQ(toString(EnvironmentMethod::StitchNn), "stitch+nn");
+  EnvironmentOptions o;
+  o.method = EnvironmentMethod::StitchNn;
+  o.faceSize = 16;
+  o.inpaintModel = "/nonexistent/inpainting.onnx";
+  try {
+    EnvironmentEstimator est(o);
+    FAIL() << "a missing model must not load";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/inpainting.onnx"), std::string::npos)
+        << e.what();
+  }
+  o.inpaintModel.clear();
+  EXPECT_THROW(EnvironmentEstimator{o}, InputError);
+  o.inpaintModel = test::dataPath("models/inpainting.onnx");
+  o.nnEvery = 0;
+  EXPECT_THROW(EnvironmentEstimator{o}, PreconditionError);
+  // The other methods never load a model.
+  o.method = EnvironmentMethod::Stitch;
+  o.nnEvery = 1;
+  o.inpaintModel = "/nonexistent/inpainting.onnx";
+  EXPECT_NO_THROW(EnvironmentEstimator{o});
+}
+
 TEST(GeomrEnv, WritesPanoramaExrInTheSpecOrientation) {
   // A colour-only sequence with poses (7-Scenes layout) looking at a marker.
   TempDir dir;
@@ -403,6 +508,29 @@ TEST(GeomrEnv, SnapshotsAndErrors) {
       test::runCli({"env", dir / "seq", "--method", "nn", "--out", dir / "o2"});
   EXPECT_EQ(bad.exitCode, 1);
   EXPECT_NE(bad.err.find("stitch+lut"), std::string::npos) << bad.err;
+}
+
+TEST(GeomrEnv, StitchNnWithTheBundledModelAndAMissingOne) {
+  TempDir dir;
+  test::copySevenScenes(dir / "seq", 3);
+  const test::CliResult r = test::runCli({"env", dir / "seq", "--method", "stitch+nn", "--size",
+                                          "16", "--every", "2", "--out", dir / "out", "--quiet"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  const cv::Mat exr = readPanorama((dir.path() / "out" / "panorama.exr").string());
+  ASSERT_EQ(exr.size(), cv::Size(32, 16));
+  EXPECT_TRUE(cv::checkRange(exr, true, nullptr, 0.0, 1e30));
+  EXPECT_TRUE(fs::exists(dir.path() / "out" / "snapshots" / "panorama_000001.png"));
+  std::ifstream in(dir / "out/stats.json");
+  const nlohmann::json stats = nlohmann::json::parse(in);
+  EXPECT_EQ(stats["method"], "stitch+nn");
+  EXPECT_NE(stats["inpaint_model"].get<std::string>().find("inpainting.onnx"), std::string::npos);
+
+  const test::CliResult noModel =
+      test::runCli({"env", dir / "seq", "--method", "stitch+nn", "--size", "16", "--model",
+                    dir / "none.onnx", "--out", dir / "o2", "--quiet"});
+  EXPECT_EQ(noModel.exitCode, 1);
+  EXPECT_NE(noModel.err.find("none.onnx"), std::string::npos) << noModel.err;
+  EXPECT_NE(test::runCli({"env", "--help"}).out.find("stitch+nn"), std::string::npos);
 }
 
 }  // namespace

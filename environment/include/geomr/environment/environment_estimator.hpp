@@ -1,5 +1,5 @@
 #pragma once
-// One front end over the environment methods of SPEC section 9 (1-3 and their combination), as
+// One front end over the environment methods of SPEC section 9 (1-4 and their combinations), as
 // `geomr env` and the renderer use them: camera frames in, a world-frame HDR cube map out.
 
 #include <memory>
@@ -17,14 +17,19 @@
 
 namespace geomr {
 
+namespace environment {
+class Inpainter;  // inpainting.hpp; kept out of this header (OpenCV DNN behind it)
+}
+
 enum class EnvironmentMethod {
   SingleImage,  ///< 9.1, latest frame only
   Lut,          ///< 9.2, latest frame only
   Stitch,       ///< 9.3, all frames; needs poses; unseen texels stay black
   StitchLut,    ///< 9.3 with the LUT of the latest frame filling what stitching has not seen
+  StitchNn,     ///< 9.4: 9.3 alpha-blended over the neural completion of the stitched panorama
 };
 
-/// "single", "lut", "stitch", "stitch+lut"; throws InputError for anything else.
+/// "single", "lut", "stitch", "stitch+lut", "stitch+nn"; throws InputError for anything else.
 EnvironmentMethod parseEnvironmentMethod(const std::string& name);
 const char* toString(EnvironmentMethod method);
 
@@ -35,6 +40,12 @@ struct EnvironmentOptions {
   StitchingOptions stitching;   ///< its faceSize is replaced by faceSize
   double centreFraction = 0.0;  ///< SingleImageOptions::centreFraction
   std::string lutCacheDir;      ///< where LUT files are kept (empty: not cached)
+  /// stitch+nn: the ONNX inpainting model (environment::Inpainter), loaded by the constructor.
+  /// Required for that method (`geomr env` passes the bundled data/models/inpainting.onnx).
+  std::string inpaintModel;
+  /// stitch+nn: run the network only when at least nnEvery frames were added since the last
+  /// completion; environment() reuses the last completion in between (>= 1).
+  int nnEvery = 1;
   /// Throws PreconditionError for invalid settings.
   void validate() const;
 };
@@ -54,6 +65,11 @@ class EnvironmentEstimator {
   /// The current estimate: world-frame linear radiance, CV_32FC3, faceSize texels per face.
   /// For single, lut and stitch+lut the latest frame's camera-frame cube map is rotated into the
   /// world frame here, not in add() (a shader would sample it with the rotated direction instead).
+  /// For stitch+nn the network runs here (at most every nnEvery frames, SPEC 9.4): the stitched
+  /// panorama (4N x 2N) with known = coverage > 0.01 is completed by the Inpainter, and the result
+  /// is premultiplied + (1 - coverage) * completion, i.e. alpha * stitched + (1 - alpha) *
+  /// completed: equal to stitch where the coverage is 1, no seam at the coverage border. That
+  /// caches the completion, so environment() is then not safe to call from several threads.
   Cubemap environment() const;
   /// What the camera has seen, CV_32FC1 in [0, 1]: the stitching alpha, or 1 everywhere for
   /// single / lut (which fill every texel by construction).
@@ -62,15 +78,19 @@ class EnvironmentEstimator {
   /// True when the LUT came from the cache file (lut and stitch+lut, after the first frame).
   bool lutFromCache() const { return mLutFromCache; }
   /// Mean time of add() per frame (inverse tone mapping + the method; not image decoding, not
-  /// environment()), milliseconds.
+  /// environment(), so not the network of stitch+nn), milliseconds.
   double meanMillisecondsPerFrame() const;
 
  private:
   const LookupTexture& lutFor(cv::Size imageSize);
+  Cubemap completeStitched() const;
 
   EnvironmentOptions mOptions;
   std::unique_ptr<Stitcher> mStitcher;
   std::unique_ptr<LookupTexture> mLut;
+  std::unique_ptr<environment::Inpainter> mInpainter;  // stitch+nn
+  mutable Cubemap mCompletion;           // stitch+nn: the last completion (world frame)
+  mutable std::size_t mCompletedAt = 0;  // stitch+nn: frames() at mCompletion (0: none yet)
   Cubemap mLatest;  // single / lut / stitch+lut: camera-frame cube map of the latest frame
   std::optional<RigidTransform> mLatestPose;
   std::size_t mFrames = 0;
