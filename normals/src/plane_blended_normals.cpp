@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <vector>
 
 namespace geomr {
 
@@ -38,19 +39,30 @@ PlaneBlendedNormals::Result PlaneBlendedNormals::process(
     // Only points that lie on the plane within half the labelling band snap: the foot of real
     // structure standing on the plane (a ball, a box) rises out of it within a few pixels.
     const PlaneDetectionOptions& det = mOptions.planes.detection;
+    const float base = 0.5f * static_cast<float>(det.labelBase);
+    const float perZ2 = 0.5f * static_cast<float>(det.labelPerMetre2);
+    std::vector<cv::Vec4f> coeffs;
+    for (const Plane& p : r.planes.planes) {
+      coeffs.emplace_back(static_cast<float>(p.normal[0]), static_cast<float>(p.normal[1]),
+                          static_cast<float>(p.normal[2]), static_cast<float>(p.offset));
+    }
+    std::vector<float> xs(depth.cols);
+    for (int u = 0; u < depth.cols; ++u) xs[u] = static_cast<float>((u - k.cx) / k.fx);
     for (int v = 0; v < depth.rows; ++v) {
       const float* d = depth.ptr<float>(v);
       const int* l = r.planes.labels.ptr<int>(v);
       std::uint8_t* m = snap.ptr<std::uint8_t>(v);
+      const float y = static_cast<float>((v - k.cy) / k.fy);
       for (int u = 0; u < depth.cols; ++u) {
         if (!m[u]) continue;
         if (l[u] < 0) {
           m[u] = 0;
           continue;
         }
-        const Eigen::Vector3d p = k.backproject(u, v, d[u]);
-        const double band = 0.5 * (det.labelBase + det.labelPerMetre2 * d[u] * d[u]);
-        if (std::abs(r.planes.planes[l[u]].distance({p.x(), p.y(), p.z()})) > band) m[u] = 0;
+        const float z = d[u];
+        const cv::Vec4f& c = coeffs[l[u]];
+        const float distance = std::abs((c[0] * xs[u] + c[1] * y + c[2]) * z + c[3]);
+        if (distance > base + perZ2 * z * z) m[u] = 0;
       }
     }
   }
