@@ -104,12 +104,7 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
   fs::create_directories(out);
   if (a.every > 0) fs::create_directories(out / "snapshots");
 
-  std::optional<std::size_t> total;
-  if (source->info().frameCount) {
-    const std::size_t end =
-        std::min(read.last.value_or(*source->info().frameCount), *source->info().frameCount);
-    total = end > read.first ? end - read.first : 0;
-  }
+  const std::optional<std::size_t> total = framesToRead(source->info(), read);
   Progress progress("env", total, global.quiet);
   EnvironmentEstimator est(o);
   const int width = 2 * o.faceSize;

@@ -90,11 +90,7 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
   ReadOptions read;
   read.skipBadFrames = args.source.skipBadFrames;
   if (!args.frames.empty()) parseFrameRange(args.frames, read);
-  std::optional<std::size_t> total;
-  if (info.frameCount) {
-    const std::size_t end = std::min(read.last.value_or(*info.frameCount), *info.frameCount);
-    total = end > read.first ? end - read.first : 0;
-  }
+  const std::optional<std::size_t> total = framesToRead(info, read);
 
   std::optional<DepthConditioner> conditioner;
   if (args.condition) conditioner.emplace();
