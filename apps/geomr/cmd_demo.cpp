@@ -36,9 +36,8 @@ struct DemoArgs {
 /// object's height above it (BALL, TORUS, ROCK and ROCK_NORMAL are filled in).
 constexpr const char* kDemoScene =
     R"(# geomr demo: a mirror ball and a glossy torus on the detected kitchen table, a virtual rock grown
-# out of the table, lit by the main light estimated from the RGB-D frames; reflections of the
-# environment stitched from the camera frames (the LUT fills what is not seen yet). Edit and
-# re-run with
+# out of the table, lit by the main light estimated from the RGB-D frames; the ball reflects the
+# camera image. Edit and re-run with
 #   geomr render scene.yaml --out render --video render/demo.mp4 --aov
 source: SOURCE
 objects:
@@ -60,7 +59,7 @@ lights:
   - {type: estimated, intensity: 1.0, shadows: true}
 manipulations:
   - {shape: rock, position: ROCK, normal: ROCK_NORMAL, radius: 0.1, height: 0.06}
-environment: {type: estimated, method: stitch+lut, size: 64, every: 4}
+environment: {type: camera}   # {type: estimated, method: stitch+lut} works, but see README
 render: {exposure: 1.0, fxaa: true, shadow_map_size: 2048, pcf_radius: 1}
 )";
 

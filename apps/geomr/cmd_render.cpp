@@ -98,6 +98,7 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
   // Environment estimated from the camera frames (scene `environment: {type: estimated}`).
   std::unique_ptr<EnvironmentEstimator> environment;
   std::optional<PrefilteredEnvironment> probe;
+  float environmentRadiance = 0.0f;  // mean luminance of the estimated environment's diffuse probe
   PrefilterOptions prefilter;
   if (file.estimatedEnvironment) {
     EnvironmentOptions eo;
@@ -164,6 +165,15 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
         maps->dfg = probe->dfg;
         scene.environment.source = Environment::Source::Maps;
         scene.environment.maps = maps;
+        // The ambient level the estimated main light is anchored to: the mean luminance of the
+        // diffuse probe (the cosine-weighted mean radiance around each normal).
+        double sum = 0.0, texels = 0.0;
+        for (const cv::Mat& face : maps->irradiance) {
+          const cv::Scalar m = cv::mean(face);
+          sum += 0.2126 * m[0] + 0.7152 * m[1] + 0.0722 * m[2];
+          texels += 1.0;
+        }
+        environmentRadiance = static_cast<float>(sum / texels);
       }
       cpuSum["environment"] += msSince(t0);
     }
@@ -174,12 +184,16 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
       cpuSum["light_estimation"] += msSince(t0);
       if (e) {
         // The fitted ratio of direct to ambient light, anchored to the ambient the renderer
-        // uses: the camera image's mean radiance, or the constant environment.
-        const float ambient = scene.environment.source == Environment::Source::CameraImage
-                                  ? meanCameraRadiance(c.color, file.options.toneMapKnee,
-                                                       file.options.exposure.fixedExposure) *
-                                        scene.environment.intensity
-                                  : scene.environment.radiance.mean() * scene.environment.intensity;
+        // uses: the camera image's mean radiance, the estimated probe's, or the constant one.
+        float ambient = scene.environment.radiance.mean() * scene.environment.intensity;
+        if (scene.environment.source == Environment::Source::CameraImage) {
+          ambient = meanCameraRadiance(c.color, file.options.toneMapKnee,
+                                       file.options.exposure.fixedExposure) *
+                    scene.environment.intensity;
+        } else if (scene.environment.source == Environment::Source::Maps) {
+          ambient = environmentRadiance * scene.environment.intensity;
+        }
+
         for (std::size_t i : file.estimatedLights) {
           scene.lights[i].direction = -e->towardsLight;
           scene.lights[i].intensity =
