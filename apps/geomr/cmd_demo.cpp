@@ -59,7 +59,7 @@ lights:
   - {type: estimated, intensity: 1.0, shadows: true}
 manipulations:
   - {shape: rock, position: ROCK, normal: ROCK_NORMAL, radius: 0.1, height: 0.06}
-environment: {type: camera}   # {type: estimated, method: stitch+lut} works, but see README
+environment: {type: camera}   # or {type: estimated, method: stitch+lut, size: 64, every: 4}
 render: {exposure: 1.0, fxaa: true, shadow_map_size: 2048, pcf_radius: 1}
 )";
 

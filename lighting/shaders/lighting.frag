@@ -59,8 +59,12 @@ vec3 cameraEnvironment(vec3 r, float lod) {
   return cameraRadiance(clamp(uv, 0.0, 1.0), lod);
 }
 
-vec3 ambientRadiance() {
+// Diffuse ambient radiance around camera-frame normal n (the environment's irradiance over pi).
+vec3 ambientRadiance(vec3 n) {
   if (uEnvironment == 1) return cameraRadiance(vec2(0.5), uCameraLods) * uEnvironmentIntensity;
+  if (uEnvironment == 2) {
+    return texture(uEnvIrradiance, uCameraToWorldRotation * n).rgb * uEnvironmentIntensity;
+  }
   return uAmbient * uEnvironmentIntensity;
 }
 
@@ -77,7 +81,7 @@ vec3 environmentLight(Surface s, vec3 v) {
     specular = textureLod(uEnvSpecular, uCameraToWorldRotation * r,
                           s.roughness * uEnvSpecularLods).rgb;
   } else if (uEnvironment == 1) {
-    diffuse = ambientRadiance() / uEnvironmentIntensity;
+    diffuse = ambientRadiance(n) / uEnvironmentIntensity;
     specular = cameraEnvironment(r, s.roughness * uCameraLods);
   } else {
     diffuse = uAmbient;
@@ -189,8 +193,8 @@ vec3 shade(Surface s, bool realReceiver) {
 // Debevec 1998): the ratio of the white-Lambertian lighting with virtual shadows and the
 // manipulated normal to the lighting of the unchanged real scene.
 vec3 shadowRatio(Surface s, vec3 originalNormal) {
-  vec3 a = ambientRadiance();
-  vec3 num = a, den = a;
+  // Prefiltered maps light each normal differently: the ambient term follows the normal.
+  vec3 num = ambientRadiance(s.normal), den = ambientRadiance(originalNormal);
   for (int i = 0; i < uLightCount; ++i) {
     if (uLightType[i] == 3) {
       vec3 v = normalize(-s.position);
