@@ -113,7 +113,8 @@ void BM_PlaneBlendedNormalsAmortised(benchmark::State& state) {
       }
     }
   }
-  const double detectMs = detectCpu / detectFrames, trackMs = trackFrames ? trackCpu / trackFrames : 0;
+  const double detectMs = detectCpu / detectFrames,
+               trackMs = trackFrames ? trackCpu / trackFrames : 0;
   state.counters["detect_frame_ms"] = detectMs;
   state.counters["tracked_frame_ms"] = trackMs;
   // Shares of a tracked frame's (wall-clock) time: normals, planes, blending.

@@ -167,7 +167,8 @@ void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
         writeImageAtomic(indexed(out, "depth", c.index), mm, false);
         writeImageAtomic(indexed(out, "valid", c.index), c.validity(), false);
         writeImageAtomic(indexed(out, "color", c.index), c.color);
-        const PlaneBlendedNormals::Result n = normals.process(c.depth, c.intrinsics, c.cameraToWorld);
+        const PlaneBlendedNormals::Result n =
+            normals.process(c.depth, c.intrinsics, c.cameraToWorld);
         writeImageAtomic(indexed(out, "normals", c.index, "exr"), n.normals);  // file RGB = xyz
         writeTextAtomic(indexed(out, "planes", c.index, "json"),
                         planesJson(c.index, n.planes).dump(2) + "\n");

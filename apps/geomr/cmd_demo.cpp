@@ -66,9 +66,8 @@ render: {exposure: 1.0, fxaa: true, shadow_map_size: 2048, pcf_radius: 1}
 /// The table the demo positions were authored on (world frame, measured by hand in frame 0).
 const Eigen::Vector3d kAuthoredTablePoint(-0.477, 0.075, 1.629);
 const Eigen::Vector3d kAuthoredTableNormal = Eigen::Vector3d(0.0275, -0.8832, -0.4681).normalized();
-const Eigen::Vector3d kAuthoredBall(-0.4357, -0.0392, 1.6766), kAuthoredTorus(-0.7477, -0.2052,
-                                                                               2.0781),
-    kAuthoredRock(-0.5467, 0.1281, 1.5284);
+const Eigen::Vector3d kAuthoredBall(-0.4357, -0.0392, 1.6766),
+    kAuthoredTorus(-0.7477, -0.2052, 2.0781), kAuthoredRock(-0.5467, 0.1281, 1.5284);
 
 /// A plane in the world frame: dot(normal, p) + offset = 0, normal up (towards the camera side).
 struct WorldPlane {

@@ -42,10 +42,10 @@ struct NormalsEvalArgs {
 
 json statsJson(const AngularErrorStats& s) {
   if (s.pixels == 0) {
-    return {{"mean_deg", nullptr}, {"median_deg", nullptr}, {"rms_deg", nullptr},
+    return {{"mean_deg", nullptr}, {"median_deg", nullptr},  {"rms_deg", nullptr},
             {"p95_deg", nullptr},  {"within_5deg", nullptr}, {"pixels", 0}};
   }
-  return {{"mean_deg", s.meanDeg}, {"median_deg", s.medianDeg}, {"rms_deg", s.rmsDeg},
+  return {{"mean_deg", s.meanDeg}, {"median_deg", s.medianDeg},   {"rms_deg", s.rmsDeg},
           {"p95_deg", s.p95Deg},   {"within_5deg", s.within5deg}, {"pixels", s.pixels}};
 }
 
@@ -83,8 +83,8 @@ std::string indexHtml(const json& report, const std::vector<std::string>& method
     << (report["ground_truth"].get<bool>()
             ? "ground-truth normals (plane and structure pixels)"
             : "robust plane fits on the raw points of the detected planes (plane pixels only)")
-    << "; temporal: " << (report["poses"].get<bool>() ? "pixels mapped by the poses"
-                                                      : "static camera assumed")
+    << "; temporal: "
+    << (report["poses"].get<bool>() ? "pixels mapped by the poses" : "static camera assumed")
     << ". Conditioning (not included in ms/frame): "
     << fixed(report["conditioning_ms_per_frame"], 2) << " ms/frame.</p>\n";
   h << "<table><tr><th>method</th><th>category</th><th>mean&deg;</th><th>median&deg;</th>"
@@ -157,9 +157,9 @@ void runNormalsEval(const NormalsEvalArgs& args, const GlobalArgs& global) {
   if (!args.frames.empty()) parseFrameRange(args.frames, read);
   const std::optional<std::size_t> total = framesToRead(source->info(), read);
   // Heatmaps of about five frames unless asked otherwise.
-  const std::size_t every =
-      args.heatmapEvery > 0 ? static_cast<std::size_t>(args.heatmapEvery)
-                            : std::max<std::size_t>(1, (total.value_or(50) + 4) / 5);
+  const std::size_t every = args.heatmapEvery > 0
+                                ? static_cast<std::size_t>(args.heatmapEvery)
+                                : std::max<std::size_t>(1, (total.value_or(50) + 4) / 5);
   const fs::path out(args.out);
   std::error_code ec;
   fs::create_directories(out, ec);
@@ -196,7 +196,8 @@ void runNormalsEval(const NormalsEvalArgs& args, const GlobalArgs& global) {
         if (!global.quiet) std::cerr << "warning: skipped " << e.what() << "\n";
       });
   progress.finish();
-  if (evaluator.frames() == 0) throw InputError("no frame of '" + args.source.spec + "' was evaluated");
+  if (evaluator.frames() == 0)
+    throw InputError("no frame of '" + args.source.spec + "' was evaluated");
 
   json report;
   report["source"] = args.source.spec;
@@ -217,9 +218,9 @@ void runNormalsEval(const NormalsEvalArgs& args, const GlobalArgs& global) {
     json j;
     j["plane"] = statsJson(r.plane.stats());
     j["structure"] = evaluator.hasGroundTruth() ? statsJson(r.structure.stats()) : json(nullptr);
-    j["temporal_deg"] =
-        r.temporalPixels > 0 ? json(r.temporalSumDeg / static_cast<double>(r.temporalPixels))
-                             : json(nullptr);
+    j["temporal_deg"] = r.temporalPixels > 0
+                            ? json(r.temporalSumDeg / static_cast<double>(r.temporalPixels))
+                            : json(nullptr);
     j["ms_per_frame"] = r.totalMs / static_cast<double>(evaluator.frames());
     planePixels = std::max(planePixels, r.plane.stats().pixels);
     for (const char* category : {"plane", "structure"}) {
@@ -232,8 +233,8 @@ void runNormalsEval(const NormalsEvalArgs& args, const GlobalArgs& global) {
     }
     report["methods"][name] = j;
     writeImageAtomic((out / ("histogram_" + name + ".png")).string(),
-                     renderErrorHistogram(r.plane, evaluator.hasGroundTruth() ? &r.structure : nullptr,
-                                          30, name));
+                     renderErrorHistogram(
+                         r.plane, evaluator.hasGroundTruth() ? &r.structure : nullptr, 30, name));
   }
   writeTextAtomic((out / "report.json").string(), report.dump(2) + "\n");
   writeTextAtomic((out / "report.csv").string(), csv.str());
@@ -259,7 +260,8 @@ void runNormalsEval(const NormalsEvalArgs& args, const GlobalArgs& global) {
 void addNormalsEvalCommand(CLI::App& app, const GlobalArgs& global) {
   auto args = std::make_shared<NormalsEvalArgs>();
   std::string names;
-  for (EvalMethod m : allEvalMethods()) names += std::string(names.empty() ? "" : ",") + methodName(m);
+  for (EvalMethod m : allEvalMethods())
+    names += std::string(names.empty() ? "" : ",") + methodName(m);
   CLI::App* cmd = app.add_subcommand(
       "normals-eval",
       "Compare normal estimation methods against plane normals (real data: robust fits on the "

@@ -14,8 +14,8 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
-#include "geomr/gbuffer/gl_context.hpp"
 #include "geomr/environment/environment_estimator.hpp"
+#include "geomr/gbuffer/gl_context.hpp"
 #include "geomr/lighting/ibl.hpp"
 #include "geomr/lighting/light_estimation.hpp"
 #include "geomr/lighting/tone_mapping.hpp"
@@ -121,7 +121,8 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
     const ConditionedFrame c = conditioner.process(frame);
     cpuSum["condition"] += msSince(t0);
     t0 = Clock::now();
-    const PlaneBlendedNormals::Result blended = planeNormals.process(c.depth, c.intrinsics, c.cameraToWorld);
+    const PlaneBlendedNormals::Result blended =
+        planeNormals.process(c.depth, c.intrinsics, c.cameraToWorld);
     const cv::Mat& normals = blended.normals;
     cpuSum["normals"] += msSince(t0);
     if (!renderer) {

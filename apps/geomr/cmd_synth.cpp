@@ -5,8 +5,8 @@
 #include <memory>
 
 #include "commands.hpp"
-#include "progress.hpp"
 #include "geomr/reconstruction/synthetic_scene.hpp"
+#include "progress.hpp"
 
 namespace geomr::cli {
 
@@ -38,11 +38,13 @@ void addSynthCommand(CLI::App& app, const GlobalArgs& global) {
   cmd->add_flag("--no-noise", *noNoise, "Exact depth (no Kinect noise model)");
   cmd->callback([=, &global] {
     options->noise.enabled = !*noNoise;
-    Progress progress("synth", static_cast<std::size_t>(std::max(options->frames, 0)), global.quiet);
+    Progress progress("synth", static_cast<std::size_t>(std::max(options->frames, 0)),
+                      global.quiet);
     writeSyntheticSequence(*out, *options,
                            [&](int done) { progress.update(static_cast<std::size_t>(done)); });
     progress.finish();
-    if (!global.quiet) std::cerr << "synth: wrote " << options->frames << " frames to " << *out << "\n";
+    if (!global.quiet)
+      std::cerr << "synth: wrote " << options->frames << " frames to " << *out << "\n";
   });
 }
 

@@ -72,8 +72,8 @@ void NormalBlendingOptions::validate() const {
                             " (expected finite and > 0)");
   }
   if (snapNearEdges < -1 || snapNearEdges > 64) {
-    throw PreconditionError("NormalBlendingOptions: snapNearEdges " + std::to_string(snapNearEdges) +
-                            " (expected -1..64 pixels)");
+    throw PreconditionError("NormalBlendingOptions: snapNearEdges " +
+                            std::to_string(snapNearEdges) + " (expected -1..64 pixels)");
   }
   if (rnmRadius < 1 || rnmRadius > 31) {
     throw PreconditionError("NormalBlendingOptions: rnmRadius " + std::to_string(rnmRadius) +
@@ -127,8 +127,9 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
   return out;
 }
 
-cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels, const std::vector<Plane>& planes,
-                     const NormalBlendingOptions& options, const cv::Mat& snap) {
+cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels,
+                     const std::vector<Plane>& planes, const NormalBlendingOptions& options,
+                     const cv::Mat& snap) {
   if (!snap.empty() && (snap.type() != CV_8UC1 || snap.size() != labels.size())) {
     throw PreconditionError("blendNormals: the snap mask must be CV_8UC1 of the labels' size");
   }
@@ -190,11 +191,11 @@ cv::Mat proxyMeshNormalImage(const ProxyMesh& mesh, const cv::Mat& depth, const 
   const RigidTransform worldToCamera = cameraToWorld.inverse();
   std::vector<cv::Vec3f> cam(mesh.vertices.size());
   for (std::size_t i = 0; i < cam.size(); ++i) {
-    const Eigen::Vector3d p = worldToCamera * Eigen::Vector3d(mesh.vertices[i][0],
-                                                              mesh.vertices[i][1],
-                                                              mesh.vertices[i][2]);
-    cam[i] = cv::Vec3f(static_cast<float>(p.x()), static_cast<float>(p.y()),
-                       static_cast<float>(p.z()));
+    const Eigen::Vector3d p =
+        worldToCamera *
+        Eigen::Vector3d(mesh.vertices[i][0], mesh.vertices[i][1], mesh.vertices[i][2]);
+    cam[i] =
+        cv::Vec3f(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
   }
   constexpr float kNear = 0.05f;  // metres; triangles reaching closer are skipped (no clipping)
   cv::Mat zbuffer(depth.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::infinity()));
@@ -225,8 +226,8 @@ cv::Mat proxyMeshNormalImage(const ProxyMesh& mesh, const cv::Mat& depth, const 
         const double w0 = (pb.x - x) * (pc.y - y) - (pb.y - y) * (pc.x - x);
         const double w1 = (pc.x - x) * (pa.y - y) - (pc.y - y) * (pa.x - x);
         const double w2 = (pa.x - x) * (pb.y - y) - (pa.y - y) * (pb.x - x);
-        const bool inside = area > 0 ? (w0 >= 0 && w1 >= 0 && w2 >= 0)
-                                     : (w0 <= 0 && w1 <= 0 && w2 <= 0);
+        const bool inside =
+            area > 0 ? (w0 >= 0 && w1 >= 0 && w2 >= 0) : (w0 <= 0 && w1 <= 0 && w2 <= 0);
         if (!inside) continue;
         // Depth of the triangle's plane along the pixel ray (x/z, y/z, 1).
         const cv::Vec3f ray(static_cast<float>((u - k.cx) / k.fx),

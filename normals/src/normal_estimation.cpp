@@ -333,8 +333,8 @@ cv::Mat depthEdgeMask(const cv::Mat& depth, const NormalEstimationOptions& optio
     }
   }
   if (radius > 0) {
-    cv::dilate(edges, edges, cv::getStructuringElement(cv::MORPH_RECT,
-                                                       cv::Size(2 * radius + 1, 2 * radius + 1)));
+    cv::dilate(edges, edges,
+               cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * radius + 1, 2 * radius + 1)));
   }
   return edges;
 }

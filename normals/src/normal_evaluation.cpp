@@ -35,8 +35,7 @@ inline float angleDeg(const cv::Vec3f& a, const cv::Vec3f& b) {
 
 cv::Vec3f rotate(const Eigen::Matrix3d& r, const cv::Vec3f& n) {
   const Eigen::Vector3d v = r * Eigen::Vector3d(n[0], n[1], n[2]);
-  return cv::Vec3f(static_cast<float>(v.x()), static_cast<float>(v.y()),
-                   static_cast<float>(v.z()));
+  return cv::Vec3f(static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z()));
 }
 
 }  // namespace
@@ -119,22 +118,30 @@ cv::Mat angularErrorMap(const cv::Mat& normals, const cv::Mat& reference, const 
 
 const char* methodName(EvalMethod method) {
   switch (method) {
-    case EvalMethod::Raw: return "raw";
-    case EvalMethod::Gif: return "gif";
-    case EvalMethod::Blended: return "blended";
-    case EvalMethod::BlendedRnm: return "blended_rnm";
-    case EvalMethod::PclCovariance: return "pcl_covariance";
-    case EvalMethod::PclGradient: return "pcl_gradient";
-    case EvalMethod::OpenCvFals: return "opencv_fals";
-    case EvalMethod::OpenCvSri: return "opencv_sri";
+    case EvalMethod::Raw:
+      return "raw";
+    case EvalMethod::Gif:
+      return "gif";
+    case EvalMethod::Blended:
+      return "blended";
+    case EvalMethod::BlendedRnm:
+      return "blended_rnm";
+    case EvalMethod::PclCovariance:
+      return "pcl_covariance";
+    case EvalMethod::PclGradient:
+      return "pcl_gradient";
+    case EvalMethod::OpenCvFals:
+      return "opencv_fals";
+    case EvalMethod::OpenCvSri:
+      return "opencv_sri";
   }
   return "unknown";
 }
 
 std::vector<EvalMethod> allEvalMethods() {
-  return {EvalMethod::Raw,           EvalMethod::Gif,         EvalMethod::Blended,
-          EvalMethod::BlendedRnm,    EvalMethod::PclCovariance, EvalMethod::PclGradient,
-          EvalMethod::OpenCvFals,    EvalMethod::OpenCvSri};
+  return {EvalMethod::Raw,        EvalMethod::Gif,           EvalMethod::Blended,
+          EvalMethod::BlendedRnm, EvalMethod::PclCovariance, EvalMethod::PclGradient,
+          EvalMethod::OpenCvFals, EvalMethod::OpenCvSri};
 }
 
 EvalMethod parseEvalMethod(const std::string& name) {
@@ -280,7 +287,8 @@ FrameNormalEvaluation NormalEvaluator::addFrame(const RgbdFrame& frame,
         if (l[u] < 0 || !(d[u] > 0.0f)) continue;
         const Eigen::Vector3d p = k.backproject(u, v, d[u]);
         const Plane& fit = fits[l[u]];
-        if (std::abs(fit.distance(cv::Vec3d(p.x(), p.y(), p.z()))) > mOptions.referenceBand) continue;
+        if (std::abs(fit.distance(cv::Vec3d(p.x(), p.y(), p.z()))) > mOptions.referenceBand)
+          continue;
         r[u] = cv::Vec3f(fit.normal);
         m[u] = 255;
       }
@@ -325,7 +333,8 @@ FrameNormalEvaluation NormalEvaluator::addFrame(const RgbdFrame& frame,
         const Eigen::Vector3d p = currentToPrevious * k.backproject(u, v, d[u]);
         if (!(p.z() > 0.0)) continue;
         const Eigen::Vector2d q = k.project(p);
-        const int pu = static_cast<int>(std::lround(q.x())), pv = static_cast<int>(std::lround(q.y()));
+        const int pu = static_cast<int>(std::lround(q.x())),
+                  pv = static_cast<int>(std::lround(q.y()));
         if (pu < 0 || pv < 0 || pu >= k.width || pv >= k.height) continue;
         const float dp = mPrevious->depth.at<float>(pv, pu);
         if (!(dp > 0.0f) ||
@@ -396,7 +405,8 @@ cv::Mat renderErrorHeatmap(const cv::Mat& errorDeg, const cv::Mat& colorRgb, dou
   const int y0 = text + 2 * pad + heat.rows;
   const int x0 = 40, x1 = heat.cols - 40;
   cv::Mat ramp(1, x1 - x0, CV_8UC1);
-  for (int i = 0; i < ramp.cols; ++i) ramp.at<std::uint8_t>(0, i) = static_cast<std::uint8_t>(i * 255 / (ramp.cols - 1));
+  for (int i = 0; i < ramp.cols; ++i)
+    ramp.at<std::uint8_t>(0, i) = static_cast<std::uint8_t>(i * 255 / (ramp.cols - 1));
   cv::Mat rampBgr, rampRgb;
   cv::applyColorMap(ramp, rampBgr, cv::COLORMAP_TURBO);
   cv::cvtColor(rampBgr, rampRgb, cv::COLOR_BGR2RGB);
@@ -411,8 +421,8 @@ cv::Mat renderErrorHeatmap(const cv::Mat& errorDeg, const cv::Mat& colorRgb, dou
     cv::putText(out, label, {x - 8, y0 + bar + text}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
                 cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   }
-  cv::putText(out, "deg", {x1 + 6, y0 + bar - 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0),
-              1, cv::LINE_AA);
+  cv::putText(out, "deg", {x1 + 6, y0 + bar - 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+              cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   return out;
 }
 
@@ -442,7 +452,8 @@ cv::Mat renderErrorHistogram(const AngularErrorAccumulator& plane,
     for (int i = 0; i < static_cast<int>(s.size()); ++i) {
       const int h = static_cast<int>(std::lround(s[i] / peak * plotH));
       const int x = left + static_cast<int>(i * binW) + offset;
-      cv::rectangle(out, cv::Rect(x, top + plotH - h, std::max(1, static_cast<int>(binW / 2) - 1), h),
+      cv::rectangle(out,
+                    cv::Rect(x, top + plotH - h, std::max(1, static_cast<int>(binW / 2) - 1), h),
                     colour, cv::FILLED);
     }
   };
@@ -455,9 +466,8 @@ cv::Mat renderErrorHistogram(const AngularErrorAccumulator& plane,
     cv::putText(out, std::to_string(t), {x - 6, top + plotH + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
                 cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   }
-  cv::putText(out, "angular error (deg, 1-deg bins; last bin: all above)",
-              {left, height - 6}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1,
-              cv::LINE_AA);
+  cv::putText(out, "angular error (deg, 1-deg bins; last bin: all above)", {left, height - 6},
+              cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   char peakLabel[32];
   std::snprintf(peakLabel, sizeof peakLabel, "%.0f%%", peak * 100);
   cv::putText(out, peakLabel, {4, top + 10}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1,

@@ -138,8 +138,7 @@ void PlaneDetectionOptions::validate() const {
   checkRange(finitePositive(lossScale), "lossScale must be > 0 metres");
   checkRange(refineSamples >= 3, "refineSamples must be at least 3");
   checkRange(finitePositive(labelBase), "labelBase must be > 0 metres");
-  checkRange(std::isfinite(labelPerMetre2) && labelPerMetre2 >= 0.0,
-             "labelPerMetre2 must be >= 0");
+  checkRange(std::isfinite(labelPerMetre2) && labelPerMetre2 >= 0.0, "labelPerMetre2 must be >= 0");
   checkRange(maxPlanes >= 1, "maxPlanes must be at least 1");
 }
 
@@ -200,10 +199,9 @@ cv::Mat labelPlanes(const cv::Mat& depth, const CameraIntrinsics& k, std::vector
   const int count = static_cast<int>(planes.size());
   std::vector<cv::Vec4f> coeffs(count);
   for (int i = 0; i < count; ++i) {
-    coeffs[i] = cv::Vec4f(static_cast<float>(planes[i].normal[0]),
-                          static_cast<float>(planes[i].normal[1]),
-                          static_cast<float>(planes[i].normal[2]),
-                          static_cast<float>(planes[i].offset));
+    coeffs[i] =
+        cv::Vec4f(static_cast<float>(planes[i].normal[0]), static_cast<float>(planes[i].normal[1]),
+                  static_cast<float>(planes[i].normal[2]), static_cast<float>(planes[i].offset));
   }
   const float base = static_cast<float>(options.labelBase);
   const float perZ2 = static_cast<float>(options.labelPerMetre2);
@@ -396,8 +394,8 @@ PlaneDetection detectPlanes(const cv::Mat& depth, const CameraIntrinsics& k,
     // Least squares over the merged region, then the robust refinement on a strided sample.
     Moments m;
     std::vector<cv::Vec3f> sample;
-    const std::size_t stride =
-        std::max<std::size_t>(1, r.indices.size() / static_cast<std::size_t>(options.refineSamples));
+    const std::size_t stride = std::max<std::size_t>(
+        1, r.indices.size() / static_cast<std::size_t>(options.refineSamples));
     for (std::size_t i = 0; i < r.indices.size(); ++i) {
       const pcl::PointXYZ& p = (*cloud)[r.indices[i]];
       m.add(cv::Vec3d(p.x, p.y, p.z));
@@ -424,9 +422,8 @@ PlaneDetection detectPlanes(const cv::Mat& depth, const CameraIntrinsics& k,
   }
   std::vector<int> order(out.planes.size());
   std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-    return out.planes[a].inliers > out.planes[b].inliers;
-  });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return out.planes[a].inliers > out.planes[b].inliers; });
   std::vector<Plane> sorted;
   std::vector<int> rank(order.size());
   for (std::size_t i = 0; i < order.size(); ++i) {

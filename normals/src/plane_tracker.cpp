@@ -135,9 +135,8 @@ PlaneDetection PlaneTracker::update(const cv::Mat& depth, const CameraIntrinsics
   for (std::size_t i = 0; i < predicted.size(); ++i) {
     if (predicted[i].inliers >= det.minInliers / 4) order.push_back(static_cast<int>(i));
   }
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-    return predicted[a].inliers > predicted[b].inliers;
-  });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return predicted[a].inliers > predicted[b].inliers; });
   std::vector<int> rank(predicted.size(), -1);
   for (std::size_t r = 0; r < order.size(); ++r) {
     rank[order[r]] = static_cast<int>(r);

@@ -23,8 +23,8 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 struct Hit {
-  double t = kInf;         ///< ray parameter (metres along the unit ray)
-  cv::Vec3d normal;        ///< world frame, against the ray
+  double t = kInf;   ///< ray parameter (metres along the unit ray)
+  cv::Vec3d normal;  ///< world frame, against the ray
   int label = 0;
   const SyntheticMaterial* material = nullptr;
 };
@@ -142,8 +142,8 @@ int SyntheticScene::addPlane(const cv::Vec3d& normal, double offset,
   return p.label;
 }
 
-int SyntheticScene::addBox(const cv::Vec3d& centre, const cv::Vec3d& halfExtents,
-                           double yawRadians, const SyntheticMaterial& material) {
+int SyntheticScene::addBox(const cv::Vec3d& centre, const cv::Vec3d& halfExtents, double yawRadians,
+                           const SyntheticMaterial& material) {
   if (!(halfExtents[0] > 0 && halfExtents[1] > 0 && halfExtents[2] > 0)) {
     throw PreconditionError("addBox: half extents must be > 0");
   }
@@ -175,9 +175,9 @@ SyntheticScene SyntheticScene::tableScene() {
   const SyntheticMaterial floor{{0.55f, 0.45f, 0.35f}, 0.25, 0.7f};
   const SyntheticMaterial wall{{0.8f, 0.8f, 0.75f}, 0.0, 1.0f};
   const SyntheticMaterial wood{{0.6f, 0.4f, 0.25f}, 0.1, 0.8f};
-  scene.addPlane({0, -1, 0}, 0.0, floor);  // floor y = 0, normal up (-Y)
-  scene.addPlane({0, 0, -1}, 1.2, wall);   // back wall z = 1.2
-  scene.addPlane({1, 0, 0}, 2.0, wall);    // side wall x = -2
+  scene.addPlane({0, -1, 0}, 0.0, floor);                    // floor y = 0, normal up (-Y)
+  scene.addPlane({0, 0, -1}, 1.2, wall);                     // back wall z = 1.2
+  scene.addPlane({1, 0, 0}, 2.0, wall);                      // side wall x = -2
   scene.addBox({0, -0.69, 0}, {0.6, 0.06, 0.4}, 0.0, wood);  // table top y = -0.75 .. -0.63
   for (const double x : {-0.55, 0.55}) {
     for (const double z : {-0.35, 0.35}) {
@@ -253,7 +253,8 @@ SyntheticScene::Frame SyntheticScene::render(const CameraIntrinsics& k,
         Hit hit;
         const double z = cast(u, v, hit);
         if (!(z > 0)) continue;
-        const cv::Vec3d point = origin + toWorld(cv::Vec3d((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0) * z);
+        const cv::Vec3d point =
+            origin + toWorld(cv::Vec3d((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0) * z);
         const cv::Vec3d n = toCamera(hit.normal);
         out.cleanDepth.at<float>(v, u) = static_cast<float>(z);
         out.normals.at<cv::Vec3f>(v, u) = cv::Vec3f(n);
@@ -271,8 +272,8 @@ SyntheticScene::Frame SyntheticScene::render(const CameraIntrinsics& k,
           zn = cast(ju, jv, jittered);
           if (zn > 0) {
             zn += noise.axialSigma(zn) * gauss(rng);
-            const double disparity = std::round(fb / zn * noise.disparitySubpixel) /
-                                     noise.disparitySubpixel;
+            const double disparity =
+                std::round(fb / zn * noise.disparitySubpixel) / noise.disparitySubpixel;
             zn = disparity > 0 ? fb / disparity : 0.0;
           }
           if (zn < noise.minRange || zn > noise.maxRange) zn = 0.0;
@@ -336,7 +337,8 @@ void SyntheticSequenceOptions::validate() const {
   }
   if (!(focal > 0) || !std::isfinite(focal)) fail("focal must be > 0 pixels");
   if (!(distance > 0.3) || !std::isfinite(distance)) fail("distance must be > 0.3 metres");
-  if (!(cameraHeight > 0.8) || !std::isfinite(cameraHeight)) fail("height must be above the table (0.8 m)");
+  if (!(cameraHeight > 0.8) || !std::isfinite(cameraHeight))
+    fail("height must be above the table (0.8 m)");
   if (!std::isfinite(sweepDeg) || std::abs(sweepDeg) > 360) fail("sweep must be within 360 deg");
 }
 
@@ -349,9 +351,9 @@ void writeSyntheticSequence(const std::string& folder, const SyntheticSequenceOp
     throw InputError("cannot create output folder '" + folder + "': " + ec.message());
   }
   const SyntheticScene scene = SyntheticScene::tableScene();
-  const CameraIntrinsics k = CameraIntrinsics::fromFocal(
-      options.width, options.height, options.focal, options.focal, options.width / 2.0,
-      options.height / 2.0);
+  const CameraIntrinsics k =
+      CameraIntrinsics::fromFocal(options.width, options.height, options.focal, options.focal,
+                                  options.width / 2.0, options.height / 2.0);
   {
     std::ostringstream text;
     text.precision(17);
@@ -360,15 +362,15 @@ void writeSyntheticSequence(const std::string& folder, const SyntheticSequenceOp
   }
   const cv::Vec3d target = SyntheticScene::tableTarget();
   for (int i = 0; i < options.frames; ++i) {
-    const double a = options.frames > 1
-                         ? (static_cast<double>(i) / (options.frames - 1) - 0.5) *
-                               options.sweepDeg * kPi / 180.0
-                         : 0.0;
+    const double a = options.frames > 1 ? (static_cast<double>(i) / (options.frames - 1) - 0.5) *
+                                              options.sweepDeg * kPi / 180.0
+                                        : 0.0;
     // Arc in front of the back wall (cameras at negative z looking towards +z).
     const cv::Vec3d eye(options.distance * std::sin(a), -options.cameraHeight,
                         -options.distance * std::cos(a));
     const RigidTransform pose = lookAt(eye, target);
-    const SyntheticScene::Frame f = scene.render(k, pose, options.noise, options.seed, static_cast<std::size_t>(i));
+    const SyntheticScene::Frame f =
+        scene.render(k, pose, options.noise, options.seed, static_cast<std::size_t>(i));
     const std::string base = (fs::path(folder) / numbered("frame-", i, "")).string();
     writeImageAtomic(base + ".color.png", f.rgbd.color);
     cv::Mat mm;

@@ -258,9 +258,9 @@ TEST(CliNormalsEval, SyntheticSequenceReportHasTheSchemaAndPictures) {
   const auto j = nlohmann::json::parse(in);
   EXPECT_EQ(j["frames"], 3);
   EXPECT_EQ(j["ground_truth"], true);
-  const std::vector<std::string> methods = {"raw",         "gif",           "blended",
-                                            "blended_rnm", "pcl_covariance", "pcl_gradient",
-                                            "opencv_fals", "opencv_sri"};
+  const std::vector<std::string> methods = {
+      "raw",          "gif",         "blended",   "blended_rnm", "pcl_covariance",
+      "pcl_gradient", "opencv_fals", "opencv_sri"};
   ASSERT_EQ(j["methods"].size(), methods.size());
   for (const std::string& m : methods) {
     const auto& e = j["methods"][m];
@@ -324,7 +324,8 @@ TEST(CliNormalsEval, RealDataWithoutPlanesOrDepthGivesClearAnswers) {
 
 TEST(CliCondition, WritesBlendedNormalsAndPlanes) {
   test::TempDir dir;
-  const auto r = runCli({"condition", test::sevenScenesDir(), "--out", dir / "c", "--frames", "0:1"});
+  const auto r =
+      runCli({"condition", test::sevenScenesDir(), "--out", dir / "c", "--frames", "0:1"});
   ASSERT_EQ(r.exitCode, 0) << r.err;
   ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 1);
   cv::Mat bgr = cv::imread(dir / "c/normals_000000.exr", cv::IMREAD_UNCHANGED);

@@ -82,8 +82,9 @@ objects:
 lights:
   - {type: directional, direction: [0.3, 1.0, 0.2], intensity: 3.0, shadows: false}
 )";
-  test::writeText(dir / "est.yaml",
-                  base + "environment: {type: estimated, method: stitch+lut, size: 32, every: 1}\n");
+  test::writeText(
+      dir / "est.yaml",
+      base + "environment: {type: estimated, method: stitch+lut, size: 32, every: 1}\n");
   test::writeText(dir / "none.yaml", base + "environment: {type: none}\n");
   auto r = runCli({"render", dir / "est.yaml", "--out", dir / "est", "--aov", "--stats",
                    dir / "est/stats.json"});
@@ -91,7 +92,8 @@ lights:
   r = runCli({"render", dir / "none.yaml", "--out", dir / "none", "--aov"});
   ASSERT_EQ(r.exitCode, 0) << r.err;
   const cv::Mat mask = cv::imread(dir / "est/aov/virtual_mask_000001.png", cv::IMREAD_UNCHANGED);
-  const cv::Mat a = cv::imread(dir / "est/frame_000001.png"), b = cv::imread(dir / "none/frame_000001.png");
+  const cv::Mat a = cv::imread(dir / "est/frame_000001.png"),
+                b = cv::imread(dir / "none/frame_000001.png");
   ASSERT_GT(cv::countNonZero(mask), 500);
   cv::Mat diff;
   cv::absdiff(a, b, diff);

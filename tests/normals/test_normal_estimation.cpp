@@ -275,7 +275,8 @@ TEST(NormalEstimationRealFrame, MethodsCoverTheFrameAndAgree) {
   // this conditioned frame): held to 25 deg, which still catches a wrong axis or sign (>= 45 deg).
   const std::size_t kCd = 0, kLs1 = 1, kPcl = 3;
   const std::vector<std::pair<std::size_t, std::size_t>> pairs = {
-      {kCd, kLs1}, {kPcl, 2}, {kPcl, 4}, {kPcl, 5}, {kPcl, 6}, {kPcl, 7}, {kPcl, kCd}, {kPcl, kLs1}};
+      {kCd, kLs1}, {kPcl, 2}, {kPcl, 4},   {kPcl, 5},
+      {kPcl, 6},   {kPcl, 7}, {kPcl, kCd}, {kPcl, kLs1}};
   for (const auto& [ref, i] : pairs) {
     {
       std::vector<double> angles;

@@ -198,10 +198,10 @@ TEST(NormalBlending, AngleWeightedSnapsAgreeingNormalsAndKeepsSideFaces) {
     return cv::Vec3f(static_cast<float>(std::sin(a)), static_cast<float>(-std::cos(a)), 0.0f);
   };
   cv::Mat normals(1, 4, CV_32FC3), reference(1, 4, CV_32FC3);
-  normals.at<cv::Vec3f>(0, 0) = tilted(2.0);   // noise on the plane
-  normals.at<cv::Vec3f>(0, 1) = tilted(40.0);  // real structure (a bump's flank)
+  normals.at<cv::Vec3f>(0, 0) = tilted(2.0);         // noise on the plane
+  normals.at<cv::Vec3f>(0, 1) = tilted(40.0);        // real structure (a bump's flank)
   normals.at<cv::Vec3f>(0, 2) = cv::Vec3f(1, 0, 0);  // a box side face standing on the plane
-  normals.at<cv::Vec3f>(0, 3) = tilted(2.0);   // no reference here
+  normals.at<cv::Vec3f>(0, 3) = tilted(2.0);         // no reference here
   for (int i = 0; i < 3; ++i) reference.at<cv::Vec3f>(0, i) = plane;
   reference.at<cv::Vec3f>(0, 3) = cv::Vec3f(0, 0, 0);
   NormalBlendingOptions o;
@@ -244,8 +244,8 @@ TEST(NormalBlending, ProxyMeshGivesItsFaceNormalWhereTheDepthAgrees) {
   const CameraIntrinsics k = camera(64, 48);
   // A quad at z = 1 m facing the camera, covering the image centre.
   ProxyMesh mesh;
-  mesh.vertices = {{-0.2f, -0.2f, 1.0f}, {0.2f, -0.2f, 1.0f}, {0.2f, 0.2f, 1.0f},
-                   {-0.2f, 0.2f, 1.0f}};
+  mesh.vertices = {
+      {-0.2f, -0.2f, 1.0f}, {0.2f, -0.2f, 1.0f}, {0.2f, 0.2f, 1.0f}, {-0.2f, 0.2f, 1.0f}};
   mesh.triangles = {{0, 1, 2}, {0, 2, 3}};
   cv::Mat depth(k.height, k.width, CV_32FC1, cv::Scalar(1.005f));
   depth(cv::Rect(0, 0, 32, 48)).setTo(1.5f);  // left half: something else, 0.5 m behind

@@ -27,7 +27,6 @@ struct ToneCurve {
   float inverse(float display) const;
 };
 
-
 /// Camera image (CV_8UC3 RGB, sRGB encoded) to linear HDR radiance (CV_32FC3 RGB): sRGB decoding,
 /// then ToneCurve::inverse (a 256-entry table per call).
 cv::Mat inverseToneMap(const cv::Mat& rgb8, const ToneCurve& curve = {});

@@ -50,12 +50,13 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
 /// as PlaneDetection holds them): saves building the reference image. Where `snap` (CV_8UC1,
 /// optional) is set, a labelled pixel takes its plane's normal outright: used for pixels whose
 /// depth normal mixes surfaces (depthEdgeMask()), which the angle weight cannot tell from shape.
-cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels, const std::vector<Plane>& planes,
-                     const NormalBlendingOptions& options = {}, const cv::Mat& snap = {});
+cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels,
+                     const std::vector<Plane>& planes, const NormalBlendingOptions& options = {},
+                     const cv::Mat& snap = {});
 
 /// A triangle mesh approximating real geometry (e.g. a low-polygon proxy of a table).
 struct ProxyMesh {
-  std::vector<cv::Vec3f> vertices;  ///< metres, in the frame `cameraToWorld` maps into
+  std::vector<cv::Vec3f> vertices;   ///< metres, in the frame `cameraToWorld` maps into
   std::vector<cv::Vec3i> triangles;  ///< vertex indices
 
   void validate() const;  ///< throws InputError for out-of-range indices or non-finite vertices

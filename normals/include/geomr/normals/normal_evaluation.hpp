@@ -54,10 +54,10 @@ cv::Mat angularErrorMap(const cv::Mat& normals, const cv::Mat& reference, const 
 
 /// The normal estimation methods the evaluation compares.
 enum class EvalMethod {
-  Raw,           ///< estimateNormals() on the mapped depth without hole filling or smoothing
-  Gif,           ///< estimateNormals() on the conditioned (guided-filtered) depth
-  Blended,       ///< Gif blended with tracked planes, angle-weighted
-  BlendedRnm,    ///< Gif blended with tracked planes, Reoriented Normal Mapping
+  Raw,            ///< estimateNormals() on the mapped depth without hole filling or smoothing
+  Gif,            ///< estimateNormals() on the conditioned (guided-filtered) depth
+  Blended,        ///< Gif blended with tracked planes, angle-weighted
+  BlendedRnm,     ///< Gif blended with tracked planes, Reoriented Normal Mapping
   PclCovariance,  ///< pcl::IntegralImageNormalEstimation COVARIANCE_MATRIX
   PclGradient,    ///< pcl::IntegralImageNormalEstimation AVERAGE_3D_GRADIENT
   OpenCvFals,     ///< cv::rgbd::RgbdNormals FALS
@@ -99,7 +99,7 @@ struct FrameNormalEvaluation {
   cv::Mat structureMask;  ///< CV_8UC1, 255 on structure pixels (ground truth only; else empty)
   cv::Mat color;          ///< CV_8UC3 RGB, cropped
   std::map<EvalMethod, cv::Mat> errorDeg;  ///< CV_32FC1 degrees, NaN where not evaluated
-  std::size_t planes = 0;  ///< detected planes
+  std::size_t planes = 0;                  ///< detected planes
 };
 
 struct MethodEvaluation {

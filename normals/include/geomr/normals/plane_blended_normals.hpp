@@ -24,8 +24,8 @@ class PlaneBlendedNormals {
   explicit PlaneBlendedNormals(const PlaneBlendedNormalsOptions& options = {});
 
   struct Result {
-    cv::Mat normals;       ///< CV_32FC3 blended normals, camera frame, zeros invalid
-    cv::Mat depthNormals;  ///< CV_32FC3 normals of the depth before blending
+    cv::Mat normals;        ///< CV_32FC3 blended normals, camera frame, zeros invalid
+    cv::Mat depthNormals;   ///< CV_32FC3 normals of the depth before blending
     PlaneDetection planes;  ///< tracked planes of this frame (camera frame) and labels
     double normalsMs = 0.0, planesMs = 0.0, blendMs = 0.0;  ///< wall clock per stage
   };

@@ -20,12 +20,12 @@ namespace geomr {
 
 /// An infinite plane with the statistics of the pixels that support it.
 struct Plane {
-  cv::Vec3d normal{0.0, 0.0, -1.0};  ///< unit, towards the camera (camera frame)
-  double offset = 0.0;               ///< metres; dot(normal, p) + offset = 0 on the plane
-  int id = -1;                       ///< stable across frames when tracked (PlaneTracker)
-  std::size_t inliers = 0;           ///< labelled pixels
+  cv::Vec3d normal{0.0, 0.0, -1.0};   ///< unit, towards the camera (camera frame)
+  double offset = 0.0;                ///< metres; dot(normal, p) + offset = 0 on the plane
+  int id = -1;                        ///< stable across frames when tracked (PlaneTracker)
+  std::size_t inliers = 0;            ///< labelled pixels
   cv::Vec3d centroid{0.0, 0.0, 0.0};  ///< metres, camera frame, mean of the inlier points
-  double rmsDistance = 0.0;          ///< metres, RMS point-to-plane distance of the inliers
+  double rmsDistance = 0.0;           ///< metres, RMS point-to-plane distance of the inliers
 
   /// Signed distance of `p` (metres, camera frame) from the plane, positive on the camera side.
   double distance(const cv::Vec3d& p) const { return normal.dot(p) + offset; }

@@ -20,7 +20,7 @@ struct PlaneTrackerOptions {
   /// Full detection every N frames (1 = every frame); in between, the tracks are predicted into
   /// the frame, its pixels labelled and each plane refitted by least squares on its pixels.
   int detectEvery = 10;
-  double matchAngleDeg = 6.0;  ///< a detection matches a track within this angle ...
+  double matchAngleDeg = 6.0;   ///< a detection matches a track within this angle ...
   double matchDistance = 0.05;  ///< ... and within this offset difference (metres)
   /// Smoothing: each observation enters a running mean weighted by its inlier count, with the
   /// track's accumulated weight capped at `historyFrames` observations of the current size
@@ -33,9 +33,9 @@ struct PlaneTrackerOptions {
 
 /// A tracked plane, in the world frame when poses are given, else in the camera frame.
 struct PlaneTrack {
-  Plane plane;           ///< smoothed; `plane.id` is the track id
-  double weight = 0.0;   ///< accumulated observation weight (pixels, capped)
-  int lastSeen = -1;     ///< frame number of the last observation
+  Plane plane;          ///< smoothed; `plane.id` is the track id
+  double weight = 0.0;  ///< accumulated observation weight (pixels, capped)
+  int lastSeen = -1;    ///< frame number of the last observation
   int observations = 0;
 };
 

@@ -73,9 +73,9 @@ class SyntheticScene {
 
   /// One frame.
   struct Frame {
-    RgbdFrame rgbd;     ///< colour CV_8UC3 RGB, noisy depth CV_32FC1 (0 = missing), pose
-    cv::Mat cleanDepth;  ///< CV_32FC1 metres, exact (0 where nothing is hit or out of range)
-    cv::Mat normals;     ///< CV_32FC3 exact unit normals, camera frame, towards the camera
+    RgbdFrame rgbd;       ///< colour CV_8UC3 RGB, noisy depth CV_32FC1 (0 = missing), pose
+    cv::Mat cleanDepth;   ///< CV_32FC1 metres, exact (0 where nothing is hit or out of range)
+    cv::Mat normals;      ///< CV_32FC3 exact unit normals, camera frame, towards the camera
     cv::Mat planeLabels;  ///< CV_16UC1: planar surface label, 0 on structure or nothing
   };
 
@@ -88,13 +88,13 @@ class SyntheticScene {
   /// One analytic surface (world frame).
   struct Primitive {
     enum class Kind { Plane, Box, Sphere } kind = Kind::Plane;
-    cv::Vec3d normal{0, -1, 0};  ///< Plane
-    double offset = 0.0;         ///< Plane
-    cv::Vec3d centre{0, 0, 0};   ///< Box, Sphere
+    cv::Vec3d normal{0, -1, 0};      ///< Plane
+    double offset = 0.0;             ///< Plane
+    cv::Vec3d centre{0, 0, 0};       ///< Box, Sphere
     cv::Vec3d halfExtents{0, 0, 0};  ///< Box
-    double yaw = 0.0;            ///< Box, radians about the up axis
-    double radius = 0.0;         ///< Sphere
-    int label = 0;               ///< first plane label (0 for spheres)
+    double yaw = 0.0;                ///< Box, radians about the up axis
+    double radius = 0.0;             ///< Sphere
+    int label = 0;                   ///< first plane label (0 for spheres)
     SyntheticMaterial material;
   };
   const std::vector<Primitive>& primitives() const { return mPrimitives; }
@@ -114,8 +114,8 @@ struct SyntheticSequenceOptions {
   double focal = 585.0;  ///< pixels (Kinect v1, as 7-Scenes); principal point at the centre
   std::uint64_t seed = 1;
   KinectNoiseModel noise;
-  /// Camera path: an arc around the table target at `distance` metres and `cameraHeight` metres above
-  /// the floor, sweeping `sweepDeg` degrees over the sequence (0 = static camera).
+  /// Camera path: an arc around the table target at `distance` metres and `cameraHeight` metres
+  /// above the floor, sweeping `sweepDeg` degrees over the sequence (0 = static camera).
   double distance = 1.8;
   double cameraHeight = 1.5;
   double sweepDeg = 40.0;
