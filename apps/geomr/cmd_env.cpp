@@ -266,6 +266,11 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
         label(tiles.back(), text);
       }
       cv::Mat cov8 = coveragePicture(ests[0]->coverage(), pw), cov3;
+      // The stitching coverage alone (255 = fully seen), e.g. as hole masks for inpainting
+      // evaluation (tools/train_inpainting/evaluate.py --env-eval).
+      const std::string coverageFile = name + "_" + toString(path) + "_coverage.png";
+      writeImageAtomic((out / coverageFile).string(), cov8, false);
+      entry["coverage_picture"] = coverageFile;
       cv::cvtColor(cov8, cov3, cv::COLOR_GRAY2RGB);
       label(cov3, "coverage");
       tiles.push_back(cov3);
@@ -346,7 +351,7 @@ void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
       "env-eval",
       "Synthesise camera paths (rotation, translation <= 0.5 m, hand-held) through real "
       "panoramas, run every method, score coverage and PSNR/SSIM: report.json, "
-      "index.html, one picture per panorama and path");
+      "index.html, one picture and one stitching-coverage mask per panorama and path");
   ev->add_option("PANORAMA", eval->panoramas, "Equirectangular .hdr/.exr files or folders")
       ->required();
   ev->add_option("--out", eval->out, "Output folder")->required();
