@@ -18,6 +18,8 @@ geomr_embed_shaders(geomr_gbuffer FUNCTION gbufferShaderSource FILES
   shaders/common.glsl
   shaders/real_surface.glsl
   shaders/fullscreen.vert
+  shaders/cube_layers.geom
+  shaders/cube_face.glsl
   shaders/gbuffer_real.frag
   shaders/gbuffer_virtual.vert
   shaders/gbuffer_virtual.frag)

@@ -241,6 +241,21 @@ std::vector<std::pair<std::string, double>> PassTimer::collect() {
   return out;
 }
 
+ElapsedQuery::ElapsedQuery() {
+  GLuint q = 0;
+  glCreateQueries(GL_TIME_ELAPSED, 1, &q);
+  mQuery = Query(q);
+}
+
+void ElapsedQuery::begin() { glBeginQuery(GL_TIME_ELAPSED, mQuery.id()); }
+void ElapsedQuery::end() { glEndQuery(GL_TIME_ELAPSED); }
+
+double ElapsedQuery::milliseconds() const {
+  GLuint64 ns = 0;
+  glGetQueryObjectui64v(mQuery.id(), GL_QUERY_RESULT, &ns);
+  return static_cast<double>(ns) * 1e-6;
+}
+
 VertexArray makeEmptyVertexArray() {
   GLuint v = 0;
   glCreateVertexArrays(1, &v);

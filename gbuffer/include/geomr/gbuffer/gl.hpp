@@ -124,6 +124,19 @@ class PassTimer {
   bool mOpen = false;
 };
 
+/// One GL_TIME_ELAPSED query: GPU time of the commands between begin() and end(). Queries do
+/// not nest; milliseconds() blocks until the result is there.
+class ElapsedQuery {
+ public:
+  ElapsedQuery();
+  void begin();
+  void end();
+  double milliseconds() const;
+
+ private:
+  Query mQuery;
+};
+
 /// An empty vertex array for attribute-less draws (full-screen triangle: glDrawArrays(3)).
 VertexArray makeEmptyVertexArray();
 
