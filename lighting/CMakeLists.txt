@@ -11,6 +11,8 @@ geomr_module(lighting
     src/environment_textures.cpp
     src/renderer.cpp
     src/light_estimation.cpp
+    src/gl_cubemap.cpp
+    src/gl_ibl.cpp
   PUBLIC_DEPENDS
     geomr::gbuffer opencv_core
   PRIVATE_DEPENDS
@@ -23,4 +25,5 @@ geomr_embed_shaders(geomr_lighting FUNCTION lightingShaderSource FILES
   shaders/fxaa.frag
   shaders/shadow_mesh.vert
   shaders/shadow_real.vert
-  shaders/depth_only.frag)
+  shaders/depth_only.frag
+  shaders/prefilter.frag)

@@ -37,7 +37,7 @@ geomr_test(test_cli apps/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_cli geomr)
 
-geomr_test(test_ibl lighting/test_ibl.cpp)
+geomr_test(test_ibl lighting/test_ibl.cpp lighting/test_gl_ibl.cpp)
 target_link_libraries(test_ibl PRIVATE geomr::lighting)
 
 geomr_test(test_environment environment/test_environment_estimation.cpp

@@ -26,13 +26,6 @@ cv::Vec3f sampleMips(const std::vector<Cubemap>& mips, const cv::Vec3f& d, float
   return a * (1.0f - f) + sampleCubemap(mips[l0 + 1], d) * f;
 }
 
-/// A tangent frame (t, b, n) around unit n.
-void tangentFrame(const cv::Vec3f& n, cv::Vec3f& t, cv::Vec3f& b) {
-  const cv::Vec3f up = std::abs(n[2]) < 0.999f ? cv::Vec3f(0, 0, 1) : cv::Vec3f(1, 0, 0);
-  t = cv::normalize(up.cross(n));
-  b = n.cross(t);
-}
-
 /// Same size as `cube`, resampled to `size` (bilinear, or a copy when sizes match).
 Cubemap resampleCube(const std::vector<Cubemap>& mips, int size) {
   for (const Cubemap& m : mips) {
@@ -178,6 +171,43 @@ void SpecularOptions::validate() const {
   if (samples < 1) throw PreconditionError("SpecularOptions: samples < 1");
 }
 
+void filterTangentFrame(const cv::Vec3f& n, cv::Vec3f& t, cv::Vec3f& b) {
+  const cv::Vec3f up = std::abs(n[2]) < 0.999f ? cv::Vec3f(0, 0, 1) : cv::Vec3f(1, 0, 0);
+  t = cv::normalize(up.cross(n));
+  b = n.cross(t);
+}
+
+std::vector<FilterSample> ggxFilterSamples(float alpha, int samples, int sourceSize,
+                                           float lodBias) {
+  std::vector<FilterSample> set;
+  const float w0 = static_cast<float>(sourceSize);
+  const float omegaP = 4.0f * kPi / (6.0f * w0 * w0);
+  for (int k = 0; k < samples; ++k) {
+    const cv::Vec3f h = importanceSampleGgx(hammersley(k, samples), alpha);
+    const cv::Vec3f l(2.0f * h[2] * h[0], 2.0f * h[2] * h[1], 2.0f * h[2] * h[2] - 1.0f);
+    if (l[2] <= 0.0f) continue;
+    const float pdf = distributionGgx(h[2], alpha) / 4.0f;  // D (n.h) / (4 v.h), n.h = v.h
+    const float omegaS = 1.0f / (samples * pdf);
+    set.push_back({l, l[2], std::max(0.0f, 0.5f * std::log2(omegaS / omegaP) + lodBias)});
+  }
+  return set;
+}
+
+std::vector<FilterSample> cosineFilterSamples(int samples, int sourceSize, float lodBias) {
+  std::vector<FilterSample> set;
+  const float w0 = static_cast<float>(sourceSize);
+  const float omegaP = 4.0f * kPi / (6.0f * w0 * w0);
+  for (int k = 0; k < samples; ++k) {
+    const cv::Vec2f u = hammersley(k, samples);
+    const float sinT = std::sqrt(u[0]), phi = 2.0f * kPi * u[1];
+    const cv::Vec3f l(sinT * std::cos(phi), sinT * std::sin(phi), std::sqrt(1.0f - u[0]));
+    const float pdf = std::max(l[2], 1e-4f) / kPi;  // cosine distribution
+    set.push_back(
+        {l, 1.0f, std::max(0.0f, 0.5f * std::log2(1.0f / (samples * pdf) / omegaP) + lodBias)});
+  }
+  return set;
+}
+
 std::vector<Cubemap> buildMipChain(const Cubemap& cube) {
   cube.validate("buildMipChain");
   if (!isPowerOfTwo(cube.size())) {
@@ -203,23 +233,9 @@ Cubemap prefilterSpecularLevel(const std::vector<Cubemap>& mips, float roughness
 
   // With n = v = r every texel sees the same samples in its own tangent frame: precompute the
   // local directions, weights and mip levels once (Karis 2013; Krivanek and Colbert 2008).
-  struct Sample {
-    cv::Vec3f l;
-    float weight, lod;
-  };
-  std::vector<Sample> set;
-  const float w0 = static_cast<float>(mips[0].size());
-  const float omegaP = 4.0f * kPi / (6.0f * w0 * w0);
-  for (int k = 0; k < samples; ++k) {
-    const cv::Vec3f h = importanceSampleGgx(hammersley(k, samples), alpha);
-    const cv::Vec3f l(2.0f * h[2] * h[0], 2.0f * h[2] * h[1], 2.0f * h[2] * h[2] - 1.0f);
-    if (l[2] <= 0.0f) continue;
-    const float pdf = distributionGgx(h[2], alpha) / 4.0f;  // D (n.h) / (4 v.h), n.h = v.h
-    const float omegaS = 1.0f / (samples * pdf);
-    set.push_back({l, l[2], std::max(0.0f, 0.5f * std::log2(omegaS / omegaP) + lodBias)});
-  }
+  const std::vector<FilterSample> set = ggxFilterSamples(alpha, samples, mips[0].size(), lodBias);
   float total = 0.0f;
-  for (const Sample& s : set) total += s.weight;
+  for (const FilterSample& s : set) total += s.weight;
 
   Cubemap out = Cubemap::create(size);
   cv::parallel_for_(cv::Range(0, 6 * size), [&](const cv::Range& r) {
@@ -229,10 +245,11 @@ Cubemap prefilterSpecularLevel(const std::vector<Cubemap>& mips, float roughness
       for (int x = 0; x < size; ++x) {
         const cv::Vec3f n = cubeTexelDirection(f, x, y, size);
         cv::Vec3f t, b;
-        tangentFrame(n, t, b);
+        filterTangentFrame(n, t, b);
         cv::Vec3f sum(0, 0, 0);
-        for (const Sample& s : set) {
-          sum += sampleMips(mips, t * s.l[0] + b * s.l[1] + n * s.l[2], s.lod) * s.weight;
+        for (const FilterSample& s : set) {
+          const cv::Vec3f& l = s.direction;
+          sum += sampleMips(mips, t * l[0] + b * l[1] + n * l[2], s.lod) * s.weight;
         }
         dst[x] = sum / total;
       }
@@ -319,20 +336,7 @@ Cubemap irradianceImportanceSampled(const std::vector<Cubemap>& mips, int size, 
   if (mips.empty() || size < 1 || samples < 1) {
     throw PreconditionError("irradianceImportanceSampled: no mips, size or samples < 1");
   }
-  struct Sample {
-    cv::Vec3f l;
-    float lod;
-  };
-  std::vector<Sample> set;
-  const float w0 = static_cast<float>(mips[0].size());
-  const float omegaP = 4.0f * kPi / (6.0f * w0 * w0);
-  for (int k = 0; k < samples; ++k) {
-    const cv::Vec2f u = hammersley(k, samples);
-    const float sinT = std::sqrt(u[0]), phi = 2.0f * kPi * u[1];
-    const cv::Vec3f l(sinT * std::cos(phi), sinT * std::sin(phi), std::sqrt(1.0f - u[0]));
-    const float pdf = std::max(l[2], 1e-4f) / kPi;  // cosine distribution
-    set.push_back({l, std::max(0.0f, 0.5f * std::log2(1.0f / (samples * pdf) / omegaP) + lodBias)});
-  }
+  const std::vector<FilterSample> set = cosineFilterSamples(samples, mips[0].size(), lodBias);
   Cubemap out = Cubemap::create(size);
   cv::parallel_for_(cv::Range(0, 6 * size), [&](const cv::Range& r) {
     for (int row = r.start; row < r.end; ++row) {
@@ -341,10 +345,11 @@ Cubemap irradianceImportanceSampled(const std::vector<Cubemap>& mips, int size, 
       for (int x = 0; x < size; ++x) {
         const cv::Vec3f n = cubeTexelDirection(f, x, y, size);
         cv::Vec3f t, b;
-        tangentFrame(n, t, b);
+        filterTangentFrame(n, t, b);
         cv::Vec3f sum(0, 0, 0);
-        for (const Sample& s : set) {
-          sum += sampleMips(mips, t * s.l[0] + b * s.l[1] + n * s.l[2], s.lod);
+        for (const FilterSample& s : set) {
+          const cv::Vec3f& l = s.direction;
+          sum += sampleMips(mips, t * l[0] + b * l[1] + n * l[2], s.lod);
         }
         dst[x] = sum / static_cast<float>(set.size());
       }

@@ -75,6 +75,23 @@ struct SpecularOptions {
   void validate() const;
 };
 
+/// One sample of a filtered-importance-sampling set (Krivanek and Colbert 2008), in the tangent
+/// frame of the texel (z = the texel direction n; the frame is t = normalize((0, 0, 1) x n), or
+/// (1, 0, 0) x n when |n.z| >= 0.999, and b = n x t): the estimate is sum w L(l, lod) / sum w.
+struct FilterSample {
+  cv::Vec3f direction;  ///< unit l, tangent space
+  float weight;         ///< w
+  float lod;            ///< source mip level, 0.5 log2(omega_s / omega_p) + bias, >= 0
+};
+/// The GGX set of prefilterSpecularLevel (n = v = r): l reflected about Hammersley GGX half
+/// vectors, below-horizon samples dropped, w = n.l, pdf(l) = D / 4; omega_p of a source face of
+/// `sourceSize` texels. Shared by the CPU and GL prefilters.
+std::vector<FilterSample> ggxFilterSamples(float alpha, int samples, int sourceSize, float lodBias);
+/// The cosine set of irradianceImportanceSampled: pdf = n.l / pi, w = 1.
+std::vector<FilterSample> cosineFilterSamples(int samples, int sourceSize, float lodBias);
+/// The tangent frame of FilterSample around unit n.
+void filterTangentFrame(const cv::Vec3f& n, cv::Vec3f& t, cv::Vec3f& b);
+
 /// Box-filtered mip chain of a cube map (face size halves down to 1 texel; size a power of two).
 std::vector<Cubemap> buildMipChain(const Cubemap& cube);
 

@@ -1,0 +1,61 @@
+#pragma once
+// Image-based lighting on the GPU (SPEC section 8): the GGX-prefiltered specular probe (and the
+// importance-sampled diffuse probe) rendered with OpenGL 4.5, layered rendering into every mip of
+// a cube map. The CPU functions of ibl.hpp are the reference; both use the same sample sets
+// (ggxFilterSamples, cosineFilterSamples), so they differ only in the cube-map filtering (GL's
+// seamless bilinear and glGenerateTextureMipmap against sampleCubemap and buildMipChain).
+//
+// No GL types here: the GL objects live in src/.
+
+#include <memory>
+#include <vector>
+
+#include "geomr/lighting/cubemap.hpp"
+#include "geomr/lighting/ibl.hpp"
+
+namespace geomr {
+
+class GlContext;
+
+/// Time of one GL operation. GPU times come from GL_TIME_ELAPSED queries around the GL commands
+/// (read back after the work, so they block); wall time is the CPU clock over the call up to a
+/// glFinish (uploads included, read-backs not), milliseconds.
+struct GlTiming {
+  double uploadGpuMs = 0.0;  ///< texture uploads (and mipmap generation where there is one)
+  double drawGpuMs = 0.0;    ///< the draw calls of the method
+  double cpuMs = 0.0;        ///< work done on the CPU inside the call (e.g. the SH2 diffuse probe)
+  double wallMs = 0.0;       ///< upload + draw + glFinish (+ cpuMs), CPU clock
+};
+
+/// The probe filters of ibl.hpp on the GPU. Keeps its GL objects between calls; every call
+/// reads the result back into Cubemaps (CV_32FC3, cubemap.hpp layout).
+class GlPrefilter {
+ public:
+  /// Makes `context` current and builds the shaders. Throws geomr::Error when they do not build.
+  explicit GlPrefilter(GlContext& context);
+  ~GlPrefilter();
+  GlPrefilter(const GlPrefilter&) = delete;
+  GlPrefilter& operator=(const GlPrefilter&) = delete;
+
+  /// As prefilterSpecular(): level i for perceptual roughness i / (levels - 1), o.size >> i
+  /// texels, GGX filtered importance sampling from the environment's mip chain (level 0 a fetch
+  /// at the texel direction from the mip of the output size). `environment`: CV_32FC3, face size
+  /// a power of two. Throws PreconditionError on bad options or input.
+  std::vector<Cubemap> prefilterSpecular(const Cubemap& environment, const SpecularOptions& o = {});
+  /// As irradianceImportanceSampled() on buildMipChain(environment).
+  Cubemap irradianceImportanceSampled(const Cubemap& environment, int size = 128, int samples = 32,
+                                      float lodBias = 0.0f);
+  /// As refilterEnvironment(): the specular levels on the GPU; the diffuse probe on the GPU for
+  /// DiffuseMethod::ImportanceSampled, SH2 on the CPU otherwise (counted in lastTiming().cpuMs).
+  void refilter(PrefilteredEnvironment& probe, const Cubemap& environment,
+                const PrefilterOptions& o = {});
+
+  /// Timing of the last call (refilter: specular and diffuse together).
+  const GlTiming& lastTiming() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> mImpl;
+};
+
+}  // namespace geomr

@@ -1,0 +1,218 @@
+#include "geomr/lighting/gl_ibl.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <string>
+
+#include "geomr/gbuffer/gl_context.hpp"
+#include "geomr/lighting/gl_cubemap.hpp"
+#include "geomr/reconstruction/error.hpp"
+#include "lighting_gl.hpp"
+
+namespace geomr {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double msSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+bool isPowerOfTwo(int n) { return n > 0 && (n & (n - 1)) == 0; }
+
+}  // namespace
+
+struct GlPrefilter::Impl {
+  GlContext& context;
+  gl::Program program;
+  gl::VertexArray vao = gl::makeEmptyVertexArray();
+  gl::Framebuffer fbo;
+  gl::Buffer samples;
+  std::size_t samplesBytes = 0;
+  gl::Texture source;  // the environment with its full mip chain
+  int sourceSize = 0;
+  GlTiming timing;
+
+  explicit Impl(GlContext& c) : context(c) {
+    context.makeCurrent();
+    program = gl::Program({gl::lightingShaderSource, gl::gbufferShaderSource},
+                          {{GL_VERTEX_SHADER, "fullscreen.vert"},
+                           {GL_GEOMETRY_SHADER, "cube_layers.geom"},
+                           {GL_FRAGMENT_SHADER, "prefilter.frag"}});
+    GLuint f = 0;
+    glCreateFramebuffers(1, &f);
+    fbo = gl::Framebuffer(f);
+    context.checkErrors("GlPrefilter");
+  }
+
+  /// The environment as an RGB32F cube map with its box-filtered mip chain (glGenerateMipmap).
+  void upload(const Cubemap& environment) {
+    environment.validate("GlPrefilter");
+    if (environment.type() != CV_32FC3 || !isPowerOfTwo(environment.size())) {
+      throw PreconditionError("GlPrefilter: expected a CV_32FC3 cube map with power-of-two faces");
+    }
+    const int n = environment.size();
+    const int levels = 1 + static_cast<int>(std::log2(n));
+    if (!source || sourceSize != n) {
+      source = gl::makeTextureCube(GL_RGB32F, n, levels, true);
+      sourceSize = n;
+    }
+    gl::uploadCubemap(source.id(), 0, environment);
+    glGenerateTextureMipmap(source.id());
+  }
+
+  /// Uploads the sample sets of all draws of one call into one buffer (written once, before the
+  /// draws); returns the offset of each set.
+  std::vector<int> setSamples(const std::vector<std::vector<FilterSample>>& sets) {
+    std::vector<float> data;
+    std::vector<int> offsets;
+    for (const auto& set : sets) {
+      offsets.push_back(static_cast<int>(data.size() / 8));
+      for (const FilterSample& s : set) {
+        data.insert(data.end(), {s.direction[0], s.direction[1], s.direction[2], s.weight, s.lod,
+                                 0.0f, 0.0f, 0.0f});
+      }
+    }
+    if (data.empty()) data.resize(8, 0.0f);
+    const std::size_t bytes = data.size() * sizeof(float);
+    if (!samples || samplesBytes < bytes) {
+      samples = gl::makeBuffer(bytes, nullptr);
+      samplesBytes = bytes;
+    }
+    glNamedBufferSubData(samples.id(), 0, static_cast<GLsizeiptr>(bytes), data.data());
+    return offsets;
+  }
+
+  void useSamples(int offset, std::size_t count) {
+    program.set("uSampleOffset", offset);
+    program.set("uSampleCount", static_cast<int>(count));
+  }
+
+  /// Renders all six faces of level `level` (size texels) of `target` in one layered draw.
+  void draw(GLuint target, int level, int size) {
+    glNamedFramebufferTexture(fbo.id(), GL_COLOR_ATTACHMENT0, target, level);  // layered
+    glNamedFramebufferDrawBuffer(fbo.id(), GL_COLOR_ATTACHMENT0);
+    if (glCheckNamedFramebufferStatus(fbo.id(), GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
+      throw Error("GlPrefilter: layered cube-map framebuffer incomplete");
+    }
+    glBindFramebuffer(GL_FRAMEBUFFER, fbo.id());
+    glViewport(0, 0, size, size);
+    glDisable(GL_DEPTH_TEST);
+    glDisable(GL_BLEND);
+    glDisable(GL_CULL_FACE);
+    // Core GL filters cube maps across face edges only with the global switch (the per-texture
+    // parameter of gl::makeTextureCube needs ARB_seamless_cubemap_per_texture).
+    glEnable(GL_TEXTURE_CUBE_MAP_SEAMLESS);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 0, samples.id());
+    program.set("uFaceSize", size);
+    glDrawArrays(GL_TRIANGLES, 0, 3);
+  }
+
+  void bindCommon() {
+    program.use();
+    glBindVertexArray(vao.id());
+    glBindTextureUnit(0, source.id());
+    program.set("uEnvironment", 0);
+  }
+};
+
+GlPrefilter::GlPrefilter(GlContext& context) : mImpl(std::make_unique<Impl>(context)) {}
+GlPrefilter::~GlPrefilter() = default;
+
+const GlTiming& GlPrefilter::lastTiming() const { return mImpl->timing; }
+
+std::vector<Cubemap> GlPrefilter::prefilterSpecular(const Cubemap& environment,
+                                                    const SpecularOptions& o) {
+  o.validate();
+  Impl& m = *mImpl;
+  m.context.makeCurrent();
+  m.timing = {};
+  const auto t0 = Clock::now();
+  gl::ElapsedQuery uploadQuery, drawQuery;
+  uploadQuery.begin();
+  m.upload(environment);
+  uploadQuery.end();
+  gl::Texture target = gl::makeTextureCube(GL_RGBA32F, o.size, o.levels, true);
+  std::vector<std::vector<FilterSample>> sets;
+  for (int i = 0; i < o.levels; ++i) {
+    const float r = static_cast<float>(i) / (o.levels - 1);
+    // Roughness 0 has no samples: one fetch at the texel direction (below).
+    sets.push_back(r > 0.0f ? ggxFilterSamples(r * r, o.samples, m.sourceSize, o.lodBias)
+                            : std::vector<FilterSample>{});
+  }
+  const std::vector<int> offsets = m.setSamples(sets);
+  drawQuery.begin();
+  m.bindCommon();
+  for (int i = 0; i < o.levels; ++i) {
+    const int size = o.size >> i;
+    // Roughness 0: the environment at the output size; the texel centres of a face half the
+    // source's size sit between 2 x 2 source texels, so the lod of the matching mip reproduces
+    // the CPU's resampling from the box-filtered chain.
+    m.program.set("uLod", std::max(0.0f, std::log2(static_cast<float>(m.sourceSize) / size)));
+    m.useSamples(offsets[i], sets[i].size());
+    m.draw(target.id(), i, size);
+  }
+  drawQuery.end();
+  glFinish();
+  m.timing.wallMs = msSince(t0);
+  m.timing.uploadGpuMs = uploadQuery.milliseconds();
+  m.timing.drawGpuMs = drawQuery.milliseconds();
+  std::vector<Cubemap> levels(o.levels);
+  for (int i = 0; i < o.levels; ++i)
+    gl::readCubemap(target.id(), i, o.size >> i, CV_32FC3, levels[i]);
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  m.context.checkErrors("GlPrefilter::prefilterSpecular");
+  return levels;
+}
+
+Cubemap GlPrefilter::irradianceImportanceSampled(const Cubemap& environment, int size, int samples,
+                                                 float lodBias) {
+  if (size < 1 || samples < 1) {
+    throw PreconditionError("GlPrefilter::irradianceImportanceSampled: size or samples < 1");
+  }
+  Impl& m = *mImpl;
+  m.context.makeCurrent();
+  m.timing = {};
+  const auto t0 = Clock::now();
+  gl::ElapsedQuery uploadQuery, drawQuery;
+  uploadQuery.begin();
+  m.upload(environment);
+  uploadQuery.end();
+  gl::Texture target = gl::makeTextureCube(GL_RGBA32F, size, 1, true);
+  const std::vector<FilterSample> set = cosineFilterSamples(samples, m.sourceSize, lodBias);
+  m.useSamples(m.setSamples({set})[0], set.size());
+  drawQuery.begin();
+  m.bindCommon();
+  m.draw(target.id(), 0, size);
+  drawQuery.end();
+  glFinish();
+  m.timing.wallMs = msSince(t0);
+  m.timing.uploadGpuMs = uploadQuery.milliseconds();
+  m.timing.drawGpuMs = drawQuery.milliseconds();
+  Cubemap out;
+  gl::readCubemap(target.id(), 0, size, CV_32FC3, out);
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  m.context.checkErrors("GlPrefilter::irradianceImportanceSampled");
+  return out;
+}
+
+void GlPrefilter::refilter(PrefilteredEnvironment& probe, const Cubemap& environment,
+                           const PrefilterOptions& o) {
+  probe.specular = prefilterSpecular(environment, o.specular);
+  GlTiming total = mImpl->timing;
+  if (o.diffuse == DiffuseMethod::ImportanceSampled) {
+    probe.irradiance = irradianceImportanceSampled(environment, o.irradianceSize, o.diffuseSamples);
+    total.uploadGpuMs += mImpl->timing.uploadGpuMs;
+    total.drawGpuMs += mImpl->timing.drawGpuMs;
+    total.wallMs += mImpl->timing.wallMs;
+  } else {
+    const auto t0 = Clock::now();
+    probe.irradiance = irradianceCubemap(projectSphericalHarmonics(environment), o.irradianceSize);
+    total.cpuMs = msSince(t0);
+    total.wallMs += total.cpuMs;
+  }
+  mImpl->timing = total;
+}
+
+}  // namespace geomr
