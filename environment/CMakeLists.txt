@@ -1,6 +1,7 @@
 # Environment estimation from the camera (SPEC section 9): single image, LUT and stitching (CPU
-# reference path), neural completion and the pull-push baseline (9.4). OpenCV DNN stays private:
-# no public header includes it.
+# reference path; the GL path of 9.2 and 9.3 in gl_environment.hpp, shaders embedded), neural
+# completion and the pull-push baseline (9.4). OpenCV DNN and GL stay private: no public header
+# includes them.
 geomr_module(environment
   SOURCES
     src/tone_mapping.cpp
@@ -11,7 +12,13 @@ geomr_module(environment
     src/evaluation.cpp
     src/pull_push.cpp
     src/inpainting.cpp
+    src/gl_environment.cpp
   PUBLIC_DEPENDS
     geomr::lighting opencv_core
   PRIVATE_DEPENDS
     opencv_dnn opencv_imgproc opencv_imgcodecs)
+geomr_embed_shaders(geomr_environment FUNCTION environmentShaderSource FILES
+  shaders/lut_apply.frag
+  shaders/stitch.vert
+  shaders/stitch.geom
+  shaders/stitch.frag)

@@ -41,7 +41,7 @@ geomr_test(test_ibl lighting/test_ibl.cpp lighting/test_gl_ibl.cpp)
 target_link_libraries(test_ibl PRIVATE geomr::lighting)
 
 geomr_test(test_environment environment/test_environment_estimation.cpp
-           environment/test_inpainting.cpp)
+           environment/test_inpainting.cpp environment/test_gl_environment.cpp)
 target_link_libraries(test_environment PRIVATE geomr::environment opencv_imgcodecs opencv_imgproc
                                                nlohmann_json::nlohmann_json)
 target_compile_definitions(test_environment PRIVATE

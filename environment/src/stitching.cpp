@@ -38,6 +38,58 @@ void StitchingOptions::validate() const {
   }
 }
 
+namespace {
+
+cv::Vec4d row(const cv::Matx44d& m, int i) { return {m(i, 0), m(i, 1), m(i, 2), m(i, 3)}; }
+
+cv::Vec3d normalOf(const cv::Vec4d& p) { return {p[0], p[1], p[2]}; }
+
+/// The point on three planes (n_i . x + d_i = 0): x = -(d1 n2 x n3 + d2 n3 x n1 + d3 n1 x n2) /
+/// (n1 . (n2 x n3)).
+cv::Vec3d intersect(const cv::Vec4d& a, const cv::Vec4d& b, const cv::Vec4d& c) {
+  const cv::Vec3d na = normalOf(a), nb = normalOf(b), nc = normalOf(c);
+  const double det = na.dot(nb.cross(nc));
+  return -(a[3] * nb.cross(nc) + b[3] * nc.cross(na) + c[3] * na.cross(nb)) / det;
+}
+
+}  // namespace
+
+StitchingGeometry stitchingGeometry(const CameraIntrinsics& k, const RigidTransform& pose,
+                                    const StitchingOptions& o) {
+  if (k.width <= 0 || k.height <= 0 || !(k.fx > 0.0) || !(k.fy > 0.0)) {
+    throw PreconditionError("stitchingGeometry: intrinsics need a positive size and focal length");
+  }
+  StitchingGeometry g;
+  const Eigen::Matrix3d& r = pose.rotation();
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) g.worldToCamera(i, j) = r(j, i);
+  const Eigen::Vector3d& t = pose.translation();
+  const cv::Vec3d& pr = o.probePosition;
+  g.probeToCamera = cv::Vec3d(t[0] - pr[0], t[1] - pr[1], t[2] - pr[2]);
+  // P: camera frame (OpenCV axes) -> clip space; x_ndc = 2 (u + 0.5) / W - 1 for pixel u, the
+  // same for y; z_ndc = -1 at `near`, 1 at the far plane.
+  const double w = k.width, h = k.height, f = o.farPlane, n = 1e-3 * o.farPlane;
+  const cv::Matx44d proj(2 * k.fx / w, 0, 2 * (k.cx + 0.5) / w - 1, 0,   //
+                         0, 2 * k.fy / h, 2 * (k.cy + 0.5) / h - 1, 0,   //
+                         0, 0, (f + n) / (f - n), -2 * f * n / (f - n),  //
+                         0, 0, 1, 0);
+  // V: probe-relative world -> camera frame, p = R^T (q - probeToCamera).
+  const cv::Vec3d tv = -(g.worldToCamera * g.probeToCamera);
+  const cv::Matx44d view(g.worldToCamera(0, 0), g.worldToCamera(0, 1), g.worldToCamera(0, 2), tv[0],
+                         g.worldToCamera(1, 0), g.worldToCamera(1, 1), g.worldToCamera(1, 2), tv[1],
+                         g.worldToCamera(2, 0), g.worldToCamera(2, 1), g.worldToCamera(2, 2), tv[2],
+                         0, 0, 0, 1);
+  g.viewProjection = proj * view;
+  const cv::Matx44d& m = g.viewProjection;
+  const cv::Vec4d left = row(m, 3) + row(m, 0), right = row(m, 3) - row(m, 0);
+  const cv::Vec4d top = row(m, 3) + row(m, 1), bottom = row(m, 3) - row(m, 1);
+  const cv::Vec4d far = row(m, 3) - row(m, 2);
+  g.farPlane = far / cv::norm(normalOf(far));
+  g.corners = {intersect(far, left, top), intersect(far, right, top), intersect(far, left, bottom),
+               intersect(far, right, bottom)};
+  return g;
+}
+
 Stitcher::Stitcher(const StitchingOptions& options) : mOptions(options) {
   mOptions.validate();
   reset();
@@ -66,19 +118,12 @@ void Stitcher::add(const cv::Mat& input, const CameraIntrinsics& k0, const Rigid
     }
   }
 
-  // Far plane: points P (world) with forward . (P - c) = far, c the camera centre.
-  const Eigen::Matrix3d& r = pose.rotation();
-  const cv::Matx33f rt(
-      static_cast<float>(r(0, 0)), static_cast<float>(r(1, 0)), static_cast<float>(r(2, 0)),
-      static_cast<float>(r(0, 1)), static_cast<float>(r(1, 1)), static_cast<float>(r(2, 1)),
-      static_cast<float>(r(0, 2)), static_cast<float>(r(1, 2)), static_cast<float>(r(2, 2)));
-  const cv::Vec3f forward(static_cast<float>(r(0, 2)), static_cast<float>(r(1, 2)),
-                          static_cast<float>(r(2, 2)));
-  const Eigen::Vector3d& t = pose.translation();
-  const cv::Vec3d pr = mOptions.probePosition;
-  const cv::Vec3f probeToCamera(static_cast<float>(t[0] - pr[0]), static_cast<float>(t[1] - pr[1]),
-                                static_cast<float>(t[2] - pr[2]));
-  const float planeOffset = static_cast<float>(mOptions.farPlane) + forward.dot(probeToCamera);
+  const StitchingGeometry g = stitchingGeometry(k, pose, mOptions);
+  const cv::Matx33f rt(g.worldToCamera);
+  const cv::Vec3f forward(static_cast<float>(-g.farPlane[0]), static_cast<float>(-g.farPlane[1]),
+                          static_cast<float>(-g.farPlane[2]));
+  const cv::Vec3f probeToCamera(g.probeToCamera);
+  const float planeOffset = static_cast<float>(g.farPlane[3]);  // forward . q = planeOffset
   const float fx = static_cast<float>(k.fx), fy = static_cast<float>(k.fy);
   const float cx = static_cast<float>(k.cx), cy = static_cast<float>(k.cy);
   const float w = static_cast<float>(k.width), h = static_cast<float>(k.height);
@@ -109,27 +154,40 @@ void Stitcher::add(const cv::Mat& input, const CameraIntrinsics& k0, const Rigid
 }
 
 Cubemap Stitcher::radiance(float minCoverage) const {
-  Cubemap out = Cubemap::create(mOptions.faceSize, CV_32FC3);
+  return stitchedRadiance(mColor, mAlpha, minCoverage);
+}
+
+Cubemap Stitcher::composite(const Cubemap& fill) const {
+  return compositeStitched(mColor, mAlpha, fill);
+}
+
+Cubemap stitchedRadiance(const Cubemap& color, const Cubemap& alpha, float minCoverage) {
+  color.validate("stitchedRadiance");
+  alpha.validate("stitchedRadiance");
+  if (color.type() != CV_32FC3 || alpha.type() != CV_32FC1 || color.size() != alpha.size()) {
+    throw PreconditionError("stitchedRadiance: expected CV_32FC3 colour and CV_32FC1 coverage");
+  }
+  Cubemap out = Cubemap::create(color.size(), CV_32FC3);
   for (int f = 0; f < 6; ++f) {
     out.faces[f].forEach<cv::Vec3f>([&](cv::Vec3f& p, const int* pos) {
-      const float a = mAlpha.faces[f].at<float>(pos[0], pos[1]);
-      p = a > minCoverage ? mColor.faces[f].at<cv::Vec3f>(pos[0], pos[1]) / a : cv::Vec3f(0, 0, 0);
+      const float a = alpha.faces[f].at<float>(pos[0], pos[1]);
+      p = a > minCoverage ? color.faces[f].at<cv::Vec3f>(pos[0], pos[1]) / a : cv::Vec3f(0, 0, 0);
     });
   }
   return out;
 }
 
-Cubemap Stitcher::composite(const Cubemap& fill) const {
-  fill.validate("Stitcher::composite");
-  if (fill.size() != mOptions.faceSize || fill.type() != CV_32FC3) {
-    throw PreconditionError(
-        "Stitcher::composite: fill must be CV_32FC3 of the stitching face size");
+Cubemap compositeStitched(const Cubemap& color, const Cubemap& alpha, const Cubemap& fill) {
+  fill.validate("compositeStitched");
+  if (fill.size() != color.size() || fill.type() != CV_32FC3 || alpha.size() != color.size() ||
+      alpha.type() != CV_32FC1) {
+    throw PreconditionError("compositeStitched: fill must be CV_32FC3 of the stitching face size");
   }
-  Cubemap out = Cubemap::create(mOptions.faceSize, CV_32FC3);
+  Cubemap out = Cubemap::create(color.size(), CV_32FC3);
   for (int f = 0; f < 6; ++f) {
     out.faces[f].forEach<cv::Vec3f>([&](cv::Vec3f& p, const int* pos) {
-      const float a = mAlpha.faces[f].at<float>(pos[0], pos[1]);
-      p = mColor.faces[f].at<cv::Vec3f>(pos[0], pos[1]) +
+      const float a = alpha.faces[f].at<float>(pos[0], pos[1]);
+      p = color.faces[f].at<cv::Vec3f>(pos[0], pos[1]) +
           (1.0f - a) * fill.faces[f].at<cv::Vec3f>(pos[0], pos[1]);
     });
   }

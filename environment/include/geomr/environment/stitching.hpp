@@ -11,7 +11,10 @@
 // OpenGL blending C = A c + (1 - A) C, alpha = A + (1 - A) alpha, from black and zero coverage.
 // Objects are assumed far away: camera translation only moves the far-plane quad.
 
+#include <array>
+
 #include <opencv2/core/mat.hpp>
+#include <opencv2/core/matx.hpp>
 
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/reconstruction/camera.hpp"
@@ -30,6 +33,40 @@ struct StitchingOptions {
   /// Throws PreconditionError unless faceSize > 0, bias > 0 and farPlane > 0.
   void validate() const;
 };
+
+/// Where one frame lands, shared by the CPU and the GL stitching (coordinates relative to the
+/// probe: q = X - probePosition for a world point X, metres).
+///
+/// The planes come from the frame's view-projection matrix M = P V (Gribb and Hartmann 2001, for
+/// the clip volume -w <= x, y, z <= w): left = m4 + m1, right = m4 - m1, top = m4 + m2, bottom =
+/// m4 - m2, far = m4 - m3 (m_i the rows of M; P maps the camera frame to clip space with x, y in
+/// [-1, 1] across the image's pixel edges and z = w on the plane z = farPlane). The far-plane
+/// corners are the intersections of the far plane with two neighbouring side planes.
+struct StitchingGeometry {
+  cv::Matx44d viewProjection;  ///< M: probe-relative world point (homogeneous) -> clip space
+  /// The far plane (n, d), n.q + d = 0, |n| = 1, n pointing back towards the camera (-forward).
+  cv::Vec4d farPlane;
+  /// Far-plane corners at the pixel edges of the image corners, in the order of the normalised
+  /// image coordinates uv = (0, 0), (1, 0), (0, 1), (1, 1) (a triangle strip).
+  std::array<cv::Vec3d, 4> corners;
+  cv::Matx33d worldToCamera;  ///< R^T of the pose
+  cv::Vec3d probeToCamera;    ///< camera centre - probe position
+};
+
+/// The geometry of a frame of `intrinsics` and pose `cameraToWorld` for `options` (far plane,
+/// probe position). Throws PreconditionError on intrinsics without a positive size and focal.
+StitchingGeometry stitchingGeometry(const CameraIntrinsics& intrinsics,
+                                    const RigidTransform& cameraToWorld,
+                                    const StitchingOptions& options);
+
+/// The radiance of stitched maps: premultiplied colour divided by coverage where coverage >
+/// minCoverage, 0 elsewhere (CV_32FC3). Shared by the CPU Stitcher and the GL one.
+Cubemap stitchedRadiance(const Cubemap& premultiplied, const Cubemap& coverage,
+                         float minCoverage = 1e-3f);
+/// premultiplied + (1 - coverage) * fill, `fill` of the same face size, CV_32FC3. Throws
+/// PreconditionError on mismatched maps.
+Cubemap compositeStitched(const Cubemap& premultiplied, const Cubemap& coverage,
+                          const Cubemap& fill);
 
 class Stitcher {
  public:

@@ -1,0 +1,279 @@
+#include "geomr/environment/gl_environment.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "geomr/gbuffer/gl_context.hpp"
+#include "geomr/lighting/gl_cubemap.hpp"
+#include "geomr/reconstruction/error.hpp"
+
+namespace geomr {
+
+namespace gl {
+/// The shader files of environment/shaders/ (generated at build time).
+std::string_view environmentShaderSource(std::string_view file);
+}  // namespace gl
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double msSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+/// A float RGB 2D texture of the camera image, bilinear (trilinear with mipmaps), clamp-to-edge.
+class ImageTexture {
+ public:
+  explicit ImageTexture(bool mipmaps) : mMipmaps(mipmaps) {}
+  void upload(const cv::Mat& image) {
+    if (!mTexture || mSize != image.size()) {
+      const int levels =
+          mMipmaps ? 1 + static_cast<int>(std::floor(std::log2(std::max(image.cols, image.rows))))
+                   : 1;
+      mTexture = gl::makeTexture2D(GL_RGB32F, image.cols, image.rows, levels, true);
+      mSize = image.size();
+    }
+    const cv::Mat m = image.isContinuous() ? image : image.clone();
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTextureSubImage2D(mTexture.id(), 0, 0, 0, m.cols, m.rows, GL_RGB, GL_FLOAT, m.data);
+    if (mMipmaps) glGenerateTextureMipmap(mTexture.id());
+  }
+  GLuint id() const { return mTexture.id(); }
+
+ private:
+  bool mMipmaps;
+  gl::Texture mTexture;
+  cv::Size mSize;
+};
+
+/// A framebuffer with all six faces of `cube` (level 0) as one layered colour attachment.
+gl::Framebuffer layeredFramebuffer(GLuint cube) {
+  GLuint f = 0;
+  glCreateFramebuffers(1, &f);
+  gl::Framebuffer fbo(f);
+  glNamedFramebufferTexture(f, GL_COLOR_ATTACHMENT0, cube, 0);  // a cube map: layered
+  glNamedFramebufferDrawBuffer(f, GL_COLOR_ATTACHMENT0);
+  if (glCheckNamedFramebufferStatus(f, GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
+    throw Error("environment GL: layered cube-map framebuffer incomplete");
+  }
+  return fbo;
+}
+
+}  // namespace
+
+// --- GlLookupTexture -----------------------------------------------------------------------------
+
+struct GlLookupTexture::Impl {
+  GlContext& context;
+  cv::Size imageSize;
+  int faceSize;
+  LutFormat format;
+  gl::Program program;
+  gl::VertexArray vao = gl::makeEmptyVertexArray();
+  gl::Texture lut, target;
+  gl::Framebuffer fbo;
+  ImageTexture image{false};
+  GlTiming timing;
+
+  Impl(GlContext& c, const LookupTexture& l, LutFormat f)
+      : context(c), imageSize(l.imageSize()), faceSize(l.faceSize()), format(f) {
+    context.makeCurrent();
+    program = gl::Program({gl::environmentShaderSource, gl::gbufferShaderSource},
+                          {{GL_VERTEX_SHADER, "fullscreen.vert"},
+                           {GL_GEOMETRY_SHADER, "cube_layers.geom"},
+                           {GL_FRAGMENT_SHADER, "lut_apply.frag"}});
+    // Float coordinates uploaded into RG16F are rounded by the driver (round to nearest).
+    lut = gl::makeTextureCube(f == LutFormat::Rg16f ? GL_RG16F : GL_RG32F, faceSize, 1, false);
+    gl::uploadCubemap(lut.id(), 0, l.coordinates());
+    target = gl::makeTextureCube(GL_RGBA32F, faceSize, 1, false);
+    fbo = layeredFramebuffer(target.id());
+    context.checkErrors("GlLookupTexture");
+  }
+};
+
+GlLookupTexture::GlLookupTexture(GlContext& context, const LookupTexture& lut, LutFormat format)
+    : mImpl(std::make_unique<Impl>(context, lut, format)) {}
+GlLookupTexture::~GlLookupTexture() = default;
+
+void GlLookupTexture::render(const cv::Mat& input) {
+  Impl& m = *mImpl;
+  if (input.size() != m.imageSize || input.type() != CV_32FC3) {
+    throw PreconditionError("GlLookupTexture::render: expected a CV_32FC3 image of " +
+                            std::to_string(m.imageSize.width) + " x " +
+                            std::to_string(m.imageSize.height));
+  }
+  m.context.makeCurrent();
+  const auto t0 = Clock::now();
+  gl::ElapsedQuery upload, draw;
+  upload.begin();
+  m.image.upload(input);
+  upload.end();
+  draw.begin();
+  glBindFramebuffer(GL_FRAMEBUFFER, m.fbo.id());
+  glViewport(0, 0, m.faceSize, m.faceSize);
+  glDisable(GL_DEPTH_TEST);
+  glDisable(GL_BLEND);
+  glDisable(GL_CULL_FACE);
+  m.program.use();
+  glBindVertexArray(m.vao.id());
+  glBindTextureUnit(0, m.lut.id());
+  glBindTextureUnit(1, m.image.id());
+  m.program.set("uLut", 0);
+  m.program.set("uImage", 1);
+  m.program.set("uFaceSize", m.faceSize);
+  glDrawArrays(GL_TRIANGLES, 0, 3);  // one draw, six layers
+  draw.end();
+  glFinish();
+  m.timing.wallMs = msSince(t0);
+  m.timing.uploadGpuMs = upload.milliseconds();
+  m.timing.drawGpuMs = draw.milliseconds();
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  m.context.checkErrors("GlLookupTexture::render");
+}
+
+void GlLookupTexture::readBack(Cubemap& out) const {
+  mImpl->context.makeCurrent();
+  gl::readCubemap(mImpl->target.id(), 0, mImpl->faceSize, CV_32FC3, out);
+  mImpl->context.checkErrors("GlLookupTexture::readBack");
+}
+
+void GlLookupTexture::apply(const cv::Mat& image, Cubemap& out) {
+  render(image);
+  readBack(out);
+}
+
+Cubemap GlLookupTexture::apply(const cv::Mat& image) {
+  Cubemap out;
+  apply(image, out);
+  return out;
+}
+
+cv::Size GlLookupTexture::imageSize() const { return mImpl->imageSize; }
+int GlLookupTexture::faceSize() const { return mImpl->faceSize; }
+LutFormat GlLookupTexture::format() const { return mImpl->format; }
+const GlTiming& GlLookupTexture::lastTiming() const { return mImpl->timing; }
+
+// --- GlStitcher
+// ------------------------------------------------------------------------------------
+
+struct GlStitcher::Impl {
+  GlContext& context;
+  StitchingOptions options;
+  gl::Program program;
+  gl::VertexArray vao = gl::makeEmptyVertexArray();
+  gl::Texture target;
+  gl::Framebuffer fbo;
+  ImageTexture image;
+  std::size_t frames = 0;
+  GlTiming timing;
+
+  Impl(GlContext& c, const StitchingOptions& o) : context(c), options(o), image(o.prefilterImage) {
+    options.validate();
+    context.makeCurrent();
+    program = gl::Program({gl::environmentShaderSource}, {{GL_VERTEX_SHADER, "stitch.vert"},
+                                                          {GL_GEOMETRY_SHADER, "stitch.geom"},
+                                                          {GL_FRAGMENT_SHADER, "stitch.frag"}});
+    target = gl::makeTextureCube(GL_RGBA32F, options.faceSize, 1, false);
+    fbo = layeredFramebuffer(target.id());
+    context.checkErrors("GlStitcher");
+  }
+
+  void clear() {
+    const float zero[4] = {0, 0, 0, 0};
+    glClearTexImage(target.id(), 0, GL_RGBA, GL_FLOAT, zero);
+    frames = 0;
+  }
+};
+
+GlStitcher::GlStitcher(GlContext& context, const StitchingOptions& options)
+    : mImpl(std::make_unique<Impl>(context, options)) {
+  mImpl->clear();
+}
+GlStitcher::~GlStitcher() = default;
+
+void GlStitcher::reset() {
+  mImpl->context.makeCurrent();
+  mImpl->clear();
+}
+
+void GlStitcher::add(const cv::Mat& input, const CameraIntrinsics& k, const RigidTransform& pose) {
+  if (input.empty() || input.cols != k.width || input.rows != k.height ||
+      input.type() != CV_32FC3) {
+    throw PreconditionError("GlStitcher::add: expected a CV_32FC3 image of the intrinsics' size");
+  }
+  Impl& m = *mImpl;
+  const StitchingGeometry g = stitchingGeometry(k, pose, m.options);
+  // Face projections from the probe: every quad point inside a face's frustum lies at distance
+  // >= planeOffset, so its axis component is >= planeOffset / sqrt(3); near below that clips
+  // only what is behind the face.
+  const double planeOffset = g.farPlane[3];
+  double farthest = 0.0;
+  for (const cv::Vec3d& c : g.corners) farthest = std::max(farthest, cv::norm(c));
+  const float near = static_cast<float>(std::max(0.25 * planeOffset, 1e-6 * farthest));
+  const float far = static_cast<float>(2.0 * farthest + 1.0);
+  const auto faces = gl::cubeFaceViewProjections(near, far);
+
+  m.context.makeCurrent();
+  const auto t0 = Clock::now();
+  gl::ElapsedQuery upload, draw;
+  upload.begin();
+  m.image.upload(input);
+  upload.end();
+  draw.begin();
+  glBindFramebuffer(GL_FRAMEBUFFER, m.fbo.id());
+  glViewport(0, 0, m.options.faceSize, m.options.faceSize);
+  glDisable(GL_DEPTH_TEST);
+  glDisable(GL_CULL_FACE);
+  glEnable(GL_BLEND);
+  glBlendEquation(GL_FUNC_ADD);
+  glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+  m.program.use();
+  glBindVertexArray(m.vao.id());
+  glBindTextureUnit(0, m.image.id());
+  m.program.set("uImage", 0);
+  m.program.set("uBias", m.options.bias);
+  float corners[12];
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 3; ++j) corners[3 * i + j] = static_cast<float>(g.corners[i][j]);
+  glProgramUniform3fv(m.program.id(), m.program.loc("uCorners[0]"), 4, corners);
+  glProgramUniformMatrix4fv(m.program.id(), m.program.loc("uFaceViewProjection[0]"), 6, GL_FALSE,
+                            faces[0].data());
+  glDrawArrays(GL_TRIANGLE_STRIP, 0, 4);  // one draw, six layers
+  draw.end();
+  glFinish();
+  m.timing.wallMs = msSince(t0);
+  m.timing.uploadGpuMs = upload.milliseconds();
+  m.timing.drawGpuMs = draw.milliseconds();
+  glDisable(GL_BLEND);
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  ++m.frames;
+  m.context.checkErrors("GlStitcher::add");
+}
+
+void GlStitcher::readBack(Cubemap& premultiplied, Cubemap& coverage) const {
+  mImpl->context.makeCurrent();
+  Cubemap rgba;
+  gl::readCubemap(mImpl->target.id(), 0, mImpl->options.faceSize, CV_32FC4, rgba);
+  const int n = mImpl->options.faceSize;
+  if (premultiplied.empty() || premultiplied.size() != n || premultiplied.type() != CV_32FC3)
+    premultiplied = Cubemap::create(n, CV_32FC3);
+  if (coverage.empty() || coverage.size() != n || coverage.type() != CV_32FC1)
+    coverage = Cubemap::create(n, CV_32FC1);
+  for (int f = 0; f < 6; ++f) {
+    cv::Mat out[] = {premultiplied.faces[f], coverage.faces[f]};
+    const int pairs[] = {0, 0, 1, 1, 2, 2, 3, 3};
+    cv::mixChannels(&rgba.faces[f], 1, out, 2, pairs, 4);
+  }
+  mImpl->context.checkErrors("GlStitcher::readBack");
+}
+
+std::size_t GlStitcher::frames() const { return mImpl->frames; }
+const StitchingOptions& GlStitcher::options() const { return mImpl->options; }
+const GlTiming& GlStitcher::lastTiming() const { return mImpl->timing; }
+
+}  // namespace geomr
