@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstdint>
 
+#include "geomr/environment/gl_environment.hpp"
 #include "geomr/environment/inpainting.hpp"
 #include "geomr/reconstruction/error.hpp"
 
@@ -54,6 +55,14 @@ const char* toString(EnvironmentMethod m) {
   }
 }
 
+EnvironmentBackend parseEnvironmentBackend(const std::string& name) {
+  if (name == "cpu") return EnvironmentBackend::Cpu;
+  if (name == "gl") return EnvironmentBackend::Gl;
+  throw InputError("environment backend '" + name + "': expected cpu or gl");
+}
+
+const char* toString(EnvironmentBackend b) { return b == EnvironmentBackend::Gl ? "gl" : "cpu"; }
+
 void EnvironmentOptions::validate() const {
   camera.validate();
   StitchingOptions s = stitching;
@@ -66,10 +75,21 @@ void EnvironmentOptions::validate() const {
   if (nnEvery < 1) throw PreconditionError("EnvironmentOptions::nnEvery must be >= 1");
 }
 
-EnvironmentEstimator::EnvironmentEstimator(const EnvironmentOptions& options) : mOptions(options) {
+EnvironmentEstimator::EnvironmentEstimator(const EnvironmentOptions& options, GlContext* context)
+    : mOptions(options), mContext(context) {
   mOptions.validate();
   mOptions.stitching.faceSize = mOptions.faceSize;
-  if (stitches(mOptions.method)) mStitcher = std::make_unique<Stitcher>(mOptions.stitching);
+  const bool gl = mOptions.backend == EnvironmentBackend::Gl;
+  if (gl && !mContext) {
+    throw PreconditionError("EnvironmentEstimator: the GL backend needs a GlContext");
+  }
+  if (stitches(mOptions.method)) {
+    if (gl) {
+      mGlStitcher = std::make_unique<GlStitcher>(*mContext, mOptions.stitching);
+    } else {
+      mStitcher = std::make_unique<Stitcher>(mOptions.stitching);
+    }
+  }
   if (mOptions.method == EnvironmentMethod::StitchNn) {
     mInpainter = std::make_unique<environment::Inpainter>(mOptions.inpaintModel);
   }
@@ -84,6 +104,9 @@ const LookupTexture& EnvironmentEstimator::lutFor(cv::Size imageSize) {
     o.centreFraction = mOptions.centreFraction;
     mLut = std::make_unique<LookupTexture>(
         LookupTexture::loadOrBuild(imageSize, o, mOptions.lutCacheDir, &mLutFromCache));
+    if (mOptions.backend == EnvironmentBackend::Gl) {
+      mGlLut = std::make_unique<GlLookupTexture>(*mContext, *mLut, LutFormat::Rg32f);
+    }
   }
   return *mLut;
 }
@@ -105,6 +128,10 @@ void EnvironmentEstimator::add(const cv::Mat& color, const CameraIntrinsics& k,
       o.faceSize = mOptions.faceSize;
       o.centreFraction = mOptions.centreFraction;
       camera = estimateSingleImage(hdr, o);
+    } else if (mOptions.backend == EnvironmentBackend::Gl) {
+      lutFor(hdr.size());
+      mGlLut->apply(hdr, camera);
+      mGpuMs += mGlLut->lastTiming().uploadGpuMs + mGlLut->lastTiming().drawGpuMs;
     } else {
       lutFor(hdr.size()).apply(hdr, camera);
     }
@@ -112,6 +139,10 @@ void EnvironmentEstimator::add(const cv::Mat& color, const CameraIntrinsics& k,
     mLatestPose = pose;
   }
   if (mStitcher) mStitcher->add(hdr, k, *pose);
+  if (mGlStitcher) {
+    mGlStitcher->add(hdr, k, *pose);
+    mGpuMs += mGlStitcher->lastTiming().uploadGpuMs + mGlStitcher->lastTiming().drawGpuMs;
+  }
   ++mFrames;
   mTotalMs +=
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
@@ -123,17 +154,40 @@ void EnvironmentEstimator::add(const RgbdFrame& frame) {
 
 Cubemap EnvironmentEstimator::environment() const {
   if (mFrames == 0) return Cubemap::create(mOptions.faceSize);
-  if (mOptions.method == EnvironmentMethod::Stitch) return mStitcher->radiance();
+  if (mOptions.method == EnvironmentMethod::Stitch) {
+    return stitchedRadiance(stitchedColor(), stitchedCoverage());
+  }
   if (mOptions.method == EnvironmentMethod::StitchNn) {
     if (mCompletedAt == 0 || mFrames - mCompletedAt >= std::size_t(mOptions.nnEvery)) {
       mCompletion = completeStitched();
       mCompletedAt = mFrames;
     }
     // premultiplied + (1 - alpha) * completion = alpha * stitched + (1 - alpha) * completion.
-    return mStitcher->composite(mCompletion);
+    return compositeStitched(stitchedColor(), stitchedCoverage(), mCompletion);
   }
   const Cubemap world = mLatestPose ? rotateCubemap(mLatest, worldToCamera(*mLatestPose)) : mLatest;
-  return mOptions.method == EnvironmentMethod::StitchLut ? mStitcher->composite(world) : world;
+  return mOptions.method == EnvironmentMethod::StitchLut
+             ? compositeStitched(stitchedColor(), stitchedCoverage(), world)
+             : world;
+}
+
+void EnvironmentEstimator::readStitched() const {
+  if (mGlStitcher && (mGlReadAt != mFrames || mGlColor.empty())) {
+    mGlStitcher->readBack(mGlColor, mGlCoverage);
+    mGlReadAt = mFrames;
+  }
+}
+
+const Cubemap& EnvironmentEstimator::stitchedColor() const {
+  if (mStitcher) return mStitcher->premultiplied();
+  readStitched();
+  return mGlColor;
+}
+
+const Cubemap& EnvironmentEstimator::stitchedCoverage() const {
+  if (mStitcher) return mStitcher->coverage();
+  readStitched();
+  return mGlCoverage;
 }
 
 Cubemap EnvironmentEstimator::completeStitched() const {
@@ -141,8 +195,8 @@ Cubemap EnvironmentEstimator::completeStitched() const {
   // coverage are resampled separately and divided, so the bilinear taps at the coverage border do
   // not mix unseen black into the known radiance.
   const int n = mOptions.faceSize, width = 4 * n;
-  const cv::Mat colour = cubemapToEquirect(mStitcher->premultiplied(), width);
-  const cv::Mat alpha = cubemapToEquirect(mStitcher->coverage(), width);
+  const cv::Mat colour = cubemapToEquirect(stitchedColor(), width);
+  const cv::Mat alpha = cubemapToEquirect(stitchedCoverage(), width);
   cv::Mat pano(colour.size(), CV_32FC3, cv::Scalar::all(0));
   cv::Mat known(colour.size(), CV_8UC1, cv::Scalar::all(0));
   for (int v = 0; v < pano.rows; ++v)
@@ -157,12 +211,16 @@ Cubemap EnvironmentEstimator::completeStitched() const {
 }
 
 Cubemap EnvironmentEstimator::coverage() const {
-  if (mStitcher) return mStitcher->coverage().clone();
+  if (mStitcher || mGlStitcher) return stitchedCoverage().clone();
   return Cubemap::create(mOptions.faceSize, CV_32FC1, cv::Scalar::all(mFrames ? 1.0 : 0.0));
 }
 
 double EnvironmentEstimator::meanMillisecondsPerFrame() const {
   return mFrames ? mTotalMs / mFrames : 0.0;
+}
+
+double EnvironmentEstimator::meanGpuMillisecondsPerFrame() const {
+  return mFrames ? mGpuMs / mFrames : 0.0;
 }
 
 }  // namespace geomr

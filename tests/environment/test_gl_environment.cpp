@@ -273,5 +273,39 @@ TEST(GlStitcher, BadInputIsAPreconditionError) {
   EXPECT_THROW(GlStitcher(test::glContext(), o), PreconditionError);
 }
 
+TEST(EnvironmentEstimator, GlBackendMatchesTheCpuBackend) {
+  const cv::Mat pano = readPanorama(test::dataPath("panoramas/st_fagans_interior_512.hdr"));
+  const ToneCurve camera{autoExposure(pano), 8.0f};
+  const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(80, 60, 60.0 * kPi / 180.0);
+  for (EnvironmentMethod m :
+       {EnvironmentMethod::Lut, EnvironmentMethod::Stitch, EnvironmentMethod::StitchLut}) {
+    EnvironmentOptions o;
+    o.method = m;
+    // Bilinear only on both: with mipmaps GL picks a finer-than-pixel footprint's lod per texel
+    // (oblique texels reach mip 1), the CPU one global downsampling factor.
+    o.faceSize = 128;
+    o.stitching.prefilterImage = false;
+    o.camera = camera;
+    EnvironmentEstimator cpu(o);
+    o.backend = EnvironmentBackend::Gl;
+    EnvironmentEstimator gpu(o, &test::glContext());
+    for (const RigidTransform& pose : makeCameraPath(CameraPath::HandHeld, 4)) {
+      const cv::Mat image = renderCameraView(pano, k, pose, camera);
+      cpu.add(image, k, pose);
+      gpu.add(image, k, pose);
+    }
+    const ToneMappedDifference d =
+        toneMappedDifference(cpu.environment(), gpu.environment(), camera);
+    EXPECT_LE(d.max, 1.0) << toString(m);  // 1/255
+    EXPECT_LE(maxAbsDifference(cpu.coverage(), gpu.coverage()), 1e-5) << toString(m);
+    EXPECT_GE(gpu.meanGpuMillisecondsPerFrame(), 0.0);
+  }
+  EnvironmentOptions o;
+  o.backend = EnvironmentBackend::Gl;
+  EXPECT_THROW(EnvironmentEstimator{o}, PreconditionError);  // no context
+  EXPECT_EQ(parseEnvironmentBackend("gl"), EnvironmentBackend::Gl);
+  EXPECT_THROW(parseEnvironmentBackend("vulkan"), InputError);
+}
+
 }  // namespace
 }  // namespace geomr

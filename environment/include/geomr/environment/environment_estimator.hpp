@@ -20,6 +20,20 @@ namespace geomr {
 namespace environment {
 class Inpainter;  // inpainting.hpp; kept out of this header (OpenCV DNN behind it)
 }
+class GlContext;
+class GlLookupTexture;
+class GlStitcher;
+
+/// Where the LUT and stitching run. The single-image method always runs on the CPU (it is the
+/// reference the LUT reproduces); so do the network of stitch+nn and the rotation to the world.
+enum class EnvironmentBackend {
+  Cpu,  ///< LookupTexture, Stitcher
+  Gl,   ///< GlLookupTexture (RG32F), GlStitcher; needs a GlContext
+};
+
+/// "cpu" or "gl"; throws InputError for anything else.
+EnvironmentBackend parseEnvironmentBackend(const std::string& name);
+const char* toString(EnvironmentBackend backend);
 
 enum class EnvironmentMethod {
   SingleImage,  ///< 9.1, latest frame only
@@ -46,13 +60,16 @@ struct EnvironmentOptions {
   /// stitch+nn: run the network only when at least nnEvery frames were added since the last
   /// completion; environment() reuses the last completion in between (>= 1).
   int nnEvery = 1;
+  EnvironmentBackend backend = EnvironmentBackend::Cpu;
   /// Throws PreconditionError for invalid settings.
   void validate() const;
 };
 
 class EnvironmentEstimator {
  public:
-  explicit EnvironmentEstimator(const EnvironmentOptions& options);
+  /// `context`: required (and used) for EnvironmentBackend::Gl, where its absence is a
+  /// PreconditionError; it must outlive the estimator.
+  explicit EnvironmentEstimator(const EnvironmentOptions& options, GlContext* context = nullptr);
   ~EnvironmentEstimator();
 
   /// Adds one camera image (CV_8UC3 RGB, sRGB) with its intrinsics and pose (camera-to-world;
@@ -80,15 +97,28 @@ class EnvironmentEstimator {
   /// Mean time of add() per frame (inverse tone mapping + the method; not image decoding, not
   /// environment(), so not the network of stitch+nn), milliseconds.
   double meanMillisecondsPerFrame() const;
+  /// GL backend: mean GPU time per frame of the LUT and stitching draws and uploads (timer
+  /// queries), milliseconds; 0 for the CPU backend.
+  double meanGpuMillisecondsPerFrame() const;
 
  private:
   const LookupTexture& lutFor(cv::Size imageSize);
   Cubemap completeStitched() const;
+  /// The stitched colour and coverage of either backend (GL: read back once per new frame).
+  const Cubemap& stitchedColor() const;
+  const Cubemap& stitchedCoverage() const;
+  void readStitched() const;
 
   EnvironmentOptions mOptions;
   std::unique_ptr<Stitcher> mStitcher;
   std::unique_ptr<LookupTexture> mLut;
   std::unique_ptr<environment::Inpainter> mInpainter;  // stitch+nn
+  GlContext* mContext = nullptr;
+  std::unique_ptr<GlLookupTexture> mGlLut;  // GL backend
+  std::unique_ptr<GlStitcher> mGlStitcher;  // GL backend, stitching methods
+  mutable Cubemap mGlColor, mGlCoverage;    // GL backend: the stitched maps read back
+  mutable std::size_t mGlReadAt = 0;        // frames() at the last read-back
+  double mGpuMs = 0.0;
   mutable Cubemap mCompletion;           // stitch+nn: the last completion (world frame)
   mutable std::size_t mCompletedAt = 0;  // stitch+nn: frames() at mCompletion (0: none yet)
   Cubemap mLatest;  // single / lut / stitch+lut: camera-frame cube map of the latest frame
