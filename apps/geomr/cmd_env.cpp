@@ -1,5 +1,5 @@
 // geomr env SOURCE --method single|lut|stitch|stitch+lut|stitch+nn --out DIR [--frames A:B]
-//                  [--size N] [--every K] [--model FILE] [--nn-every K]
+//                  [--size N] [--every K] [--model FILE] [--nn-every K] [--backend cpu|gl]
 // geomr env-eval PANORAMA... --out DIR: synthetic camera paths through real panoramas, every method
 // scored against the truth.
 
@@ -16,6 +16,7 @@
 #include "commands.hpp"
 #include "geomr/environment/environment_estimator.hpp"
 #include "geomr/environment/evaluation.hpp"
+#include "geomr/gbuffer/gl_context.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/reconstruction/error.hpp"
 #include "geomr/reconstruction/image_io.hpp"
@@ -52,6 +53,7 @@ struct EnvArgs {
   std::vector<double> probe{0.0, 0.0, 0.0};
   std::string model;  // stitch+nn; empty: the bundled data/models/inpainting.onnx
   int nnEvery = 1;
+  std::string backend = "cpu";
 };
 
 /// Coverage of a cube map as an equirectangular 8-bit picture, 255 = fully seen.
@@ -84,6 +86,7 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
   o.inpaintModel =
       a.model.empty() ? (fs::path(bundledDataDir()) / "models/inpainting.onnx").string() : a.model;
   o.nnEvery = a.nnEvery;
+  o.backend = parseEnvironmentBackend(a.backend);
   if (a.nnEvery < 1) throw InputError("--nn-every must be >= 1");
   try {
     o.validate();
@@ -106,7 +109,16 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
 
   const std::optional<std::size_t> total = framesToRead(source->info(), read);
   Progress progress("env", total, global.quiet);
-  EnvironmentEstimator est(o);
+  std::unique_ptr<GlContext> context;
+  if (o.backend == EnvironmentBackend::Gl) {
+    try {
+      context = std::make_unique<GlContext>();
+    } catch (const EnvironmentError& e) {
+      throw EnvironmentError(std::string("--backend gl: ") + e.what() +
+                             "; use --backend cpu (the default) on this machine");
+    }
+  }
+  EnvironmentEstimator est(o, context.get());
   const int width = 2 * o.faceSize;
   std::size_t done = 0;
   const ReadSummary summary = readFrames(
@@ -148,12 +160,23 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
                 {"coverage", seen / all},
                 {"inverse_tone_mapping", {{"exposure", a.exposure}, {"white", a.white}}},
                 {"probe_position_m", a.probe},
-                {"lut_from_cache", est.lutFromCache()}};
+                {"lut_from_cache", est.lutFromCache()},
+                {"backend", a.backend}};
+  if (context) {
+    stats["gl_renderer"] = context->renderer();
+    stats["gpu_ms_per_frame"] = est.meanGpuMillisecondsPerFrame();
+  }
   if (o.method == EnvironmentMethod::StitchNn) stats["inpaint_model"] = o.inpaintModel;
   writeTextAtomic((out / "stats.json").string(), stats.dump(2) + "\n");
   if (!global.quiet) {
     std::cerr << "env: " << summary.framesRead << " frames, " << est.meanMillisecondsPerFrame()
               << " ms per frame, coverage " << seen / all << "\n";
+    if (context) {
+      std::cerr << "env: GL (" << context->renderer() << "): " << est.meanGpuMillisecondsPerFrame()
+                << " ms GPU per frame (GL_TIME_ELAPSED of the " << a.method
+                << " draws, uploads not included; single image and the network stay on the "
+                   "CPU)\n";
+    }
   }
 }
 
@@ -339,6 +362,11 @@ void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
                   "stitch+nn: ONNX inpainting model (default: bundled models/inpainting.onnx)");
   cmd->add_option("--nn-every", args->nnEvery,
                   "stitch+nn: run the network every K frames, reuse it in between (default 1)");
+  cmd->add_option("--backend", args->backend,
+                  "cpu (default) | gl: the LUT and stitching on OpenGL 4.5 through headless EGL "
+                  "(llvmpipe without a GPU); single image and the network stay on the CPU; "
+                  "fails with an error where no EGL context can be made")
+      ->check(CLI::IsMember({"cpu", "gl"}));
   cmd->callback([args, &global] { runEnv(*args, global); });
 
   auto eval = std::make_shared<EvalArgs>();

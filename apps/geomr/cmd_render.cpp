@@ -16,6 +16,7 @@
 #include "commands.hpp"
 #include "geomr/environment/environment_estimator.hpp"
 #include "geomr/gbuffer/gl_context.hpp"
+#include "geomr/lighting/gl_ibl.hpp"
 #include "geomr/lighting/ibl.hpp"
 #include "geomr/lighting/light_estimation.hpp"
 #include "geomr/lighting/tone_mapping.hpp"
@@ -98,6 +99,9 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
   // Environment estimated from the camera frames (scene `environment: {type: estimated}`).
   std::unique_ptr<EnvironmentEstimator> environment;
   std::optional<PrefilteredEnvironment> probe;
+  std::unique_ptr<GlPrefilter> glPrefilter;
+  double refilterGpuMs = 0.0, refilterWallMs = 0.0;
+  std::size_t refilters = 0, refiltersTimed = 0;
   float environmentRadiance = 0.0f;  // mean luminance of the estimated environment's diffuse probe
   PrefilterOptions prefilter;
   if (file.estimatedEnvironment) {
@@ -155,11 +159,22 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
       environment->add(c.color, c.intrinsics, c.cameraToWorld);
       if (!probe || done % static_cast<std::size_t>(file.estimatedEnvironment->every) == 0) {
         const Cubemap estimate = environment->environment();
-        if (probe) {
-          refilterEnvironment(*probe, estimate, prefilter);
-        } else {
-          probe = prefilterEnvironment(estimate, prefilter);
+        // The probe is refiltered on the GPU (GGX mips; SH2 diffuse on the CPU); the DFG table is
+        // made once.
+        if (!probe) {
+          probe.emplace();
+          if (prefilter.dfgSize > 0)
+            probe->dfg = computeDfg(prefilter.dfgSize, prefilter.dfgSamples);
+          glPrefilter = std::make_unique<GlPrefilter>(context);
         }
+        glPrefilter->refilter(*probe, estimate, prefilter);
+        const GlTiming& pt = glPrefilter->lastTiming();
+        if (!std::isnan(pt.drawGpuMs)) {
+          refilterGpuMs += pt.drawGpuMs;
+          ++refiltersTimed;
+        }
+        refilterWallMs += pt.wallMs;
+        ++refilters;
         auto maps = std::make_shared<EnvironmentMaps>();
         for (const Cubemap& mip : probe->specular) maps->specular.push_back(mip.faces);
         maps->irradiance = probe->irradiance.faces;
@@ -273,6 +288,12 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
   stats["gpu_ms_mean"]["total"] = gpuTotal / static_cast<double>(done);
   for (const auto& [stage, ms] : cpuSum)
     stats["cpu_ms_mean"][stage] = ms / static_cast<double>(done);
+  if (refilters > 0) {
+    stats["probe_refilter"] = {
+        {"count", refilters},
+        {"gpu_ms_mean", refiltersTimed ? refilterGpuMs / static_cast<double>(refiltersTimed) : 0.0},
+        {"wall_ms_mean", refilterWallMs / static_cast<double>(refilters)}};
+  }
   stats["per_frame"] = perFrame;
   if (!estimates.empty()) stats["estimated_light"] = estimates;
   if (!args.stats.empty()) writeTextAtomic(args.stats, stats.dump(2) + "\n");

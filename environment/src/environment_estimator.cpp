@@ -1,6 +1,7 @@
 #include "geomr/environment/environment_estimator.hpp"
 
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 
 #include "geomr/environment/gl_environment.hpp"
@@ -131,7 +132,7 @@ void EnvironmentEstimator::add(const cv::Mat& color, const CameraIntrinsics& k,
     } else if (mOptions.backend == EnvironmentBackend::Gl) {
       lutFor(hdr.size());
       mGlLut->apply(hdr, camera);
-      mGpuMs += mGlLut->lastTiming().uploadGpuMs + mGlLut->lastTiming().drawGpuMs;
+      addGpuTime(mGlLut->lastTiming());
     } else {
       lutFor(hdr.size()).apply(hdr, camera);
     }
@@ -141,7 +142,7 @@ void EnvironmentEstimator::add(const cv::Mat& color, const CameraIntrinsics& k,
   if (mStitcher) mStitcher->add(hdr, k, *pose);
   if (mGlStitcher) {
     mGlStitcher->add(hdr, k, *pose);
-    mGpuMs += mGlStitcher->lastTiming().uploadGpuMs + mGlStitcher->lastTiming().drawGpuMs;
+    addGpuTime(mGlStitcher->lastTiming());
   }
   ++mFrames;
   mTotalMs +=
@@ -219,8 +220,14 @@ double EnvironmentEstimator::meanMillisecondsPerFrame() const {
   return mFrames ? mTotalMs / mFrames : 0.0;
 }
 
+void EnvironmentEstimator::addGpuTime(const GlTiming& t) {
+  if (std::isnan(t.drawGpuMs)) return;  // an invalid query result (gl_ibl.hpp)
+  mGpuMs += t.drawGpuMs;
+  ++mGpuTimed;
+}
+
 double EnvironmentEstimator::meanGpuMillisecondsPerFrame() const {
-  return mFrames ? mGpuMs / mFrames : 0.0;
+  return mGpuTimed ? mGpuMs / static_cast<double>(mGpuTimed) : 0.0;
 }
 
 }  // namespace geomr

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <string>
+#include <tuple>
 
 #include <opencv2/core.hpp>
 
@@ -109,29 +110,24 @@ void GlLookupTexture::render(const cv::Mat& input) {
   }
   m.context.makeCurrent();
   const auto t0 = Clock::now();
-  gl::ElapsedQuery upload, draw;
-  upload.begin();
-  m.image.upload(input);
-  upload.end();
-  draw.begin();
-  glBindFramebuffer(GL_FRAMEBUFFER, m.fbo.id());
-  glViewport(0, 0, m.faceSize, m.faceSize);
-  glDisable(GL_DEPTH_TEST);
-  glDisable(GL_BLEND);
-  glDisable(GL_CULL_FACE);
-  m.program.use();
-  glBindVertexArray(m.vao.id());
-  glBindTextureUnit(0, m.lut.id());
-  glBindTextureUnit(1, m.image.id());
-  m.program.set("uLut", 0);
-  m.program.set("uImage", 1);
-  m.program.set("uFaceSize", m.faceSize);
-  glDrawArrays(GL_TRIANGLES, 0, 3);  // one draw, six layers
-  draw.end();
-  glFinish();
+  m.timing = {};
+  m.timing.uploadMs = gl::timeWall([&] { m.image.upload(input); });
+  std::tie(m.timing.drawGpuMs, m.timing.drawWallMs) = gl::timeDraws([&] {
+    glBindFramebuffer(GL_FRAMEBUFFER, m.fbo.id());
+    glViewport(0, 0, m.faceSize, m.faceSize);
+    glDisable(GL_DEPTH_TEST);
+    glDisable(GL_BLEND);
+    glDisable(GL_CULL_FACE);
+    m.program.use();
+    glBindVertexArray(m.vao.id());
+    glBindTextureUnit(0, m.lut.id());
+    glBindTextureUnit(1, m.image.id());
+    m.program.set("uLut", 0);
+    m.program.set("uImage", 1);
+    m.program.set("uFaceSize", m.faceSize);
+    glDrawArrays(GL_TRIANGLES, 0, 3);  // one draw, six layers
+  });
   m.timing.wallMs = msSince(t0);
-  m.timing.uploadGpuMs = upload.milliseconds();
-  m.timing.drawGpuMs = draw.milliseconds();
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
   m.context.checkErrors("GlLookupTexture::render");
 }
@@ -220,35 +216,30 @@ void GlStitcher::add(const cv::Mat& input, const CameraIntrinsics& k, const Rigi
 
   m.context.makeCurrent();
   const auto t0 = Clock::now();
-  gl::ElapsedQuery upload, draw;
-  upload.begin();
-  m.image.upload(input);
-  upload.end();
-  draw.begin();
-  glBindFramebuffer(GL_FRAMEBUFFER, m.fbo.id());
-  glViewport(0, 0, m.options.faceSize, m.options.faceSize);
-  glDisable(GL_DEPTH_TEST);
-  glDisable(GL_CULL_FACE);
-  glEnable(GL_BLEND);
-  glBlendEquation(GL_FUNC_ADD);
-  glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
-  m.program.use();
-  glBindVertexArray(m.vao.id());
-  glBindTextureUnit(0, m.image.id());
-  m.program.set("uImage", 0);
-  m.program.set("uBias", m.options.bias);
-  float corners[12];
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 3; ++j) corners[3 * i + j] = static_cast<float>(g.corners[i][j]);
-  glProgramUniform3fv(m.program.id(), m.program.loc("uCorners[0]"), 4, corners);
-  glProgramUniformMatrix4fv(m.program.id(), m.program.loc("uFaceViewProjection[0]"), 6, GL_FALSE,
-                            faces[0].data());
-  glDrawArrays(GL_TRIANGLE_STRIP, 0, 4);  // one draw, six layers
-  draw.end();
-  glFinish();
+  m.timing = {};
+  m.timing.uploadMs = gl::timeWall([&] { m.image.upload(input); });
+  std::tie(m.timing.drawGpuMs, m.timing.drawWallMs) = gl::timeDraws([&] {
+    glBindFramebuffer(GL_FRAMEBUFFER, m.fbo.id());
+    glViewport(0, 0, m.options.faceSize, m.options.faceSize);
+    glDisable(GL_DEPTH_TEST);
+    glDisable(GL_CULL_FACE);
+    glEnable(GL_BLEND);
+    glBlendEquation(GL_FUNC_ADD);
+    glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+    m.program.use();
+    glBindVertexArray(m.vao.id());
+    glBindTextureUnit(0, m.image.id());
+    m.program.set("uImage", 0);
+    m.program.set("uBias", m.options.bias);
+    float corners[12];
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 3; ++j) corners[3 * i + j] = static_cast<float>(g.corners[i][j]);
+    glProgramUniform3fv(m.program.id(), m.program.loc("uCorners[0]"), 4, corners);
+    glProgramUniformMatrix4fv(m.program.id(), m.program.loc("uFaceViewProjection[0]"), 6, GL_FALSE,
+                              faces[0].data());
+    glDrawArrays(GL_TRIANGLE_STRIP, 0, 4);  // one draw, six layers
+  });
   m.timing.wallMs = msSince(t0);
-  m.timing.uploadGpuMs = upload.milliseconds();
-  m.timing.drawGpuMs = draw.milliseconds();
   glDisable(GL_BLEND);
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
   ++m.frames;

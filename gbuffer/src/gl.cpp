@@ -2,6 +2,8 @@
 
 #include "geomr/gbuffer/gl.hpp"
 
+#include <chrono>
+#include <limits>
 #include <set>
 #include <sstream>
 
@@ -254,6 +256,26 @@ double ElapsedQuery::milliseconds() const {
   GLuint64 ns = 0;
   glGetQueryObjectui64v(mQuery.id(), GL_QUERY_RESULT, &ns);
   return static_cast<double>(ns) * 1e-6;
+}
+
+std::pair<double, double> timeDraws(const std::function<void()>& work) {
+  ElapsedQuery query;
+  const auto t0 = std::chrono::steady_clock::now();
+  query.begin();
+  work();
+  query.end();
+  glFinish();
+  const double wall =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const double gpu = query.milliseconds();
+  return {gpu <= wall ? gpu : std::numeric_limits<double>::quiet_NaN(), wall};
+}
+
+double timeWall(const std::function<void()>& work) {
+  const auto t0 = std::chrono::steady_clock::now();
+  work();
+  glFinish();
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
 VertexArray makeEmptyVertexArray() {

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <string>
+#include <tuple>
 
 #include "geomr/gbuffer/gl_context.hpp"
 #include "geomr/lighting/gl_cubemap.hpp"
@@ -129,10 +130,7 @@ std::vector<Cubemap> GlPrefilter::prefilterSpecular(const Cubemap& environment,
   m.context.makeCurrent();
   m.timing = {};
   const auto t0 = Clock::now();
-  gl::ElapsedQuery uploadQuery, drawQuery;
-  uploadQuery.begin();
-  m.upload(environment);
-  uploadQuery.end();
+  m.timing.uploadMs = gl::timeWall([&] { m.upload(environment); });
   gl::Texture target = gl::makeTextureCube(GL_RGBA32F, o.size, o.levels, true);
   std::vector<std::vector<FilterSample>> sets;
   for (int i = 0; i < o.levels; ++i) {
@@ -142,22 +140,19 @@ std::vector<Cubemap> GlPrefilter::prefilterSpecular(const Cubemap& environment,
                             : std::vector<FilterSample>{});
   }
   const std::vector<int> offsets = m.setSamples(sets);
-  drawQuery.begin();
-  m.bindCommon();
-  for (int i = 0; i < o.levels; ++i) {
-    const int size = o.size >> i;
-    // Roughness 0: the environment at the output size; the texel centres of a face half the
-    // source's size sit between 2 x 2 source texels, so the lod of the matching mip reproduces
-    // the CPU's resampling from the box-filtered chain.
-    m.program.set("uLod", std::max(0.0f, std::log2(static_cast<float>(m.sourceSize) / size)));
-    m.useSamples(offsets[i], sets[i].size());
-    m.draw(target.id(), i, size);
-  }
-  drawQuery.end();
-  glFinish();
+  std::tie(m.timing.drawGpuMs, m.timing.drawWallMs) = gl::timeDraws([&] {
+    m.bindCommon();
+    for (int i = 0; i < o.levels; ++i) {
+      const int size = o.size >> i;
+      // Roughness 0: the environment at the output size; the texel centres of a face half the
+      // source's size sit between 2 x 2 source texels, so the lod of the matching mip reproduces
+      // the CPU's resampling from the box-filtered chain.
+      m.program.set("uLod", std::max(0.0f, std::log2(static_cast<float>(m.sourceSize) / size)));
+      m.useSamples(offsets[i], sets[i].size());
+      m.draw(target.id(), i, size);
+    }
+  });
   m.timing.wallMs = msSince(t0);
-  m.timing.uploadGpuMs = uploadQuery.milliseconds();
-  m.timing.drawGpuMs = drawQuery.milliseconds();
   std::vector<Cubemap> levels(o.levels);
   for (int i = 0; i < o.levels; ++i)
     gl::readCubemap(target.id(), i, o.size >> i, CV_32FC3, levels[i]);
@@ -175,21 +170,15 @@ Cubemap GlPrefilter::irradianceImportanceSampled(const Cubemap& environment, int
   m.context.makeCurrent();
   m.timing = {};
   const auto t0 = Clock::now();
-  gl::ElapsedQuery uploadQuery, drawQuery;
-  uploadQuery.begin();
-  m.upload(environment);
-  uploadQuery.end();
+  m.timing.uploadMs = gl::timeWall([&] { m.upload(environment); });
   gl::Texture target = gl::makeTextureCube(GL_RGBA32F, size, 1, true);
   const std::vector<FilterSample> set = cosineFilterSamples(samples, m.sourceSize, lodBias);
   m.useSamples(m.setSamples({set})[0], set.size());
-  drawQuery.begin();
-  m.bindCommon();
-  m.draw(target.id(), 0, size);
-  drawQuery.end();
-  glFinish();
+  std::tie(m.timing.drawGpuMs, m.timing.drawWallMs) = gl::timeDraws([&] {
+    m.bindCommon();
+    m.draw(target.id(), 0, size);
+  });
   m.timing.wallMs = msSince(t0);
-  m.timing.uploadGpuMs = uploadQuery.milliseconds();
-  m.timing.drawGpuMs = drawQuery.milliseconds();
   Cubemap out;
   gl::readCubemap(target.id(), 0, size, CV_32FC3, out);
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
@@ -203,8 +192,9 @@ void GlPrefilter::refilter(PrefilteredEnvironment& probe, const Cubemap& environ
   GlTiming total = mImpl->timing;
   if (o.diffuse == DiffuseMethod::ImportanceSampled) {
     probe.irradiance = irradianceImportanceSampled(environment, o.irradianceSize, o.diffuseSamples);
-    total.uploadGpuMs += mImpl->timing.uploadGpuMs;
+    total.uploadMs += mImpl->timing.uploadMs;
     total.drawGpuMs += mImpl->timing.drawGpuMs;
+    total.drawWallMs += mImpl->timing.drawWallMs;
     total.wallMs += mImpl->timing.wallMs;
   } else {
     const auto t0 = Clock::now();

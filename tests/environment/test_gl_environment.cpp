@@ -4,9 +4,12 @@
 // input.
 
 #include <cmath>
+#include <cstdlib>
+#include <fstream>
 #include <iostream>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
 #include "geomr/environment/environment_estimator.hpp"
@@ -305,6 +308,32 @@ TEST(EnvironmentEstimator, GlBackendMatchesTheCpuBackend) {
   EXPECT_THROW(EnvironmentEstimator{o}, PreconditionError);  // no context
   EXPECT_EQ(parseEnvironmentBackend("gl"), EnvironmentBackend::Gl);
   EXPECT_THROW(parseEnvironmentBackend("vulkan"), InputError);
+}
+
+TEST(GeomrEnv, BackendGlAndAClearErrorWithoutEgl) {
+  test::TempDir dir;
+  test::copySevenScenes(dir / "seq", 3);
+  const test::CliResult r =
+      test::runCli({"env", dir / "seq", "--method", "stitch+lut", "--size", "32", "--backend", "gl",
+                    "--out", dir / "out", "--lut-cache", "", "--quiet"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  std::ifstream in(dir / "out/stats.json");
+  const nlohmann::json stats = nlohmann::json::parse(in);
+  EXPECT_EQ(stats["backend"], "gl");
+  EXPECT_TRUE(stats.contains("gpu_ms_per_frame"));
+  // No EGL vendor for libglvnd: no context can be made, and --backend gl says so.
+  setenv("__EGL_VENDOR_LIBRARY_FILENAMES", "/nonexistent/egl_vendor.json", 1);
+  const test::CliResult bad =
+      test::runCli({"env", dir / "seq", "--method", "lut", "--size", "32", "--backend", "gl",
+                    "--out", dir / "out2", "--lut-cache", ""});
+  unsetenv("__EGL_VENDOR_LIBRARY_FILENAMES");
+  if (bad.exitCode == 0) GTEST_SKIP() << "EGL is not libglvnd here; cannot hide it";
+  EXPECT_EQ(bad.exitCode, 1);
+  EXPECT_NE(bad.err.find("--backend gl"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("--backend cpu"), std::string::npos) << bad.err;
+  const test::CliResult unknown = test::runCli(
+      {"env", dir / "seq", "--method", "lut", "--backend", "vulkan", "--out", dir / "out3"});
+  EXPECT_NE(unknown.exitCode, 0);
 }
 
 }  // namespace

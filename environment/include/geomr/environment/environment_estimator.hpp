@@ -23,6 +23,7 @@ class Inpainter;  // inpainting.hpp; kept out of this header (OpenCV DNN behind 
 class GlContext;
 class GlLookupTexture;
 class GlStitcher;
+struct GlTiming;
 
 /// Where the LUT and stitching run. The single-image method always runs on the CPU (it is the
 /// reference the LUT reproduces); so do the network of stitch+nn and the rotation to the world.
@@ -97,8 +98,9 @@ class EnvironmentEstimator {
   /// Mean time of add() per frame (inverse tone mapping + the method; not image decoding, not
   /// environment(), so not the network of stitch+nn), milliseconds.
   double meanMillisecondsPerFrame() const;
-  /// GL backend: mean GPU time per frame of the LUT and stitching draws and uploads (timer
-  /// queries), milliseconds; 0 for the CPU backend.
+  /// GL backend: mean GPU time per frame of the LUT and stitching draws (GL_TIME_ELAPSED; the
+  /// image uploads not included; frames with an invalid query result skipped), milliseconds; 0
+  /// for the CPU backend.
   double meanGpuMillisecondsPerFrame() const;
 
  private:
@@ -118,7 +120,9 @@ class EnvironmentEstimator {
   std::unique_ptr<GlStitcher> mGlStitcher;  // GL backend, stitching methods
   mutable Cubemap mGlColor, mGlCoverage;    // GL backend: the stitched maps read back
   mutable std::size_t mGlReadAt = 0;        // frames() at the last read-back
-  double mGpuMs = 0.0;
+  void addGpuTime(const GlTiming& timing);
+  double mGpuMs = 0.0;  // GL backend: GL_TIME_ELAPSED of the draws, summed over valid results
+  std::size_t mGpuTimed = 0;
   mutable Cubemap mCompletion;           // stitch+nn: the last completion (world frame)
   mutable std::size_t mCompletedAt = 0;  // stitch+nn: frames() at mCompletion (0: none yet)
   Cubemap mLatest;  // single / lut / stitch+lut: camera-frame cube map of the latest frame

@@ -11,6 +11,7 @@
 #include <GL/glcorearb.h>
 
 #include <Eigen/Core>
+#include <functional>
 #include <initializer_list>
 #include <string>
 #include <string_view>
@@ -136,6 +137,13 @@ class ElapsedQuery {
  private:
   Query mQuery;
 };
+
+/// GPU time (GL_TIME_ELAPSED) and wall time (CPU clock up to glFinish) of the GL commands `work`
+/// issues, milliseconds. A GPU time above the wall time (a garbage result, as llvmpipe's first
+/// query of a program) is returned as NaN.
+std::pair<double, double> timeDraws(const std::function<void()>& work);
+/// Wall time (CPU clock up to glFinish) of the GL commands `work` issues, milliseconds.
+double timeWall(const std::function<void()>& work);
 
 /// An empty vertex array for attribute-less draws (full-screen triangle: glDrawArrays(3)).
 VertexArray makeEmptyVertexArray();

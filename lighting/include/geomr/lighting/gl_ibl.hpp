@@ -17,14 +17,17 @@ namespace geomr {
 
 class GlContext;
 
-/// Time of one GL operation. GPU times come from GL_TIME_ELAPSED queries around the GL commands
-/// (read back after the work, so they block); wall time is the CPU clock over the call up to a
-/// glFinish (uploads included, read-backs not), milliseconds.
+/// Time of one GL operation, milliseconds. The draws are measured with a GL_TIME_ELAPSED query
+/// (read back after the work, so reading blocks) and with the CPU clock up to a glFinish; uploads
+/// with the CPU clock up to a glFinish only (llvmpipe's GL_TIME_ELAPSED over a range without draws
+/// is not reliable). On llvmpipe the first query of a program can return garbage: a GPU time
+/// larger than the wall time of the same range is reported as NaN.
 struct GlTiming {
-  double uploadGpuMs = 0.0;  ///< texture uploads (and mipmap generation where there is one)
-  double drawGpuMs = 0.0;    ///< the draw calls of the method
-  double cpuMs = 0.0;        ///< work done on the CPU inside the call (e.g. the SH2 diffuse probe)
-  double wallMs = 0.0;       ///< upload + draw + glFinish (+ cpuMs), CPU clock
+  double uploadMs = 0.0;    ///< texture uploads (and mipmap generation), CPU clock + glFinish
+  double drawGpuMs = 0.0;   ///< the draw calls of the method, GL_TIME_ELAPSED (NaN: invalid)
+  double drawWallMs = 0.0;  ///< the same draws, CPU clock + glFinish
+  double cpuMs = 0.0;       ///< work on the CPU inside the call (e.g. the SH2 diffuse probe)
+  double wallMs = 0.0;      ///< the whole call without read-backs, CPU clock
 };
 
 /// The probe filters of ibl.hpp on the GPU. Keeps its GL objects between calls; every call
