@@ -165,6 +165,7 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
   if (context) {
     stats["gl_renderer"] = context->renderer();
     stats["gpu_ms_per_frame"] = est.meanGpuMillisecondsPerFrame();
+    stats["gl_draw_wall_ms_per_frame"] = est.meanGlDrawWallMillisecondsPerFrame();
   }
   if (o.method == EnvironmentMethod::StitchNn) stats["inpaint_model"] = o.inpaintModel;
   writeTextAtomic((out / "stats.json").string(), stats.dump(2) + "\n");
@@ -172,10 +173,11 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
     std::cerr << "env: " << summary.framesRead << " frames, " << est.meanMillisecondsPerFrame()
               << " ms per frame, coverage " << seen / all << "\n";
     if (context) {
-      std::cerr << "env: GL (" << context->renderer() << "): " << est.meanGpuMillisecondsPerFrame()
-                << " ms GPU per frame (GL_TIME_ELAPSED of the " << a.method
-                << " draws, uploads not included; single image and the network stay on the "
-                   "CPU)\n";
+      std::cerr << "env: GL (" << context->renderer() << "): draws "
+                << est.meanGlDrawWallMillisecondsPerFrame() << " ms per frame to glFinish, "
+                << est.meanGpuMillisecondsPerFrame()
+                << " ms by GL_TIME_ELAPSED (uploads and read-backs not included; single image "
+                   "and the network stay on the CPU)\n";
     }
   }
 }

@@ -221,9 +221,14 @@ double EnvironmentEstimator::meanMillisecondsPerFrame() const {
 }
 
 void EnvironmentEstimator::addGpuTime(const GlTiming& t) {
+  mGlDrawWallMs += t.drawWallMs;
   if (std::isnan(t.drawGpuMs)) return;  // an invalid query result (gl_ibl.hpp)
   mGpuMs += t.drawGpuMs;
   ++mGpuTimed;
+}
+
+double EnvironmentEstimator::meanGlDrawWallMillisecondsPerFrame() const {
+  return mFrames ? mGlDrawWallMs / static_cast<double>(mFrames) : 0.0;
 }
 
 double EnvironmentEstimator::meanGpuMillisecondsPerFrame() const {

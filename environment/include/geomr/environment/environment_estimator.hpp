@@ -102,6 +102,9 @@ class EnvironmentEstimator {
   /// image uploads not included; frames with an invalid query result skipped), milliseconds; 0
   /// for the CPU backend.
   double meanGpuMillisecondsPerFrame() const;
+  /// GL backend: mean wall time per frame of the same draws up to glFinish, milliseconds (on
+  /// llvmpipe the query covers only the binning of a draw, so this is the real cost there).
+  double meanGlDrawWallMillisecondsPerFrame() const;
 
  private:
   const LookupTexture& lutFor(cv::Size imageSize);
@@ -123,6 +126,7 @@ class EnvironmentEstimator {
   void addGpuTime(const GlTiming& timing);
   double mGpuMs = 0.0;  // GL backend: GL_TIME_ELAPSED of the draws, summed over valid results
   std::size_t mGpuTimed = 0;
+  double mGlDrawWallMs = 0.0;
   mutable Cubemap mCompletion;           // stitch+nn: the last completion (world frame)
   mutable std::size_t mCompletedAt = 0;  // stitch+nn: frames() at mCompletion (0: none yet)
   Cubemap mLatest;  // single / lut / stitch+lut: camera-frame cube map of the latest frame
