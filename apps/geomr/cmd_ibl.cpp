@@ -12,7 +12,9 @@
 #include "commands.hpp"
 #include "geomr/environment/evaluation.hpp"
 #include "geomr/environment/tone_mapping.hpp"
+#include "geomr/gbuffer/gl_context.hpp"
 #include "geomr/lighting/cubemap.hpp"
+#include "geomr/lighting/gl_ibl.hpp"
 #include "geomr/lighting/ibl.hpp"
 #include "geomr/reconstruction/error.hpp"
 #include "geomr/reconstruction/image_io.hpp"
@@ -43,6 +45,7 @@ struct PrefilterArgs {
   int irradianceSize = 128;
   std::string diffuse = "sh2";
   int diffuseSamples = 32;
+  std::string backend = "cpu";
 };
 
 const char* kFaceNames[6] = {"px", "nx", "py", "ny", "pz", "nz"};
@@ -103,15 +106,31 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
   const int supersample = std::max(1, pano.rows / envSize);
   const Cubemap env = equirectToCubemap(pano, envSize, std::min(supersample, 4));
   const double convertMs = msSince(t0);
+  std::unique_ptr<GlContext> context;
+  std::unique_ptr<GlPrefilter> gl;
+  if (a.backend == "gl") {
+    try {
+      context = std::make_unique<GlContext>();
+    } catch (const EnvironmentError& e) {
+      throw EnvironmentError(std::string("--backend gl: ") + e.what() +
+                             "; use --backend cpu (the default) on this machine");
+    }
+    gl = std::make_unique<GlPrefilter>(*context);
+  }
   t0 = Clock::now();
-  const std::vector<Cubemap> specular = prefilterSpecular(env, o.specular);
+  const std::vector<Cubemap> specular =
+      gl ? gl->prefilterSpecular(env, o.specular) : prefilterSpecular(env, o.specular);
   const double specularMs = msSince(t0);
   t0 = Clock::now();
   const SphericalHarmonics sh = projectSphericalHarmonics(env);
-  const Cubemap irradiance =
-      a.diffuse == "sh2"
-          ? irradianceCubemap(sh, o.irradianceSize)
-          : irradianceImportanceSampled(buildMipChain(env), o.irradianceSize, a.diffuseSamples);
+  Cubemap irradiance;
+  if (a.diffuse == "sh2") {
+    irradiance = irradianceCubemap(sh, o.irradianceSize);
+  } else {
+    irradiance =
+        gl ? gl->irradianceImportanceSampled(env, o.irradianceSize, a.diffuseSamples)
+           : irradianceImportanceSampled(buildMipChain(env), o.irradianceSize, a.diffuseSamples);
+  }
   const double diffuseMs = msSince(t0);
 
   const bool faces = a.format == "faces";
@@ -137,6 +156,8 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
   j["timings_ms"] = {
       {"equirect_to_cube", convertMs}, {"specular", specularMs}, {"diffuse", diffuseMs}};
   j["samples"] = a.samples;
+  j["backend"] = a.backend;
+  if (context) j["gl_renderer"] = context->renderer();
 
   // A picture to look at: every mip and the irradiance as panoramas, one exposure.
   const ToneCurve display{autoExposure(pano), 8.0f};
@@ -186,6 +207,10 @@ void addIblCommand(CLI::App& app, const GlobalArgs& global) {
   p->add_option("--diffuse", pre->diffuse, "sh2 (default) or sampled (cosine importance sampling)");
   p->add_option("--diffuse-samples", pre->diffuseSamples,
                 "Samples per texel for --diffuse sampled (32)");
+  p->add_option("--backend", pre->backend,
+                "cpu (default) | gl: the GGX mips (and --diffuse sampled) on OpenGL 4.5 through "
+                "headless EGL; SH2 stays on the CPU")
+      ->check(CLI::IsMember({"cpu", "gl"}));
   p->callback([pre, &global] { runPrefilter(*pre, global); });
 }
 

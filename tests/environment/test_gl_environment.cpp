@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "geomr/environment/environment_estimator.hpp"
 #include "geomr/environment/evaluation.hpp"
@@ -334,6 +335,34 @@ TEST(GeomrEnv, BackendGlAndAClearErrorWithoutEgl) {
   const test::CliResult unknown = test::runCli(
       {"env", dir / "seq", "--method", "lut", "--backend", "vulkan", "--out", dir / "out3"});
   EXPECT_NE(unknown.exitCode, 0);
+}
+
+TEST(GeomrIbl, PrefilterBackendGlMatchesCpu) {
+  // The same probe from both backends: mip 0 equal, mip 2 (roughness 1) within the texture
+  // filtering difference of GlPrefilter.AgreesWithTheCpuPrefilterAtMidRoughness.
+  test::TempDir dir;
+  for (const char* backend : {"cpu", "gl"}) {
+    const test::CliResult r =
+        test::runCli({"ibl", "prefilter", test::dataPath("panoramas/st_fagans_interior_512.hdr"),
+                      "--out", dir / backend, "--size", "32", "--levels", "3", "--irradiance-size",
+                      "8", "--backend", backend, "--quiet"});
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+  }
+  std::ifstream in(dir / "gl/probe.json");
+  EXPECT_EQ(nlohmann::json::parse(in)["backend"], "gl");
+  for (int mip : {0, 2}) {
+    for (const char* face : {"px", "nx", "py", "ny", "pz", "nz"}) {
+      const std::string name = "specular_m" + std::to_string(mip) + "_" + face + ".exr";
+      const cv::Mat cpu = cv::imread(dir / ("cpu/" + name), cv::IMREAD_UNCHANGED);
+      const cv::Mat gl = cv::imread(dir / ("gl/" + name), cv::IMREAD_UNCHANGED);
+      ASSERT_FALSE(cpu.empty());
+      ASSERT_EQ(cpu.size(), gl.size());
+      // Relative to the face's peak radiance (the panorama has lamps 100x its mean).
+      double peak;
+      cv::minMaxLoc(cpu.reshape(1), nullptr, &peak);
+      EXPECT_LE(cv::norm(cpu, gl, cv::NORM_INF) / peak, mip == 0 ? 1e-5 : 0.03) << name;
+    }
+  }
 }
 
 }  // namespace
