@@ -11,6 +11,7 @@
 #include <GL/glcorearb.h>
 
 #include <Eigen/Core>
+#include <functional>
 #include <initializer_list>
 #include <string>
 #include <string_view>
@@ -123,6 +124,26 @@ class PassTimer {
   std::vector<std::pair<std::string, Query>> mQueries;
   bool mOpen = false;
 };
+
+/// One GL_TIME_ELAPSED query: GPU time of the commands between begin() and end(). Queries do
+/// not nest; milliseconds() blocks until the result is there.
+class ElapsedQuery {
+ public:
+  ElapsedQuery();
+  void begin();
+  void end();
+  double milliseconds() const;
+
+ private:
+  Query mQuery;
+};
+
+/// GPU time (GL_TIME_ELAPSED) and wall time (CPU clock up to glFinish) of the GL commands `work`
+/// issues, milliseconds. A GPU time above the wall time (a garbage result, as llvmpipe's first
+/// query of a program) is returned as NaN.
+std::pair<double, double> timeDraws(const std::function<void()>& work);
+/// Wall time (CPU clock up to glFinish) of the GL commands `work` issues, milliseconds.
+double timeWall(const std::function<void()>& work);
 
 /// An empty vertex array for attribute-less draws (full-screen triangle: glDrawArrays(3)).
 VertexArray makeEmptyVertexArray();
