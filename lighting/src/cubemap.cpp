@@ -311,24 +311,17 @@ cv::Mat readPanorama(const std::string& path) {
     throw InputError("panorama '" + path + "' cannot be decoded: " + e.what());
   }
   if (bgr.empty()) throw InputError("panorama '" + path + "' cannot be decoded");
-  if (bgr.depth() != CV_8U && bgr.depth() != CV_32F) bgr.convertTo(bgr, CV_32F);
   if (bgr.cols != 2 * bgr.rows) {
     throw InputError("panorama '" + path + "' is " + std::to_string(bgr.cols) + " x " +
                      std::to_string(bgr.rows) + "; expected an equirectangular 2H x H image");
   }
   cv::Mat rgb;
-  if (bgr.depth() == CV_8U) {
-    // 8-bit pictures are sRGB encoded: decode to linear (IEC 61966-2-1).
-    cv::Mat table(1, 256, CV_32FC1);
-    for (int i = 0; i < 256; ++i) {
-      const double c = i / 255.0;
-      table.at<float>(i) =
-          static_cast<float>(c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4));
-    }
-    rgb.create(bgr.size(), CV_32FC3);
-    bgr.forEach<cv::Vec3b>([&](const cv::Vec3b& p, const int* pos) {
-      rgb.at<cv::Vec3f>(pos[0], pos[1]) =
-          cv::Vec3f(table.at<float>(p[0]), table.at<float>(p[1]), table.at<float>(p[2]));
+  if (bgr.depth() == CV_8U || bgr.depth() == CV_16U) {
+    // 8- and 16-bit pictures are sRGB-encoded display images: decode to linear (IEC 61966-2-1).
+    bgr.convertTo(rgb, CV_32F, bgr.depth() == CV_8U ? 1.0 / 255.0 : 1.0 / 65535.0);
+    cv::Mat channels = rgb.reshape(1);
+    channels.forEach<float>([](float& c, const int*) {
+      c = c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f);
     });
   } else {
     bgr.convertTo(rgb, CV_32F);
