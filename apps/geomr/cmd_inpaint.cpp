@@ -13,6 +13,7 @@
 #include "cli_common.hpp"
 #include "commands.hpp"
 #include "geomr/environment/inpainting.hpp"
+#include "geomr/lighting/cubemap.hpp"
 #include "geomr/reconstruction/error.hpp"
 
 namespace geomr::cli {
@@ -27,7 +28,6 @@ struct InpaintArgs {
   std::string out;
   InpaintMethod method = InpaintMethod::Network;
   std::string model;
-  float borderFalloff = environment::InpaintOptions{}.borderFalloff;
 };
 
 cv::Mat readMask(const std::string& path) {
@@ -45,7 +45,7 @@ std::string defaultModel() {
 }
 
 void runInpaint(const InpaintArgs& args, const GlobalArgs& global) {
-  const cv::Mat panorama = environment::readPanorama(args.panorama);
+  const cv::Mat panorama = readPanorama(args.panorama);
   const cv::Mat mask = readMask(args.mask);
   if (mask.size() != panorama.size()) {
     throw InputError("mask '" + args.mask + "' is " + std::to_string(mask.cols) + "x" +
@@ -57,9 +57,7 @@ void runInpaint(const InpaintArgs& args, const GlobalArgs& global) {
   if (args.method == InpaintMethod::PullPush) {
     result = environment::completePullPush(panorama, mask);
   } else {
-    environment::InpaintOptions options;
-    options.borderFalloff = args.borderFalloff;
-    environment::Inpainter inpainter(args.model.empty() ? defaultModel() : args.model, options);
+    environment::Inpainter inpainter(args.model.empty() ? defaultModel() : args.model);
     result = inpainter.complete(panorama, mask);
   }
   const double ms =
@@ -83,7 +81,8 @@ void addInpaintCommand(CLI::App& app, const GlobalArgs& global) {
   CLI::App* cmd = app.add_subcommand(
       "inpaint",
       "Complete an equirectangular HDR panorama where MASK is 0 (SPEC 9.4): known pixels are kept, "
-      "holes filled by the trained network (nn) or by pull-push. PANORAMA and an .hdr/.exr FILE "
+      "holes filled by pull-push plus the trained network's correction (nn) or by pull-push alone. "
+      "PANORAMA and an .hdr/.exr FILE "
       "are linear; a .png/.jpg FILE is tone-mapped for display");
   cmd->add_option("PANORAMA", args->panorama, "Panorama (.hdr, .exr; W = 2H), linear RGB")
       ->required();
@@ -96,10 +95,6 @@ void addInpaintCommand(CLI::App& app, const GlobalArgs& global) {
       ->transform(CLI::CheckedTransformer(methods, CLI::ignore_case));
   cmd->add_option("--model", args->model,
                   "ONNX model (default: the bundled data/models/inpainting.onnx)");
-  cmd->add_option("--border-falloff", args->borderFalloff,
-                  "Band, in 1/256 of the width, over which the fill meets the known pixels; 0 = "
-                  "correct the whole fill")
-      ->check(CLI::NonNegativeNumber);
   cmd->callback([args, &global] { runInpaint(*args, global); });
 }
 

@@ -2,14 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <filesystem>
 #include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
 #include <opencv2/dnn.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/environment/pull_push.hpp"
@@ -137,10 +135,6 @@ void InpaintOptions::validate() const {
     throw PreconditionError("InpaintOptions::knownShareThreshold must be in (0, 1], got " +
                             std::to_string(knownShareThreshold));
   }
-  if (!(borderFalloff >= 0.f) || !std::isfinite(borderFalloff)) {
-    throw PreconditionError("InpaintOptions::borderFalloff must be >= 0, got " +
-                            std::to_string(borderFalloff));
-  }
 }
 
 void checkPanoramaAndMask(const cv::Mat& panorama, const cv::Mat& knownMask) {
@@ -237,8 +231,24 @@ cv::Mat Inpainter::complete(const cv::Mat& panorama, const cv::Mat& knownMask) {
   const cv::Mat tone = ToneMapping::toTone(panorama, scale);  // holes read as anything: masked
   cv::Mat toneSmall, shareSmall;
   downsampleKnown(tone, knownF, toneSmall, shareSmall);
+  const cv::Mat knownSmall = shareSmall >= o.knownShareThreshold;
 
-  // Network input blob: 2t - 1 where known, 0 in holes, then the mask.
+  // The baseline the network corrects: pull-push in the tone domain, at the network size (its
+  // input) and at full resolution (what the correction is added to). With no known pixel both are
+  // the tone of the fallback exposure's mid-grey.
+  cv::Mat baseSmall, baseFull;
+  if (cv::countNonZero(knownSmall) > 0 && knownCount > 0) {
+    baseSmall = pullPushFill(toneSmall, knownSmall);
+    baseFull = pullPushFill(tone, knownMask);
+  } else {
+    const float grey =
+        std::log1p(ToneMapping::kExposureTarget) / std::log1p(ToneMapping::kToneRange);
+    baseSmall = cv::Mat(toneSmall.size(), CV_32FC3, cv::Scalar::all(grey));
+    baseFull = cv::Mat(panorama.size(), CV_32FC3, cv::Scalar::all(grey));
+  }
+
+  // Network input blob: 2t - 1 of the pull-push fill (known pixels are their own value), then
+  // the mask.
   const int shape[] = {1, 4, kNetworkHeight, kNetworkWidth};
   cv::Mat blob(4, shape, CV_32F);
   const int plane = kNetworkWidth * kNetworkHeight;
@@ -246,44 +256,28 @@ cv::Mat Inpainter::complete(const cv::Mat& panorama, const cv::Mat& knownMask) {
   for (int y = 0; y < kNetworkHeight; ++y) {
     for (int x = 0; x < kNetworkWidth; ++x) {
       const int i = y * kNetworkWidth + x;
-      const bool known = shareSmall.at<float>(y, x) >= o.knownShareThreshold;
-      const cv::Vec3f t = toneSmall.at<cv::Vec3f>(y, x);
-      for (int c = 0; c < 3; ++c) b[c * plane + i] = known ? 2.f * t[c] - 1.f : 0.f;
-      b[3 * plane + i] = known ? 1.f : 0.f;
+      const cv::Vec3f t = baseSmall.at<cv::Vec3f>(y, x);
+      for (int c = 0; c < 3; ++c) b[c * plane + i] = 2.f * t[c] - 1.f;
+      b[3 * plane + i] = knownSmall.at<unsigned char>(y, x) ? 1.f : 0.f;
     }
   }
   const cv::Mat out = forward(blob);
-  cv::Mat netSmall(kNetworkHeight, kNetworkWidth, CV_32FC3);
+  // The network's correction of the pull-push fill, in tone units, upsampled onto the full
+  // resolution fill: at full resolution the fill meets the known pixels exactly, so no seam.
+  cv::Mat correction(kNetworkHeight, kNetworkWidth, CV_32FC3);
   const float* r = out.ptr<float>();
   for (int y = 0; y < kNetworkHeight; ++y) {
     for (int x = 0; x < kNetworkWidth; ++x) {
       const int i = y * kNetworkWidth + x;
+      const cv::Vec3f t = baseSmall.at<cv::Vec3f>(y, x);
       for (int c = 0; c < 3; ++c) {
-        netSmall.at<cv::Vec3f>(y, x)[c] = std::clamp(0.5f * (r[c * plane + i] + 1.f), 0.f, 1.f);
+        correction.at<cv::Vec3f>(y, x)[c] =
+            std::clamp(0.5f * (r[c * plane + i] + 1.f), 0.f, 1.f) - t[c];
       }
     }
   }
-  cv::Mat fill = resamplePanorama(netSmall, panorama.size());
-
-  // Seamless border: the residual (known tone - network) continued into the holes by pull-push,
-  // faded out with the distance to the nearest known pixel.
-  if (knownCount > 0) {
-    cv::Mat residual = tone - fill;
-    cv::Mat residualFilled = pullPushFill(residual, knownMask);
-    if (o.borderFalloff > 0.f) {
-      cv::Mat holes = knownMask == 0;
-      cv::Mat dist;
-      cv::distanceTransform(holes, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE);
-      const float pixelsPerNet = static_cast<float>(panorama.cols) / kNetworkWidth;
-      cv::Mat fade;
-      cv::exp(dist * (-1.f / (o.borderFalloff * pixelsPerNet)), fade);
-      cv::Mat fade3;
-      cv::merge(std::vector<cv::Mat>{fade, fade, fade}, fade3);
-      cv::multiply(residualFilled, fade3, residualFilled);
-    }
-    fill += residualFilled;
-  }
-  cv::Mat result = ToneMapping::fromTone(fill, scale);
+  cv::Mat fill = baseFull + resamplePanorama(correction, panorama.size());
+  cv::Mat result = ToneMapping::fromTone(fill, scale);  // clamps the tone to [0, 1]
   panorama.copyTo(result, knownMask);
   return result;
 }
@@ -310,31 +304,6 @@ cv::Mat inpaintPanorama(const cv::Mat& panorama, const cv::Mat& knownMask, Inpai
   if (method == InpaintMethod::PullPush) return completePullPush(panorama, knownMask);
   Inpainter inpainter(modelPath);
   return inpainter.complete(panorama, knownMask);
-}
-
-cv::Mat readPanorama(const std::string& path) {
-  // OpenCV reads EXR only when this is set before its first EXR read (SPEC 1, EXR notes).
-  ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) {
-    throw InputError("panorama '" + path + "' does not exist or is not a file");
-  }
-  cv::Mat img = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_COLOR);
-  if (img.empty()) throw InputError("panorama '" + path + "' cannot be read as an image");
-  cv::Mat rgb;
-  cv::cvtColor(img, rgb, cv::COLOR_BGR2RGB);
-  if (rgb.depth() == CV_32F) return rgb;
-  // 8- or 16-bit files are display images: undo the sRGB curve.
-  cv::Mat f;
-  rgb.convertTo(f, CV_32F, rgb.depth() == CV_16U ? 1.0 / 65535.0 : 1.0 / 255.0);
-  for (int y = 0; y < f.rows; ++y) {
-    float* p = f.ptr<float>(y);
-    for (int i = 0; i < 3 * f.cols; ++i) {
-      const float v = p[i];
-      p[i] = v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
-    }
-  }
-  return f;
 }
 
 void writePanorama(const std::string& path, const cv::Mat& panorama) {

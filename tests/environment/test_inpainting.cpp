@@ -113,11 +113,10 @@ TEST_F(InpainterTest, OnnxOutputMatchesPyTorchOnFixedInput) {
   for (int y = 0; y < kNetworkHeight; ++y) {
     for (int x = 0; x < kNetworkWidth; ++x) {
       const int i = y * kNetworkWidth + x;
-      const float m = mask8.at<unsigned char>(y, x) ? 1.f : 0.f;
-      for (int c = 0; c < 3; ++c) {
-        b[c * plane + i] = m * (2.f * tone8.at<cv::Vec3b>(y, x)[c] / 255.f - 1.f);
-      }
-      b[3 * plane + i] = m;
+      // The tone image's holes are already filled by pull-push, as Inpainter::complete does.
+      for (int c = 0; c < 3; ++c)
+        b[c * plane + i] = 2.f * tone8.at<cv::Vec3b>(y, x)[c] / 255.f - 1.f;
+      b[3 * plane + i] = mask8.at<unsigned char>(y, x) ? 1.f : 0.f;
     }
   }
   const cv::Mat out = sInpainter->forward(blob);
@@ -127,12 +126,28 @@ TEST_F(InpainterTest, OnnxOutputMatchesPyTorchOnFixedInput) {
     for (int x = 0; x < kNetworkWidth; ++x) {
       for (int c = 0; c < 3; ++c) {
         const double expected = expected16.at<cv::Vec3w>(y, x)[c] / 65535.0 * 2.0 - 1.0;
-        worst = std::max(worst, std::abs(o[c * plane + y * kNetworkWidth + x] - expected));
+        const double got = std::clamp(o[c * plane + y * kNetworkWidth + x], -1.f, 1.f);
+        worst = std::max(worst, std::abs(got - expected));
       }
     }
   }
   // 16-bit storage of the expected values adds at most 1.5e-5.
   EXPECT_LT(worst, 1e-3) << "OpenCV DNN and PyTorch disagree (in units of the [-1, 1] output)";
+}
+
+TEST(PullPush, MatchesTheTrainingScriptsPullPush) {
+  // onnx_input_tone.png holds, in its holes, the pull-push fill that
+  // tools/train_inpainting/panorama_data.py computed from the unquantised known tones; the
+  // network was trained on that fill. The C++ fill of the 8-bit known pixels must agree: pull-push
+  // is a convex combination, so 8-bit input and output rounding leave at most 1/255.
+  cv::Mat tone8 = cv::imread(testData("onnx_input_tone.png"), cv::IMREAD_COLOR);
+  const cv::Mat mask8 = cv::imread(testData("onnx_input_mask.png"), cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(tone8.empty());
+  ASSERT_FALSE(mask8.empty());
+  cv::Mat tone;
+  tone8.convertTo(tone, CV_32F, 1.0 / 255);
+  const cv::Mat filled = pullPushFill(tone, mask8);
+  EXPECT_LE(maxAbsDiff(filled, tone, mask8 == 0), 1.0 / 255 + 1e-6);
 }
 
 TEST_F(InpainterTest, KnownPixelsAreUnchangedAndHolesFilled) {
@@ -193,6 +208,19 @@ TEST_F(InpainterTest, WrongSizesAndTypesAreInputErrors) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("128x64"), std::string::npos) << e.what();
   }
+}
+
+TEST(InpainterModel, NetworkWithoutCorrectionReproducesPullPush) {
+  // identity_inpainting.onnx returns its RGB input: the pull-push pre-fill, uncorrected. Then
+  // complete() must equal the baseline at full resolution: the correction upsampled onto the
+  // full-resolution fill is zero, known pixels are untouched.
+  Inpainter identity(testData("identity_inpainting.onnx"));
+  const cv::Mat pano = syntheticPanorama(512);
+  const cv::Mat mask = holeMask(pano.size());
+  const cv::Mat viaNetwork = identity.complete(pano, mask);
+  const cv::Mat baseline = completePullPush(pano, mask);
+  // Radiance 0.2 .. 3.2; float rounding of the tone round trip only.
+  EXPECT_LT(maxAbsDiff(viaNetwork, baseline), 1e-5);
 }
 
 TEST(InpainterModel, MissingOrBrokenModelIsAnInputError) {

@@ -10,10 +10,13 @@ holes only. Scores are in the tone domain the network works in (panorama_data.py
 known pixels, t = ln(1 + s x) / ln(1 + 6400) in [0, 1]), so that dark and bright scenes weigh alike:
   PSNR = 10 log10(1 / MSE) over hole pixels and channels;
   SSIM (Wang et al. 2004, Gaussian window sigma 1.5, per channel) averaged over hole pixels.
+With --env-eval DIR it also uses the stitching coverage that `geomr env-eval` left on each
+panorama's camera paths (the hand-held path misses ceiling and floor) as hole masks.
 Writes OUT/report.json and OUT/grid.png (input, mask, network, pull-push, truth per row).
 """
 
 import argparse
+import glob
 import json
 import os
 import subprocess
@@ -29,7 +32,6 @@ import panorama_data as pd  # noqa: E402
 
 METHODS = {
     "network": ["--method", "nn"],
-    "network_global_correction": ["--method", "nn", "--border-falloff", "0"],
     "pullpush": ["--method", "pullpush"],
 }
 
@@ -81,6 +83,9 @@ def main():
     p.add_argument("--stitch", type=int, default=2, help="stitching-coverage masks per panorama")
     p.add_argument("--seed", type=int, default=2024)
     p.add_argument("--limit", type=int, default=0, help="first N panoramas only (0 = all)")
+    p.add_argument("--env-eval", default="",
+                   help="a `geomr env-eval` output folder: its *_coverage.png stitching masks of "
+                        "paths that leave holes (< 95 %% seen) are scored too")
     a = p.parse_args()
     os.makedirs(a.out, exist_ok=True)
     work = os.path.join(a.out, "work")
@@ -96,11 +101,21 @@ def main():
         h, w = truth.shape[:2]
         name = os.path.splitext(os.path.basename(f))[0]
         kinds = ["perlin"] * a.perlin + ["stitching"] * a.stitch
+        env_masks = {}
+        if a.env_eval:
+            for cov_file in sorted(glob.glob(os.path.join(a.env_eval, name + "_*_coverage.png"))):
+                cov = cv2.imread(cov_file, cv2.IMREAD_GRAYSCALE)
+                cov = cv2.resize(cov, (w, h), interpolation=cv2.INTER_LINEAR)
+                if (cov >= 128).mean() < 0.95:
+                    env_masks[len(kinds)] = (cov >= 128).astype(np.float32)
+                    kinds.append("env_eval")
         for ki, kind in enumerate(kinds):
             if kind == "perlin":
                 mask = pd.perlin_mask(rng, 0.3, 0.6, h, w)
-            else:
+            elif kind == "stitching":
                 mask = pd.stitching_mask(rng, h, w)
+            else:
+                mask = env_masks[ki]
             known = mask > 0.5
             mask_path = os.path.join(work, f"{name}_{ki}_mask.png")
             cv2.imwrite(mask_path, (known * 255).astype(np.uint8))
@@ -133,14 +148,16 @@ def main():
                     [cv2.resize(t, (384, 192), interpolation=cv2.INTER_AREA) for t in tiles], 1))
 
     summary = {}
-    for kind in ["perlin", "stitching", "all"]:
+    for kind in ["perlin", "stitching", "env_eval", "all"]:
         sel = [c for c in cases if kind == "all" or c["mask"] == kind]
+        if not sel:
+            continue
         summary[kind] = {"cases": len(sel), "mean_hole_share": float(np.mean([c["hole_share"] for c in sel]))}
         for method in METHODS:
             summary[kind][method] = {
                 "psnr_db": float(np.mean([c["methods"][method]["psnr_db"] for c in sel])),
                 "ssim": float(np.mean([c["methods"][method]["ssim"] for c in sel]))}
-        for method in ["network", "network_global_correction"]:
+        for method in ["network"]:
             summary[kind][method + "_minus_pullpush"] = {
                 "psnr_db": summary[kind][method]["psnr_db"] - summary[kind]["pullpush"]["psnr_db"],
                 "ssim": summary[kind][method]["ssim"] - summary[kind]["pullpush"]["ssim"],

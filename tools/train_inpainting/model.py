@@ -1,19 +1,23 @@
 """Context-encoder style generator and discriminator (SPEC 9.4, Pathak et al. 2016), CPU-sized.
 
-Generator: input 4 x 128 x 256 (tone-mapped RGB in [-1, 1] with holes zeroed, plus the known mask),
+Generator: input 4 x 128 x 256 (tone-mapped RGB in [-1, 1] with the holes pre-filled by pull-push,
+see panorama_data.pull_push, plus the known mask),
 five 4x4 stride-2 convolutions (BN + LeakyReLU 0.2) down to 8 x 4, a bottleneck convolution over
 the whole 8 x 4 map to a 1 x 1 code of BOTTLENECK filters (global context, the thesis' 4000-filter
 bottleneck, sized for a CPU), back up by a transposed convolution, then five 4x4 stride-2
 transposed convolutions (BN + ReLU) to 3 channels and tanh. Unlike the thesis' plain
 encoder-decoder, each decoder stage also sees the encoder features of its resolution (U-Net skip
-connections): the known pixels then reach the output at full detail.
+connections): the known pixels then reach the output at full detail. And the generator is
+residual: its output is the input RGB (the pull-push fill) plus a learned correction, whose last
+layer starts near zero, so an untrained network reproduces the pull-push baseline and training
+only has to learn what pull-push gets wrong (structure and colour far from the hole border).
 """
 
 import torch
 import torch.nn as nn
 
-ENC = [16, 32, 64, 128, 192]
-BOTTLENECK = 256
+ENC = [16, 32, 64, 128, 128]
+BOTTLENECK = 192
 
 
 def _down(cin, cout, bn=True):
@@ -45,8 +49,11 @@ class Generator(nn.Module):
             ups.append(_up(2 * ENC[i], ENC[i - 1]))
         self.up = nn.ModuleList(ups)
         self.last = nn.ConvTranspose2d(2 * ENC[0], 3, 4, 2, 1)
+        nn.init.normal_(self.last.weight, 0.0, 1e-3)
+        nn.init.zeros_(self.last.bias)
 
-    def forward(self, x):
+    def forward(self, inp):
+        x = inp
         skips = []
         for d in self.down:
             x = d(x)
@@ -54,7 +61,7 @@ class Generator(nn.Module):
         x = self.bottleneck(x)
         for i, u in enumerate(self.up):
             x = u(torch.cat([x, skips[-1 - i]], 1))
-        return torch.tanh(self.last(torch.cat([x, skips[0]], 1)))
+        return inp[:, :3] + self.last(torch.cat([x, skips[0]], 1))
 
 
 class Discriminator(nn.Module):

@@ -8,8 +8,9 @@ Value mapping (mirrored exactly by geomr::environment, see inpainting.hpp):
   luminance  L = 0.2126 R + 0.7152 G + 0.0722 B            (linear Rec.709 radiance)
   exposure   s = 18 / exp(mean over known pixels of ln(max(L, 1e-4)))
   tone map   t = clamp(ln(1 + s x) / ln(1 + 6400), 0, 1)   (per channel; x linear radiance)
-  network    n = 2 t - 1 in [-1, 1]; holes are set to 0; the fourth input channel is the mask
-             (1 known, 0 hole). Output n' -> t' = (n' + 1) / 2 -> x = (exp(t' ln 6401) - 1) / s.
+  network    n = 2 t - 1 in [-1, 1], holes pre-filled by pull_push in t; the fourth input
+             channel is the mask (1 known, 0 hole). Output (input + correction) n', clamped to
+             [-1, 1] -> t' = (n' + 1) / 2 -> x = (exp(t' ln 6401) - 1) / s.
 This is a logarithm with a toe: the geometric-mean luminance maps to t = 0.34, 1/10 of it to 0.12,
 and radiance above 355x the geometric mean clips (the sun); the network is a fill-in, not a
 light-source estimator.
@@ -185,3 +186,59 @@ def random_mask(rng):
     if m.mean() > 0.95 or m.mean() < 0.05:
         return perlin_mask(rng, 0.2, 0.7)
     return m
+
+
+# ---------------------------------------------------------------------------------------------
+# Pull-push (the network's starting point; mirrors geomr::environment::pullPushFill exactly)
+# ---------------------------------------------------------------------------------------------
+
+def _pull(color, weight):
+    """One level down: the weighted mean of each 2 x 2 block (odd sizes padded with weight 0),
+    weight min(1, sum of the four weights)."""
+    h, w = weight.shape
+    ph, pw = h + h % 2, w + w % 2
+    wp = np.zeros((ph, pw), np.float32)
+    wp[:h, :w] = weight
+    cp = np.zeros((ph, pw, color.shape[2]), np.float32)
+    cp[:h, :w] = color * weight[..., None]
+    wsum = wp.reshape(ph // 2, 2, pw // 2, 2).sum((1, 3))
+    acc = cp.reshape(ph // 2, 2, pw // 2, 2, -1).sum((1, 3))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coarse = np.where(wsum[..., None] > 0, acc / wsum[..., None], 0).astype(np.float32)
+    return coarse, np.minimum(1.0, wsum).astype(np.float32)
+
+
+def _push(color, weight, coarse):
+    """fine = w fine + (1 - w) bilinear(coarse); coarse pixel i sits on fine coordinate 2i + 0.5;
+    wraps horizontally, clamps vertically."""
+    h, w = weight.shape
+    ch, cw = coarse.shape[:2]
+    cy = np.clip((np.arange(h, dtype=np.float32) - 0.5) * 0.5, 0, ch - 1)
+    y0 = cy.astype(int)
+    y1 = np.minimum(y0 + 1, ch - 1)
+    ty = (cy - y0)[:, None, None]
+    cx = (np.arange(w, dtype=np.float32) - 0.5) * 0.5
+    fx = np.floor(cx)
+    tx = (cx - fx)[None, :, None]
+    x0 = fx.astype(int) % cw
+    x1 = (x0 + 1) % cw
+    top = (1 - tx) * coarse[y0][:, x0] + tx * coarse[y0][:, x1]
+    bottom = (1 - tx) * coarse[y1][:, x0] + tx * coarse[y1][:, x1]
+    up = (1 - ty) * top + ty * bottom
+    wk = weight[..., None]
+    return (wk * color + (1 - wk) * up).astype(np.float32)
+
+
+def pull_push(color, known):
+    """Fills color (H x W x C float) where known (H x W, 1 known / 0 hole) is 0, horizontally
+    periodic. Known pixels are returned unchanged. Needs at least one known pixel."""
+    weight = np.clip(known.astype(np.float32), 0, 1)
+    if not (weight > 0).any():
+        raise ValueError("pull_push: no known pixel")
+    levels = [(np.where(weight[..., None] > 0, color, 0).astype(np.float32), weight)]
+    while levels[-1][1].shape[0] > 1 or levels[-1][1].shape[1] > 1:
+        levels.append(_pull(*levels[-1]))
+    filled = levels[-1][0]
+    for c, w in reversed(levels[:-1]):
+        filled = _push(c, w, filled)
+    return np.where(weight[..., None] >= 1, color, filled).astype(np.float32)

@@ -46,7 +46,7 @@ struct ToneMapping {
 };
 
 enum class InpaintMethod {
-  Network,   ///< the trained network, corrected to meet the known pixels (see Inpainter)
+  Network,   ///< pull-push plus the trained network's correction of it (see Inpainter)
   PullPush,  ///< the non-learned baseline: pull-push in the tone domain
 };
 
@@ -54,12 +54,6 @@ struct InpaintOptions {
   /// A pixel of the 256 x 128 network input counts as known when at least this share of the
   /// full-resolution pixels it covers is known; its value is the mean of those.
   float knownShareThreshold = 0.5f;
-  /// Width, in network pixels (1/256 of the panorama width), of the band inside the holes over
-  /// which the network fill is pulled onto the known pixels at the hole border: the network's
-  /// residual against the known pixels is filled into the holes by pull-push and added with
-  /// weight exp(-d / borderFalloff), d = distance to the nearest known pixel. 0 adds the whole
-  /// residual everywhere (a global colour correction as well as a seamless border).
-  float borderFalloff = 4.f;
   /// Throws PreconditionError when a value is out of range.
   void validate() const;
 };
@@ -78,18 +72,21 @@ class Inpainter {
 
   /// Completes `panorama` (CV_32FC3, linear RGB, W = 2H, H >= 4, any resolution) where
   /// `knownMask` (CV_8UC1, same size, non-zero = known) is 0. Returns CV_32FC3 linear RGB of the
-  /// input size: known pixels bit-identical to the input, holes filled from the network run at
-  /// 256 x 128 (input area-averaged over known pixels, output upsampled bilinearly with the
-  /// horizontal wrap-around), with a soft transition at the hole border (InpaintOptions).
+  /// input size: known pixels bit-identical to the input, holes filled by the pull-push baseline
+  /// (completePullPush, full resolution) plus the network's correction of it: the network runs at
+  /// 256 x 128 on the area-averaged known pixels with the holes pre-filled by pull-push, and the
+  /// difference between its output and that input is upsampled bilinearly (horizontal
+  /// wrap-around) and added in the tone domain. The fill meets the known pixels without a seam.
   /// Hole pixels of the input are never read (they may be NaN). An all-known mask returns a copy
-  /// of the input; an all-unknown mask returns the network's unconditioned guess, scaled to a
-  /// geometric-mean luminance of 0.18. Throws InputError on a wrong type, a size that is not 2:1,
+  /// of the input; an all-unknown mask returns the network's guess from a uniform mid-grey input
+  /// (geometric-mean luminance 0.18). Throws InputError on a wrong type, a size that is not 2:1,
   /// or a mask of another size.
   cv::Mat complete(const cv::Mat& panorama, const cv::Mat& knownMask);
 
   /// The raw network: `input` is a CV_32F blob 1 x 4 x 128 x 256 (channels: 2t - 1 of R, G, B with
-  /// holes set to 0, then the known mask in {0, 1}); returns the 1 x 3 x 128 x 256 blob in [-1, 1]
-  /// (2t - 1 of R, G, B). For tests and tools that need the network alone.
+  /// the holes pre-filled by pull-push, then the known mask in {0, 1}); returns the
+  /// 1 x 3 x 128 x 256 blob, 2t - 1 of R, G, B (the caller clamps to [-1, 1]). For tests and tools
+  /// that need the network alone.
   cv::Mat forward(const cv::Mat& input);
 
   const InpaintOptions& options() const;
@@ -111,10 +108,6 @@ cv::Mat inpaintPanorama(const cv::Mat& panorama, const cv::Mat& knownMask, Inpai
 /// Checks the inputs of complete(): throws InputError naming what is wrong.
 void checkPanoramaAndMask(const cv::Mat& panorama, const cv::Mat& knownMask);
 
-/// Reads a panorama file (.hdr Radiance, .exr, or an 8-bit image taken as sRGB) as CV_32FC3 linear
-/// RGB. Sets OPENCV_IO_ENABLE_OPENEXR=1 for the process before the first read. Throws InputError
-/// naming the file when it is missing or unreadable.
-cv::Mat readPanorama(const std::string& path);
 /// Writes a panorama atomically: .hdr / .exr as linear float, .png / .jpg tone-mapped for display
 /// (exposure to mid-grey 0.18 on the geometric-mean luminance, Reinhard x / (1 + x), sRGB).
 /// Throws InputError on an unknown extension or a failed write.
