@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "cubemap_test_support.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/lighting/gl_ibl.hpp"
 #include "geomr/lighting/ibl.hpp"
@@ -19,16 +20,7 @@
 namespace geomr {
 namespace {
 
-/// A cube map holding f(direction) at every texel centre.
-template <typename F>
-Cubemap cubeOf(int n, F f) {
-  Cubemap c = Cubemap::create(n);
-  for (int face = 0; face < 6; ++face)
-    for (int y = 0; y < n; ++y)
-      for (int x = 0; x < n; ++x)
-        c.faces[face].at<cv::Vec3f>(y, x) = f(cubeTexelDirection(face, x, y, n));
-  return c;
-}
+using test::cubeOf;
 
 /// A field that differs on every face and along both face axes, with a sharp-ish light.
 cv::Vec3f field(const cv::Vec3f& d) {

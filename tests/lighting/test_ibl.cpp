@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "cubemap_test_support.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/lighting/ibl.hpp"
 #include "test_support.hpp"
@@ -17,16 +18,7 @@ constexpr double kPi = 3.14159265358979323846;
 
 cv::Vec3f unit(float x, float y, float z) { return cv::normalize(cv::Vec3f(x, y, z)); }
 
-/// A cube map holding f(direction) at every texel centre.
-template <typename F>
-Cubemap cubeOf(int n, F f) {
-  Cubemap c = Cubemap::create(n);
-  for (int face = 0; face < 6; ++face)
-    for (int y = 0; y < n; ++y)
-      for (int x = 0; x < n; ++x)
-        c.faces[face].at<cv::Vec3f>(y, x) = f(cubeTexelDirection(face, x, y, n));
-  return c;
-}
+using test::cubeOf;
 
 TEST(Cubemap, FaceTableIsOpenGls) {
   // OpenGL 4.6 table 8.19 at the corner s = t = 0 of each face, and the face centres.

@@ -1,0 +1,22 @@
+#pragma once
+// Helpers of the cube-map tests (lighting, environment).
+
+#include <opencv2/core.hpp>
+
+#include "geomr/lighting/cubemap.hpp"
+
+namespace geomr::test {
+
+/// A CV_32FC3 cube map of face size n holding f(direction) at every texel centre (world-frame
+/// unit directions, cubeTexelDirection).
+template <typename F>
+Cubemap cubeOf(int n, F f) {
+  Cubemap c = Cubemap::create(n);
+  for (int face = 0; face < 6; ++face)
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x)
+        c.faces[face].at<cv::Vec3f>(y, x) = f(cubeTexelDirection(face, x, y, n));
+  return c;
+}
+
+}  // namespace geomr::test
