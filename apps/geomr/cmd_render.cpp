@@ -108,7 +108,9 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
     EnvironmentOptions eo;
     eo.method = file.estimatedEnvironment->method;
     eo.faceSize = file.estimatedEnvironment->faceSize;
-    environment = std::make_unique<EnvironmentEstimator>(eo);
+    eo.backend = file.estimatedEnvironment->backend;
+    // The GL backend renders in the renderer's context, between frames.
+    environment = std::make_unique<EnvironmentEstimator>(eo, &context);
     prefilter.specular.size = eo.faceSize;
     prefilter.specular.levels = std::min(7, 1 + static_cast<int>(std::log2(eo.faceSize)));
     prefilter.irradianceSize = std::min(32, eo.faceSize);

@@ -343,6 +343,14 @@ SceneFile readSceneFile(const std::string& path) {
           em.fail(em.node("method"), std::string("environment.method: ") + e.what());
         }
       }
+      std::string backend = toString(est.backend);
+      if (em.read("backend", backend, "cpu or gl")) {
+        try {
+          est.backend = parseEnvironmentBackend(backend);
+        } catch (const InputError& e) {
+          em.fail(em.node("backend"), std::string("environment.backend: ") + e.what());
+        }
+      }
       float size = static_cast<float>(est.faceSize), every = static_cast<float>(est.every);
       em.number("size", size, 8.0f, 512.0f);
       em.number("every", every, 1.0f, 1e6f);

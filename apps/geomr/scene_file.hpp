@@ -32,6 +32,7 @@ struct SceneFile {
     EnvironmentMethod method = EnvironmentMethod::StitchLut;
     int faceSize = 64;  ///< texels per cube face of the estimate and of the specular mip 0
     int every = 4;      ///< frames between refilters (the estimate itself takes every frame)
+    EnvironmentBackend backend = EnvironmentBackend::Cpu;  ///< LUT and stitching on CPU or GL
   };
   std::optional<EstimatedEnvironment> estimatedEnvironment;
 };

@@ -102,6 +102,20 @@ lights:
   std::ifstream s(dir / "est/stats.json");
   const auto stats = nlohmann::json::parse(s);
   EXPECT_GT(stats["cpu_ms_mean"]["environment"].get<double>(), 0.0);
+
+  // The same estimate on GL, in the renderer's context: the estimator's GL and CPU backends agree
+  // within 1/255 (tests/environment), and the render must not suffer from sharing the context.
+  test::writeText(dir / "gl.yaml", base +
+                                       "environment: {type: estimated, method: stitch+lut, size: "
+                                       "32, every: 1, backend: gl}\n");
+  r = runCli({"render", dir / "gl.yaml", "--out", dir / "gl"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  const cv::Mat g = cv::imread(dir / "gl/frame_000001.png");
+  cv::absdiff(a, g, diff);
+  // 8-bit display levels (measured: 0.09 on the ball, 0.002 over the frame; a GL estimate that
+  // failed to reach the probe differs by more than 10 on the ball, as the check above shows).
+  EXPECT_LT(cv::mean(diff, mask == 255)[0], 0.5);
+  EXPECT_LT(cv::mean(diff)[0], 0.05);
 }
 
 struct BadScene {
@@ -124,6 +138,8 @@ TEST(CliRender, BadSceneFilesNameTheLine) {
        "scene.yaml:4: objects[0].material.roughness"},
       {"source: x\nenvironment:\n  type: estimated\n  method: crystal_ball\n",
        "scene.yaml:4: environment.method"},
+      {"source: x\nenvironment: {type: estimated, backend: vulkan}\n",
+       "scene.yaml:2: environment.backend"},
       {"source: x\nenvironment: {type: estimated, size: 100}\n",
        "scene.yaml:2: environment.size: expected a power of two"},
       {"source: x\nenvironment: {type: camera, every: 2}\n",
