@@ -235,17 +235,15 @@ cv::Mat Inpainter::complete(const cv::Mat& panorama, const cv::Mat& knownMask) {
 
   // The baseline the network corrects: pull-push in the tone domain, at the network size (its
   // input) and at full resolution (what the correction is added to). With no known pixel both are
-  // the tone of the fallback exposure's mid-grey.
-  cv::Mat baseSmall, baseFull;
-  if (cv::countNonZero(knownSmall) > 0 && knownCount > 0) {
-    baseSmall = pullPushFill(toneSmall, knownSmall);
-    baseFull = pullPushFill(tone, knownMask);
-  } else {
-    const float grey =
-        std::log1p(ToneMapping::kExposureTarget) / std::log1p(ToneMapping::kToneRange);
-    baseSmall = cv::Mat(toneSmall.size(), CV_32FC3, cv::Scalar::all(grey));
-    baseFull = cv::Mat(panorama.size(), CV_32FC3, cv::Scalar::all(grey));
-  }
+  // the tone of the fallback exposure's mid-grey (also at the network size when the known pixels
+  // are too sparse to count there).
+  const float grey = std::log1p(ToneMapping::kExposureTarget) / std::log1p(ToneMapping::kToneRange);
+  const cv::Mat baseSmall = cv::countNonZero(knownSmall) > 0
+                                ? pullPushFill(toneSmall, knownSmall)
+                                : cv::Mat(toneSmall.size(), CV_32FC3, cv::Scalar::all(grey));
+  const cv::Mat baseFull = knownCount > 0
+                               ? pullPushFill(tone, knownMask)
+                               : cv::Mat(panorama.size(), CV_32FC3, cv::Scalar::all(grey));
 
   // Network input blob: 2t - 1 of the pull-push fill (known pixels are their own value), then
   // the mask.
