@@ -177,6 +177,38 @@ void filterTangentFrame(const cv::Vec3f& n, cv::Vec3f& t, cv::Vec3f& b) {
   b = n.cross(t);
 }
 
+namespace {
+
+/// Every texel of a `size` cube map: the weighted mean over `set` (tangent-space directions in
+/// the texel's frame, filterTangentFrame) of the mips sampled at each sample's level. The CPU
+/// half of the GGX and cosine prefilters (the GL half is lighting/shaders/prefilter.frag).
+Cubemap filterWithSamples(const std::vector<Cubemap>& mips, const std::vector<FilterSample>& set,
+                          int size) {
+  float total = 0.0f;
+  for (const FilterSample& s : set) total += s.weight;
+  Cubemap out = Cubemap::create(size);
+  cv::parallel_for_(cv::Range(0, 6 * size), [&](const cv::Range& r) {
+    for (int row = r.start; row < r.end; ++row) {
+      const int f = row / size, y = row % size;
+      cv::Vec3f* dst = out.faces[f].ptr<cv::Vec3f>(y);
+      for (int x = 0; x < size; ++x) {
+        const cv::Vec3f n = cubeTexelDirection(f, x, y, size);
+        cv::Vec3f t, b;
+        filterTangentFrame(n, t, b);
+        cv::Vec3f sum(0, 0, 0);
+        for (const FilterSample& s : set) {
+          const cv::Vec3f& l = s.direction;
+          sum += sampleMips(mips, t * l[0] + b * l[1] + n * l[2], s.lod) * s.weight;
+        }
+        dst[x] = sum / total;
+      }
+    }
+  });
+  return out;
+}
+
+}  // namespace
+
 std::vector<FilterSample> ggxFilterSamples(float alpha, int samples, int sourceSize,
                                            float lodBias) {
   std::vector<FilterSample> set;
@@ -234,28 +266,7 @@ Cubemap prefilterSpecularLevel(const std::vector<Cubemap>& mips, float roughness
   // With n = v = r every texel sees the same samples in its own tangent frame: precompute the
   // local directions, weights and mip levels once (Karis 2013; Krivanek and Colbert 2008).
   const std::vector<FilterSample> set = ggxFilterSamples(alpha, samples, mips[0].size(), lodBias);
-  float total = 0.0f;
-  for (const FilterSample& s : set) total += s.weight;
-
-  Cubemap out = Cubemap::create(size);
-  cv::parallel_for_(cv::Range(0, 6 * size), [&](const cv::Range& r) {
-    for (int row = r.start; row < r.end; ++row) {
-      const int f = row / size, y = row % size;
-      cv::Vec3f* dst = out.faces[f].ptr<cv::Vec3f>(y);
-      for (int x = 0; x < size; ++x) {
-        const cv::Vec3f n = cubeTexelDirection(f, x, y, size);
-        cv::Vec3f t, b;
-        filterTangentFrame(n, t, b);
-        cv::Vec3f sum(0, 0, 0);
-        for (const FilterSample& s : set) {
-          const cv::Vec3f& l = s.direction;
-          sum += sampleMips(mips, t * l[0] + b * l[1] + n * l[2], s.lod) * s.weight;
-        }
-        dst[x] = sum / total;
-      }
-    }
-  });
-  return out;
+  return filterWithSamples(mips, set, size);
 }
 
 std::vector<Cubemap> prefilterSpecular(const Cubemap& environment, const SpecularOptions& o) {
@@ -337,25 +348,7 @@ Cubemap irradianceImportanceSampled(const std::vector<Cubemap>& mips, int size, 
     throw PreconditionError("irradianceImportanceSampled: no mips, size or samples < 1");
   }
   const std::vector<FilterSample> set = cosineFilterSamples(samples, mips[0].size(), lodBias);
-  Cubemap out = Cubemap::create(size);
-  cv::parallel_for_(cv::Range(0, 6 * size), [&](const cv::Range& r) {
-    for (int row = r.start; row < r.end; ++row) {
-      const int f = row / size, y = row % size;
-      cv::Vec3f* dst = out.faces[f].ptr<cv::Vec3f>(y);
-      for (int x = 0; x < size; ++x) {
-        const cv::Vec3f n = cubeTexelDirection(f, x, y, size);
-        cv::Vec3f t, b;
-        filterTangentFrame(n, t, b);
-        cv::Vec3f sum(0, 0, 0);
-        for (const FilterSample& s : set) {
-          const cv::Vec3f& l = s.direction;
-          sum += sampleMips(mips, t * l[0] + b * l[1] + n * l[2], s.lod);
-        }
-        dst[x] = sum / static_cast<float>(set.size());
-      }
-    }
-  });
-  return out;
+  return filterWithSamples(mips, set, size);
 }
 
 void refilterEnvironment(PrefilteredEnvironment& probe, const Cubemap& environment,
