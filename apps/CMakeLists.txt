@@ -12,13 +12,13 @@ add_executable(geomr
   geomr/scene_file.cpp
   geomr/cmd_render.cpp
   geomr/cmd_fuse.cpp
-  geomr/cmd_inpaint.cpp)
+  geomr/cmd_inpaint.cpp
+  geomr/visualize.cpp)
 target_link_libraries(geomr PRIVATE geomr::environment geomr::lighting geomr::normals
-                                    geomr::reconstruction CLI11::CLI11
+                                    geomr::fusion geomr::conditioning geomr::sources CLI11::CLI11
                                     nlohmann_json::nlohmann_json yaml-cpp opencv_imgproc
-                                    opencv_videoio TBB::tbb)
+                                    opencv_imgcodecs opencv_videoio TBB::tbb)
 target_compile_definitions(geomr PRIVATE GEOMR_DATA_DIR="${GEOMR_DATA_DIR}"
                                          GEOMR_VERSION="${PROJECT_VERSION}")
 target_include_directories(geomr PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/common)
 geomr_warnings(geomr)
-target_link_libraries(geomr PRIVATE geomr::environment opencv_imgcodecs)

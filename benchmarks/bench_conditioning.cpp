@@ -8,9 +8,9 @@
 #include <benchmark/benchmark.h>
 #include <opencv2/core/utility.hpp>
 
-#include "geomr/reconstruction/depth_conditioner.hpp"
-#include "geomr/reconstruction/frame_source.hpp"
-#include "geomr/reconstruction/hole_filling.hpp"
+#include "geomr/conditioning/depth_conditioner.hpp"
+#include "geomr/conditioning/hole_filling.hpp"
+#include "geomr/sources/frame_source.hpp"
 
 namespace {
 

@@ -1,7 +1,7 @@
-// Speed of depth-to-colour mapping (SPEC 3 step 1) per 640 x 480 frame: the NYU Depth v2 frame
-// (real extrinsics, lens distortion on both cameras) and a 7-Scenes frame (registered: identity
-// extrinsics, no distortion), with quad splatting on and off, on one thread and on OpenCV's
-// default thread count.
+// Speed of depth-to-colour mapping (docs/design.md section 3 step 1) per 640 x 480 frame: the NYU
+// Depth v2 frame (real extrinsics, lens distortion on both cameras) and a 7-Scenes frame
+// (registered: identity extrinsics, no distortion), with quad splatting on and off, on one thread
+// and on OpenCV's default thread count.
 //   build/benchmarks/bench_depth_mapping
 // The first call per depth camera builds its cached undistorted ray table outside the timed
 // loop; BM_RayTableColdNyu times that one-off cost through a changing intrinsics key.
@@ -11,8 +11,8 @@
 #include <benchmark/benchmark.h>
 #include <opencv2/core/utility.hpp>
 
-#include "geomr/reconstruction/depth_mapping.hpp"
-#include "geomr/reconstruction/frame_source.hpp"
+#include "geomr/conditioning/depth_mapping.hpp"
+#include "geomr/sources/frame_source.hpp"
 
 namespace {
 

@@ -1,6 +1,7 @@
 // Environment estimation and probe filtering, CPU reference and GL path, per frame on a real
 // 640x480 Kinect v1 colour frame (7-Scenes redkitchen frame 0, with its pose):
-//  - single image (SPEC 9.1: flip + ten perspective warps) vs LUT (9.2: one fetch per texel),
+//  - single image (docs/design.md section 9.1: flip + ten perspective warps) vs LUT (9.2: one fetch
+//  per texel),
 //    512 px faces, on the inverse-tone-mapped image; inverse tone mapping alone;
 //  - stitching (9.3) of one frame into 256 px faces;
 //  - refiltering the probe (GGX specular 256 px, 7 mips, 32 samples + SH2 diffuse 128 px);
@@ -20,17 +21,17 @@
 #include <opencv2/core.hpp>
 #include <opencv2/core/utility.hpp>
 
+#include "geomr/core/image_io.hpp"
 #include "geomr/environment/gl_environment.hpp"
 #include "geomr/environment/lookup_texture.hpp"
 #include "geomr/environment/single_image.hpp"
 #include "geomr/environment/stitching.hpp"
 #include "geomr/environment/tone_mapping.hpp"
-#include "geomr/gbuffer/gl_context.hpp"
+#include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/lighting/gl_ibl.hpp"
 #include "geomr/lighting/ibl.hpp"
-#include "geomr/reconstruction/frame_source.hpp"
-#include "geomr/reconstruction/image_io.hpp"
+#include "geomr/sources/frame_source.hpp"
 
 namespace {
 

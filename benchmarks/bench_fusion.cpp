@@ -11,8 +11,8 @@
 #include <benchmark/benchmark.h>
 #include <tbb/global_control.h>
 
-#include "geomr/reconstruction/frame_source.hpp"
-#include "geomr/reconstruction/tsdf_volume.hpp"
+#include "geomr/fusion/tsdf_volume.hpp"
+#include "geomr/sources/frame_source.hpp"
 
 namespace {
 

@@ -3,7 +3,7 @@
 // Sun 2015 with s = 2, 4) against cv::ximgproc::guidedFilter, each with 1 and 2 OpenCV threads.
 // Self-guided depth uses eps = 1e-4 m^2; the grey-guided runs use eps = 1e-3 on grey in [0, 1].
 // ximgproc ignores the holes (0 counts as depth), GeoMR excludes them; on a hole-free image the
-// two give the same output (tests/reconstruction/test_guided_filter.cpp).
+// two give the same output (tests/conditioning/test_guided_filter.cpp).
 //   build/benchmarks/bench_guided_filter --benchmark_min_time=0.2
 // ximgproc allocates about ten frame-sized buffers per call; where glibc hands them back to the
 // system after each call (its default thresholds, depending on what ran before), every call
@@ -21,7 +21,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/ximgproc.hpp>
 
-#include "geomr/reconstruction/guided_filter.hpp"
+#include "geomr/conditioning/guided_filter.hpp"
 
 namespace {
 

@@ -1,6 +1,6 @@
-// Neural panorama completion (SPEC 9.4) on one OpenCV thread: the network alone at 256 x 128
-// (the thesis: 4.99 ms on an RTX 2080 Ti; target here < 20 ms on one CPU core), the whole
-// Inpainter::complete at 256 x 128 and 1024 x 512, and the pull-push baseline.
+// Neural panorama completion (docs/design.md section 9.4) on one OpenCV thread: the network alone
+// at 256 x 128 (the thesis: 4.99 ms on an RTX 2080 Ti; target here < 20 ms on one CPU core), the
+// whole Inpainter::complete at 256 x 128 and 1024 x 512, and the pull-push baseline.
 //   build/benchmarks/bench_inpainting
 
 #include <string>

@@ -11,12 +11,12 @@
 #include <benchmark/benchmark.h>
 #include <opencv2/core/utility.hpp>
 
+#include "geomr/conditioning/depth_conditioner.hpp"
 #include "geomr/normals/normal_baselines.hpp"
 #include "geomr/normals/normal_estimation.hpp"
 #include "geomr/normals/plane_blended_normals.hpp"
 #include "geomr/normals/plane_detection.hpp"
-#include "geomr/reconstruction/depth_conditioner.hpp"
-#include "geomr/reconstruction/frame_source.hpp"
+#include "geomr/sources/frame_source.hpp"
 
 namespace {
 

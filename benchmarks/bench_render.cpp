@@ -9,11 +9,11 @@
 
 #include <benchmark/benchmark.h>
 
-#include "geomr/gbuffer/gl_context.hpp"
+#include "geomr/conditioning/depth_conditioner.hpp"
+#include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/renderer.hpp"
 #include "geomr/normals/normal_estimation.hpp"
-#include "geomr/reconstruction/depth_conditioner.hpp"
-#include "geomr/reconstruction/frame_source.hpp"
+#include "geomr/sources/frame_source.hpp"
 
 namespace {
 

@@ -7,7 +7,7 @@
 #include <benchmark/benchmark.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "geomr/reconstruction/frame_source.hpp"
+#include "geomr/sources/frame_source.hpp"
 
 namespace {
 

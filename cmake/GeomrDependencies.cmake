@@ -27,9 +27,6 @@ geomr_require(TBB_FOUND "oneTBB" "libtbb-dev")
 find_package(Ceres QUIET)
 geomr_require(Ceres_FOUND "Ceres Solver" "libceres-dev")
 
-find_package(glm QUIET)
-geomr_require(glm_FOUND "GLM" "libglm-dev")
-
 find_package(OpenGL QUIET COMPONENTS OpenGL EGL)
 geomr_require(OpenGL_EGL_FOUND "EGL and OpenGL" "libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri")
 

@@ -1,4 +1,4 @@
-# Environment estimation from the camera (SPEC section 9): single image, LUT and stitching (CPU
+# Environment estimation from the camera (docs/design.md section 9): single image, LUT and stitching (CPU
 # reference path; the GL path of 9.2 and 9.3 in gl_environment.hpp, shaders embedded), neural
 # completion and the pull-push baseline (9.4). OpenCV DNN and GL stay private: no public header
 # includes them.

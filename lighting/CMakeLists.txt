@@ -1,4 +1,4 @@
-# Lighting (SPEC sections 7 and 8): BRDF (GLSL + CPU reference), lights, shadow maps,
+# Lighting (docs/design.md sections 7 and 8): BRDF (GLSL + CPU reference), lights, shadow maps,
 # differential shading of real surfaces, HDR, exposure, tone mapping, FXAA, main-light
 # estimation; image-based lighting (cube maps, DFG, prefiltering) with a CPU reference path.
 geomr_module(lighting

@@ -17,7 +17,7 @@ packages=(
   libpcl-dev                            # organised clouds, planes, normal baselines
   libopenvdb-dev libtbb-dev             # TSDF fusion
   libceres-dev libeigen3-dev            # robust fits, light estimation
-  libglm-dev libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri  # headless OpenGL 4.5
+  libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri  # headless OpenGL 4.5
   libopenni2-dev                        # sensors and .oni recordings
   libyaml-cpp-dev libtinygltf-dev libtinyobjloader-dev  # scene files, glTF / OBJ meshes
   libcli11-dev nlohmann-json3-dev       # command line, JSON reports

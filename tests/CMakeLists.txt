@@ -2,7 +2,7 @@ include(GoogleTest)
 
 add_library(geomr_test_support STATIC support/test_support.cpp)
 target_include_directories(geomr_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
-target_link_libraries(geomr_test_support PUBLIC geomr::reconstruction GTest::gtest GTest::gmock)
+target_link_libraries(geomr_test_support PUBLIC geomr::core GTest::gtest GTest::gmock)
 target_compile_definitions(geomr_test_support PRIVATE
   GEOMR_DATA_DIR="${GEOMR_DATA_DIR}" GEOMR_CLI="$<TARGET_FILE:geomr>")
 geomr_warnings(geomr_test_support)
@@ -15,23 +15,25 @@ function(geomr_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 endfunction()
 
-geomr_test(test_reconstruction
-  reconstruction/test_camera.cpp
-  reconstruction/test_rigid_transform.cpp
-  reconstruction/test_sources.cpp
-  reconstruction/test_bad_input.cpp
-  reconstruction/test_openni2_source.cpp
-  reconstruction/test_depth_mapping.cpp
-  reconstruction/test_hole_filling.cpp
-  reconstruction/test_guided_filter.cpp
-  reconstruction/test_depth_conditioner.cpp)
+geomr_test(test_core core/test_camera.cpp core/test_rigid_transform.cpp)
+
+geomr_test(test_sources sources/test_sources.cpp sources/test_bad_input.cpp
+           sources/test_openni2_source.cpp)
+target_link_libraries(test_sources PRIVATE geomr::sources opencv_imgcodecs)
+
+geomr_test(test_conditioning
+  conditioning/test_depth_mapping.cpp
+  conditioning/test_hole_filling.cpp
+  conditioning/test_guided_filter.cpp
+  conditioning/test_depth_conditioner.cpp)
 # ximgproc is the reference the guided filter is checked against.
-target_link_libraries(test_reconstruction PRIVATE opencv_imgcodecs opencv_imgproc opencv_calib3d
-                                                  opencv_ximgproc)
+target_link_libraries(test_conditioning PRIVATE geomr::conditioning geomr::sources
+                                                opencv_imgcodecs opencv_imgproc opencv_calib3d
+                                                opencv_ximgproc)
 
 geomr_test(test_normals normals/test_normal_estimation.cpp normals/test_planes.cpp
            normals/test_normal_evaluation.cpp)
-target_link_libraries(test_normals PRIVATE geomr::normals)
+target_link_libraries(test_normals PRIVATE geomr::normals geomr::conditioning geomr::sources)
 
 geomr_test(test_cli apps/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
@@ -60,6 +62,6 @@ geomr_test(test_render_cli apps/test_render_cli.cpp)
 target_link_libraries(test_render_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_render_cli geomr)
 
-geomr_test(test_fusion reconstruction/test_tsdf.cpp apps/test_fuse_cli.cpp)
-target_link_libraries(test_fusion PRIVATE nlohmann_json::nlohmann_json)
+geomr_test(test_fusion fusion/test_tsdf.cpp apps/test_fuse_cli.cpp)
+target_link_libraries(test_fusion PRIVATE geomr::fusion geomr::sources nlohmann_json::nlohmann_json)
 add_dependencies(test_fusion geomr)

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cstdlib>
 
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/core/error.hpp"
 
 namespace geomr::cli {
 

@@ -8,8 +8,8 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
-#include "geomr/reconstruction/depth_conditioner.hpp"
-#include "geomr/reconstruction/frame_source.hpp"
+#include "geomr/conditioning/depth_conditioner.hpp"
+#include "geomr/sources/frame_source.hpp"
 
 namespace geomr::cli {
 

@@ -11,10 +11,10 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "geomr/conditioning/depth_conditioner.hpp"
+#include "geomr/core/error.hpp"
+#include "geomr/core/image_io.hpp"
 #include "geomr/normals/plane_blended_normals.hpp"
-#include "geomr/reconstruction/depth_conditioner.hpp"
-#include "geomr/reconstruction/error.hpp"
-#include "geomr/reconstruction/image_io.hpp"
 #include "progress.hpp"
 
 namespace geomr::cli {

@@ -11,14 +11,14 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "geomr/conditioning/depth_conditioner.hpp"
+#include "geomr/conditioning/edge_alignment.hpp"
+#include "geomr/core/error.hpp"
+#include "geomr/core/image_io.hpp"
 #include "geomr/normals/plane_detection.hpp"
-#include "geomr/reconstruction/depth_conditioner.hpp"
-#include "geomr/reconstruction/edge_alignment.hpp"
-#include "geomr/reconstruction/error.hpp"
-#include "geomr/reconstruction/image_io.hpp"
-#include "geomr/reconstruction/visualize.hpp"
 #include "render_run.hpp"
 #include "scene_file.hpp"
+#include "visualize.hpp"
 
 namespace geomr::cli {
 
@@ -194,7 +194,8 @@ void runDemo(const DemoArgs& args, const GlobalArgs& global) {
     report.push_back(std::move(j));
   }
 
-  // Depth conditioning (SPEC 3): a registered sequence and the unregistered, distorted NYU frame.
+  // Depth conditioning (docs/design.md section 3): a registered sequence and the unregistered,
+  // distorted NYU frame.
   nlohmann::json conditioning = nlohmann::json::array();
   for (const char* path : {"rgbd/7scenes-redkitchen", "rgbd/single/nyu"}) {
     std::unique_ptr<FrameSource> source = openSource((fs::path(data) / path).string());
@@ -250,7 +251,8 @@ void runDemo(const DemoArgs& args, const GlobalArgs& global) {
   std::cout << "wrote " << sheet << "\nwrote " << json << "\nwrote "
             << (fs::path(args.out) / "conditioning.json").string() << "\n";
 
-  // Mixed reality (SPEC 6, 7): the demo scene rendered over the 7-Scenes sequence.
+  // Mixed reality (docs/design.md section 6, 7): the demo scene rendered over the 7-Scenes
+  // sequence.
   std::string sceneText = kDemoScene;
   const std::string sourcePath = (fs::path(data) / "rgbd/7scenes-redkitchen").string();
   const WorldPlane table = detectTable(sourcePath);

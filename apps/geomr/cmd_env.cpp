@@ -14,12 +14,12 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "geomr/core/error.hpp"
+#include "geomr/core/image_io.hpp"
 #include "geomr/environment/environment_estimator.hpp"
 #include "geomr/environment/evaluation.hpp"
-#include "geomr/gbuffer/gl_context.hpp"
+#include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/cubemap.hpp"
-#include "geomr/reconstruction/error.hpp"
-#include "geomr/reconstruction/image_io.hpp"
 #include "progress.hpp"
 
 namespace geomr::cli {
@@ -344,12 +344,13 @@ void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
   auto args = std::make_shared<EnvArgs>();
   CLI::App* cmd = app.add_subcommand(
       "env",
-      "Estimate the environment from the camera (SPEC 9): DIR/panorama.exr (linear, "
+      "Estimate the environment from the camera (docs/design.md section 9): DIR/panorama.exr "
+      "(linear, "
       "equirectangular 2N x N), panorama.png (tone-mapped), coverage.png, stats.json");
   args->source.addTo(*cmd);
   cmd->add_option("--method", args->method,
                   "single | lut | stitch | stitch+lut (default) | stitch+nn (stitching "
-                  "alpha-blended over the neural completion, SPEC 9.4)");
+                  "alpha-blended over the neural completion, docs/design.md section 9.4)");
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_option("--frames", args->frames, "Half-open 0-based frame range A:B (default: all)");
   cmd->add_option("--size", args->size,

@@ -13,11 +13,11 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
-#include "geomr/reconstruction/depth_conditioner.hpp"
-#include "geomr/reconstruction/error.hpp"
-#include "geomr/reconstruction/image_io.hpp"
-#include "geomr/reconstruction/mesh.hpp"
-#include "geomr/reconstruction/tsdf_volume.hpp"
+#include "geomr/conditioning/depth_conditioner.hpp"
+#include "geomr/core/error.hpp"
+#include "geomr/core/image_io.hpp"
+#include "geomr/fusion/tsdf_volume.hpp"
+#include "geomr/mesh/triangle_mesh.hpp"
 #include "progress.hpp"
 
 namespace geomr::cli {

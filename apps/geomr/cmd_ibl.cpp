@@ -10,14 +10,14 @@
 #include <opencv2/core.hpp>
 
 #include "commands.hpp"
+#include "geomr/core/error.hpp"
+#include "geomr/core/image_io.hpp"
 #include "geomr/environment/evaluation.hpp"
 #include "geomr/environment/tone_mapping.hpp"
-#include "geomr/gbuffer/gl_context.hpp"
+#include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/lighting/gl_ibl.hpp"
 #include "geomr/lighting/ibl.hpp"
-#include "geomr/reconstruction/error.hpp"
-#include "geomr/reconstruction/image_io.hpp"
 
 namespace geomr::cli {
 

@@ -7,7 +7,7 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/core/error.hpp"
 #include "progress.hpp"
 
 namespace geomr::cli {

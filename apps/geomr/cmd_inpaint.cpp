@@ -12,9 +12,9 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "geomr/core/error.hpp"
 #include "geomr/environment/inpainting.hpp"
 #include "geomr/lighting/cubemap.hpp"
-#include "geomr/reconstruction/error.hpp"
 
 namespace geomr::cli {
 
@@ -80,7 +80,8 @@ void addInpaintCommand(CLI::App& app, const GlobalArgs& global) {
   auto args = std::make_shared<InpaintArgs>();
   CLI::App* cmd = app.add_subcommand(
       "inpaint",
-      "Complete an equirectangular HDR panorama where MASK is 0 (SPEC 9.4): known pixels are kept, "
+      "Complete an equirectangular HDR panorama where MASK is 0 (docs/design.md section 9.4): "
+      "known pixels are kept, "
       "holes filled by pull-push plus the trained network's correction (nn) or by pull-push alone. "
       "PANORAMA and an .hdr/.exr FILE "
       "are linear; a .png/.jpg FILE is tone-mapped for display");

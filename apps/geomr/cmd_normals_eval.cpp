@@ -12,10 +12,10 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "geomr/core/error.hpp"
+#include "geomr/core/image_io.hpp"
 #include "geomr/normals/normal_evaluation.hpp"
-#include "geomr/reconstruction/error.hpp"
-#include "geomr/reconstruction/image_io.hpp"
-#include "geomr/reconstruction/synthetic_scene.hpp"
+#include "geomr/sources/synthetic_scene.hpp"
 #include "progress.hpp"
 
 namespace geomr::cli {

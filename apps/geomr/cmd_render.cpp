@@ -14,16 +14,16 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "geomr/conditioning/depth_conditioner.hpp"
+#include "geomr/core/error.hpp"
+#include "geomr/core/image_io.hpp"
 #include "geomr/environment/environment_estimator.hpp"
-#include "geomr/gbuffer/gl_context.hpp"
+#include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/gl_ibl.hpp"
 #include "geomr/lighting/ibl.hpp"
 #include "geomr/lighting/light_estimation.hpp"
 #include "geomr/lighting/tone_mapping.hpp"
 #include "geomr/normals/plane_blended_normals.hpp"
-#include "geomr/reconstruction/depth_conditioner.hpp"
-#include "geomr/reconstruction/error.hpp"
-#include "geomr/reconstruction/image_io.hpp"
 #include "progress.hpp"
 #include "render_run.hpp"
 
@@ -88,7 +88,8 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
 
   RenderScene scene = file.scene;
   DepthConditioner conditioner;
-  PlaneBlendedNormals planeNormals;  // normals of real surfaces: plane-blended (SPEC 4)
+  PlaneBlendedNormals
+      planeNormals;  // normals of real surfaces: plane-blended (docs/design.md section 4)
   std::unique_ptr<Renderer> renderer;
   std::optional<CameraIntrinsics> intrinsics;
   std::optional<cv::VideoWriter> video;

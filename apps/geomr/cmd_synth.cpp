@@ -5,7 +5,7 @@
 #include <memory>
 
 #include "commands.hpp"
-#include "geomr/reconstruction/synthetic_scene.hpp"
+#include "geomr/sources/synthetic_scene.hpp"
 #include "progress.hpp"
 
 namespace geomr::cli {

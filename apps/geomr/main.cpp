@@ -1,4 +1,4 @@
-// geomr: one binary, one subcommand per job (SPEC section 11).
+// geomr: one binary, one subcommand per job (docs/design.md section 11).
 
 #include <iostream>
 
@@ -6,7 +6,7 @@
 
 #include "allocator_tuning.hpp"
 #include "commands.hpp"
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/core/error.hpp"
 
 int main(int argc, char** argv) {
   geomr::tuneAllocatorForFrames();

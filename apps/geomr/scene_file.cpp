@@ -8,7 +8,7 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/core/error.hpp"
 
 namespace geomr::cli {
 

@@ -1,6 +1,6 @@
 #pragma once
-// The YAML scene file of `geomr render` (SPEC section 11). Unknown keys and wrong types are
-// InputErrors naming the file and line.
+// The YAML scene file of `geomr render` (docs/design.md section 11). Unknown keys and wrong types
+// are InputErrors naming the file and line.
 
 #include <optional>
 #include <string>
@@ -26,8 +26,8 @@ struct SceneFile {
   /// Lights of `type: estimated` (index into scene.lights): fitted per frame from RGB-D.
   std::vector<std::size_t> estimatedLights;
   /// `environment: {type: estimated, method, size, every}`: the environment is estimated from
-  /// the camera frames (SPEC section 9) and prefiltered into the light probe (SPEC section 8)
-  /// every `every` frames.
+  /// the camera frames (docs/design.md section 9) and prefiltered into the light probe
+  /// (docs/design.md section 8) every `every` frames.
   struct EstimatedEnvironment {
     EnvironmentMethod method = EnvironmentMethod::StitchLut;
     int faceSize = 64;  ///< texels per cube face of the estimate and of the specular mip 0

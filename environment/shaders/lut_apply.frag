@@ -1,5 +1,5 @@
 #version 450 core
-// The lookup-texture method (SPEC 9.2): every texel of the six faces (cube_layers.geom) fetches
+// The lookup-texture method (docs/design.md section 9.2): every texel of the six faces (cube_layers.geom) fetches
 // its texture coordinate into the camera image from the LUT (nearest, at the texel's own
 // direction) and the image bilinearly (clamp-to-edge = the CPU path's replicated border).
 #include "cube_face.glsl"

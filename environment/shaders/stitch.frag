@@ -1,5 +1,5 @@
 #version 450 core
-// Stitching alpha (SPEC 9.3, thesis 4.5): V = -1 + 2 uv, R = V.V, A = clamp(min(1 - R, 1) B, 0, 1);
+// Stitching alpha (docs/design.md section 9.3, thesis 4.5): V = -1 + 2 uv, R = V.V, A = clamp(min(1 - R, 1) B, 0, 1);
 // the blend state (glBlendFuncSeparate(SRC_ALPHA, ONE_MINUS_SRC_ALPHA, ONE, ONE_MINUS_SRC_ALPHA))
 // then gives C = A c + (1 - A) C and alpha = A + (1 - A) alpha. uv interpolates perspective-correctly
 // over the planar quad, on which image coordinates are affine: it is the texel's exact image point.

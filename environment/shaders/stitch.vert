@@ -1,5 +1,5 @@
 #version 450 core
-// The far-plane quad of one camera frame (SPEC 9.3), probe-relative world coordinates, as a
+// The far-plane quad of one camera frame (docs/design.md section 9.3), probe-relative world coordinates, as a
 // triangle strip of four vertices; uv = normalised image coordinate (0, 0) at the top-left pixel
 // edge (stitchingGeometry corner order).
 uniform vec3 uCorners[4];

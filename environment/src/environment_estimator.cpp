@@ -4,9 +4,9 @@
 #include <cmath>
 #include <cstdint>
 
+#include "geomr/core/error.hpp"
 #include "geomr/environment/gl_environment.hpp"
 #include "geomr/environment/inpainting.hpp"
-#include "geomr/reconstruction/error.hpp"
 
 namespace geomr {
 

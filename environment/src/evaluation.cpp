@@ -7,8 +7,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/error.hpp"
 #include "geomr/lighting/cubemap.hpp"
-#include "geomr/reconstruction/error.hpp"
 
 namespace geomr {
 

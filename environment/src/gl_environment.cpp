@@ -8,9 +8,9 @@
 
 #include <opencv2/core.hpp>
 
-#include "geomr/gbuffer/gl_context.hpp"
+#include "geomr/core/error.hpp"
+#include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/gl_cubemap.hpp"
-#include "geomr/reconstruction/error.hpp"
 
 namespace geomr {
 
@@ -84,7 +84,7 @@ struct GlLookupTexture::Impl {
   Impl(GlContext& c, const LookupTexture& l, LutFormat f)
       : context(c), imageSize(l.imageSize()), faceSize(l.faceSize()), format(f) {
     context.makeCurrent();
-    program = gl::Program({gl::environmentShaderSource, gl::gbufferShaderSource},
+    program = gl::Program({gl::environmentShaderSource, gl::commonShaderSource},
                           {{GL_VERTEX_SHADER, "fullscreen.vert"},
                            {GL_GEOMETRY_SHADER, "cube_layers.geom"},
                            {GL_FRAGMENT_SHADER, "lut_apply.frag"}});

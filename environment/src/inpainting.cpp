@@ -10,9 +10,9 @@
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/error.hpp"
+#include "geomr/core/image_io.hpp"
 #include "geomr/environment/pull_push.hpp"
-#include "geomr/reconstruction/error.hpp"
-#include "geomr/reconstruction/image_io.hpp"
 
 namespace geomr::environment {
 
@@ -32,8 +32,8 @@ cv::Mat knownAsFloat(const cv::Mat& known) {
   return k;
 }
 
-/// Bilinear resampling of a panorama to `size`, pixel centres aligned (SPEC 1), wrapping
-/// horizontally and clamping at the poles.
+/// Bilinear resampling of a panorama to `size`, pixel centres aligned (docs/design.md section 1),
+/// wrapping horizontally and clamping at the poles.
 cv::Mat resamplePanorama(const cv::Mat& src, cv::Size size) {
   cv::Mat padded;
   cv::copyMakeBorder(src, padded, 0, 0, 1, 1, cv::BORDER_WRAP);

@@ -6,7 +6,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/core/error.hpp"
 
 namespace geomr {
 

@@ -1,4 +1,4 @@
-// Shared GLSL of the differential G-Buffer (SPEC section 6).
+// Shared GLSL of the differential G-Buffer (docs/design.md section 6).
 // Positions and normals are in the OpenCV camera frame (x right, y down, z forward, metres);
 // window pixel (u, v) is image pixel (u, v), row 0 at the top (see gl_camera.hpp).
 

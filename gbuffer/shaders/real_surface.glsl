@@ -1,4 +1,4 @@
-// Real surfaces of the differential G-Buffer, read from the conditioned frame (SPEC section 6).
+// Real surfaces of the differential G-Buffer, read from the conditioned frame (docs/design.md section 6).
 // Used by the G-Buffer fill and by the lighting pass, which needs the real surface under a
 // partially covering virtual edge.
 
@@ -23,7 +23,7 @@ struct Surface {
   uint id;
 };
 
-// f0 and albedo of SPEC section 6 (thesis Eq. 3.1, 3.2).
+// f0 and albedo of docs/design.md section 6 (thesis Eq. 3.1, 3.2).
 void applyMaterial(vec3 baseColor, float reflectance, float metalness, inout Surface s) {
   s.albedo = baseColor * (1.0 - metalness);
   s.f0 = vec3(0.16 * reflectance * reflectance * (1.0 - metalness)) + baseColor * metalness;

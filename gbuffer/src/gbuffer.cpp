@@ -1,4 +1,4 @@
-// G-Buffer targets, real-surface upload and the fill passes (SPEC section 6).
+// G-Buffer targets, real-surface upload and the fill passes (docs/design.md section 6).
 
 #include "geomr/gbuffer/gbuffer.hpp"
 
@@ -8,9 +8,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/error.hpp"
 #include "geomr/gbuffer/gbuffer_gl.hpp"
-#include "geomr/gbuffer/gl_context.hpp"
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/gl/gl_context.hpp"
 
 namespace geomr {
 
@@ -145,7 +145,7 @@ GBuffer::GBuffer(GlContext& context, const CameraIntrinsics& k, const ClipRange&
   s.regions = gl::makeTexture2D(GL_R8UI, k.width, k.height);
   s.regionColorRoughness.assign(64, Eigen::Vector4f(1, 1, 1, 0.8f));
   s.regionParams.assign(64, Eigen::Vector4f(0.5f, 0.0f, 0.0f, 0.0f));
-  const std::vector<gl::ShaderLookup> lookups = {gl::gbufferShaderSource};
+  const std::vector<gl::ShaderLookup> lookups = {gl::gbufferShaderSource, gl::commonShaderSource};
   s.realProgram = gl::Program(
       lookups, {{GL_VERTEX_SHADER, "fullscreen.vert"}, {GL_FRAGMENT_SHADER, "gbuffer_real.frag"}});
   s.virtualProgram = gl::Program(lookups, {{GL_VERTEX_SHADER, "gbuffer_virtual.vert"},

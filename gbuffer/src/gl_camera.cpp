@@ -1,4 +1,4 @@
-// The OpenCV-camera -> GL-clip conversion (SPEC section 1: in exactly one place).
+// The OpenCV-camera -> GL-clip conversion (docs/design.md section 1: in exactly one place).
 
 #include "geomr/gbuffer/gl_camera.hpp"
 

@@ -1,11 +1,12 @@
-// Heightfields on real planes replace depth and normals in their footprint (SPEC section 6).
+// Heightfields on real planes replace depth and normals in their footprint (docs/design.md section
+// 6).
 
 #include "geomr/gbuffer/manipulation.hpp"
 
 #include <algorithm>
 #include <cmath>
 
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/core/error.hpp"
 
 namespace geomr {
 

@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/core/error.hpp"
 
 namespace geomr {
 

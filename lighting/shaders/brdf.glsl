@@ -1,4 +1,4 @@
-// BRDF of SPEC section 7 (thesis Eq. 2.1-2.5, Algorithm 4.1), as in Filament and Lagarde and de
+// BRDF of docs/design.md section 7 (thesis Eq. 2.1-2.5, Algorithm 4.1), as in Filament and Lagarde and de
 // Rousiers 2014. Mirrored on the CPU by lighting/src/brdf.cpp. alpha = perceptual roughness^2.
 const float PI = 3.14159265358979;
 const float kMinPerceptualRoughness = 0.045;

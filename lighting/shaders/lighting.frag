@@ -1,5 +1,5 @@
 #version 450 core
-// Deferred lighting of the differential G-Buffer into the HDR accumulation buffer (SPEC 7).
+// Deferred lighting of the differential G-Buffer into the HDR accumulation buffer (docs/design.md section 7).
 #include "common.glsl"
 #include "real_surface.glsl"
 #include "brdf.glsl"

@@ -1,4 +1,4 @@
-// CPU reference BRDF (mirror of shaders/brdf.glsl; SPEC section 7).
+// CPU reference BRDF (mirror of shaders/brdf.glsl; docs/design.md section 7).
 
 #include "geomr/lighting/brdf.hpp"
 

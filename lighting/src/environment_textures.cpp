@@ -2,7 +2,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/core/error.hpp"
 #include "lighting_gl.hpp"
 
 namespace geomr {

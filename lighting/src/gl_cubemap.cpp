@@ -2,7 +2,7 @@
 
 #include <string>
 
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/core/error.hpp"
 
 namespace geomr::gl {
 

@@ -5,9 +5,9 @@
 #include <string>
 #include <tuple>
 
-#include "geomr/gbuffer/gl_context.hpp"
+#include "geomr/core/error.hpp"
+#include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/gl_cubemap.hpp"
-#include "geomr/reconstruction/error.hpp"
 #include "lighting_gl.hpp"
 
 namespace geomr {
@@ -37,7 +37,7 @@ struct GlPrefilter::Impl {
 
   explicit Impl(GlContext& c) : context(c) {
     context.makeCurrent();
-    program = gl::Program({gl::lightingShaderSource, gl::gbufferShaderSource},
+    program = gl::Program({gl::lightingShaderSource, gl::commonShaderSource},
                           {{GL_VERTEX_SHADER, "fullscreen.vert"},
                            {GL_GEOMETRY_SHADER, "cube_layers.geom"},
                            {GL_FRAGMENT_SHADER, "prefilter.frag"}});

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <string>
 
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/core/error.hpp"
 
 namespace geomr {
 

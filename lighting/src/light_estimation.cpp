@@ -9,8 +9,8 @@
 
 #include <ceres/ceres.h>
 
+#include "geomr/core/error.hpp"
 #include "geomr/lighting/tone_mapping.hpp"
-#include "geomr/reconstruction/error.hpp"
 
 namespace geomr {
 

@@ -3,7 +3,7 @@
 
 #include <string_view>
 
-#include "geomr/gbuffer/gl.hpp"
+#include "geomr/gl/gl.hpp"
 #include "geomr/lighting/light.hpp"
 
 namespace geomr {

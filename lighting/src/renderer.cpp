@@ -8,9 +8,9 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/error.hpp"
 #include "geomr/gbuffer/gbuffer_gl.hpp"
-#include "geomr/gbuffer/gl_context.hpp"
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/gl/gl_context.hpp"
 #include "lighting_gl.hpp"
 
 namespace geomr {
@@ -112,7 +112,7 @@ struct Renderer::Impl {
     tonemapFbo = gl::makeFramebuffer({ldr.id()}, 0);
     fxaaFbo = gl::makeFramebuffer({ldrAa.id()}, 0);
     const std::vector<gl::ShaderLookup> lookups = {gl::lightingShaderSource,
-                                                   gl::gbufferShaderSource};
+                                                   gl::gbufferShaderSource, gl::commonShaderSource};
     lighting = gl::Program(
         lookups, {{GL_VERTEX_SHADER, "fullscreen.vert"}, {GL_FRAGMENT_SHADER, "lighting.frag"}});
     tonemap = gl::Program(
@@ -216,7 +216,7 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
   const Eigen::Matrix4f worldToCamera = worldToCameraD.cast<float>();
   const Eigen::Matrix3f rotWorldToCamera = worldToCamera.topLeftCorner<3, 3>();
 
-  // Manipulations change a copy of the real depth and normals (SPEC 6).
+  // Manipulations change a copy of the real depth and normals (docs/design.md section 6).
   RealSurfaceInput real{frame.depth, frame.normals, frame.color, frame.regions};
   cv::Mat manipulated = cv::Mat::zeros(height(), width(), CV_8UC1);
   if (!scene.manipulations.empty()) {
@@ -386,7 +386,8 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
   p.set("uShadowMapTexel", 1.0f / static_cast<float>(size));
   p.set("uPcfRadius", m.options.pcfRadius);
   p.set("uShadowBias", m.options.shadowBias);
-  // 1.5 cm per metre of depth: beyond the Kinect's depth noise at the grid step (SPEC 4 model).
+  // 1.5 cm per metre of depth: beyond the Kinect's depth noise at the grid step (docs/design.md
+  // section 4 model).
   p.set("uRealCasterOffset", 0.015f);
   p.set("uDiffuseModel", m.options.burleyDiffuse ? 1 : 0);
   p.set("uKnee", m.options.toneMapKnee);

@@ -10,7 +10,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/rgbd/depth.hpp>
 
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/core/error.hpp"
 #include "normal_detail.hpp"
 
 namespace geomr {

@@ -3,7 +3,7 @@
 
 #include <opencv2/core/mat.hpp>
 
-#include "geomr/reconstruction/camera.hpp"
+#include "geomr/core/camera.hpp"
 
 namespace geomr::detail {
 

@@ -8,7 +8,7 @@
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/core/error.hpp"
 #include "normal_detail.hpp"
 
 namespace geomr {

@@ -9,9 +9,9 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/error.hpp"
 #include "geomr/normals/normal_baselines.hpp"
 #include "geomr/normals/plane_detection.hpp"
-#include "geomr/reconstruction/error.hpp"
 
 namespace geomr {
 

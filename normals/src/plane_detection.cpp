@@ -17,7 +17,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/core/utility.hpp>
 
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/core/error.hpp"
 #include "normal_detail.hpp"
 
 namespace geomr {

@@ -8,8 +8,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "geomr/reconstruction/frame_source.hpp"
-#include "geomr/reconstruction/mesh.hpp"
+#include "geomr/mesh/triangle_mesh.hpp"
+#include "geomr/sources/frame_source.hpp"
 #include "test_support.hpp"
 
 namespace geomr {

@@ -20,7 +20,7 @@ using ::testing::HasSubstr;
 
 /// The scene file of issue 5, with the source path filled in.
 std::string issueScene(const std::string& source) {
-  return "source: " + source + "        # any source string of SPEC section 2\n" +
+  return "source: " + source + "        # any source string of docs/design.md section 2\n" +
          R"(frames: [0, 5]                # half-open
 objects:
   - name: ball

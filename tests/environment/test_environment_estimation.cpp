@@ -1,4 +1,4 @@
-// Environment estimation (SPEC section 9): tone curve, single image vs LUT, LUT cache,
+// Environment estimation (docs/design.md section 9): tone curve, single image vs LUT, LUT cache,
 // stitching against a real panorama, orientation through the estimator and `geomr env`.
 
 #include <chrono>
@@ -13,6 +13,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/error.hpp"
+#include "geomr/core/image_io.hpp"
 #include "geomr/environment/environment_estimator.hpp"
 #include "geomr/environment/evaluation.hpp"
 #include "geomr/environment/lookup_texture.hpp"
@@ -21,8 +23,6 @@
 #include "geomr/environment/tone_mapping.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/lighting/ibl.hpp"
-#include "geomr/reconstruction/error.hpp"
-#include "geomr/reconstruction/image_io.hpp"
 #include "test_support.hpp"
 
 namespace geomr {
@@ -302,8 +302,8 @@ TEST(StitchLut, FillsWhatTheCameraHasNotSeen) {
                InputError);
 }
 
-/// stitch+nn (SPEC 9.4) against stitch on one rotation-only path: a ring of yaws at the horizon,
-/// pitch +-0.15 rad, so the ceiling and the floor stay unseen.
+/// stitch+nn (docs/design.md section 9.4) against stitch on one rotation-only path: a ring of yaws
+/// at the horizon, pitch +-0.15 rad, so the ceiling and the floor stay unseen.
 class StitchNnTest : public ::testing::Test {
  protected:
   static EnvironmentOptions options(EnvironmentMethod method, int nnEvery = 1) {

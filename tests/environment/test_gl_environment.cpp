@@ -1,7 +1,7 @@
-// The GL path of the environment methods (SPEC 9.2, 9.3) against the CPU reference, headless on
-// Mesa llvmpipe through EGL: LUT (RG32F and RG16F) against the single-image method, layered
-// rendering into every face, GL stitching against Stitcher, the shared far-plane geometry, bad
-// input.
+// The GL path of the environment methods (docs/design.md section 9.2, 9.3) against the CPU
+// reference, headless on Mesa llvmpipe through EGL: LUT (RG32F and RG16F) against the single-image
+// method, layered rendering into every face, GL stitching against Stitcher, the shared far-plane
+// geometry, bad input.
 
 #include <cmath>
 #include <cstdlib>
@@ -13,6 +13,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "geomr/core/error.hpp"
+#include "geomr/core/image_io.hpp"
 #include "geomr/environment/environment_estimator.hpp"
 #include "geomr/environment/evaluation.hpp"
 #include "geomr/environment/gl_environment.hpp"
@@ -21,8 +23,6 @@
 #include "geomr/environment/stitching.hpp"
 #include "geomr/environment/tone_mapping.hpp"
 #include "geomr/lighting/cubemap.hpp"
-#include "geomr/reconstruction/error.hpp"
-#include "geomr/reconstruction/image_io.hpp"
 #include "render_test_support.hpp"
 #include "test_support.hpp"
 

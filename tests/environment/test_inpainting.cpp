@@ -1,4 +1,4 @@
-// Neural panorama completion and the pull-push baseline (SPEC 9.4).
+// Neural panorama completion and the pull-push baseline (docs/design.md section 9.4).
 
 #include <cmath>
 #include <string>
@@ -9,9 +9,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/error.hpp"
 #include "geomr/environment/inpainting.hpp"
 #include "geomr/environment/pull_push.hpp"
-#include "geomr/reconstruction/error.hpp"
 #include "test_support.hpp"
 
 namespace geomr::environment {

@@ -1,15 +1,16 @@
 // The differential G-Buffer against analytic geometry: occlusion of a sphere by real depth,
-// real-surface materials (SPEC Eq. 3.1 / 3.2), normal encoding, heightfield manipulation.
+// real-surface materials (docs/design.md section 6, thesis Eq. 3.1 / 3.2), normal encoding,
+// heightfield manipulation.
 
 #include <cmath>
 
 #include <gtest/gtest.h>
 
+#include "geomr/core/error.hpp"
 #include "geomr/gbuffer/gbuffer.hpp"
-#include "geomr/gbuffer/gl_context.hpp"
 #include "geomr/gbuffer/manipulation.hpp"
-#include "geomr/gbuffer/mesh.hpp"
-#include "geomr/reconstruction/error.hpp"
+#include "geomr/gl/gl_context.hpp"
+#include "geomr/mesh/mesh.hpp"
 #include "render_test_support.hpp"
 #include "test_support.hpp"
 
@@ -43,7 +44,7 @@ TEST(NormalEncoding, OctahedralErrorBelowTenthOfADegree) {
                             static_cast<float>(r * std::sin(phi)), static_cast<float>(z));
     worst = std::max(worst, angleDeg(decodeNormal24(encodeNormal24(n)), n));
   }
-  EXPECT_LT(worst, 0.1);  // SPEC 6: 24 bits keep the error below 0.1 degree
+  EXPECT_LT(worst, 0.1);  // docs/design.md section 6: 24 bits keep the error below 0.1 degree
 }
 
 TEST(Material, F0AndAlbedoFollowSpecEquations) {

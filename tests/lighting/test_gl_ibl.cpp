@@ -1,7 +1,7 @@
-// The GL prefilter (SPEC 8) against the CPU reference of ibl.hpp, headless on llvmpipe: mip 0
-// is the input (which also checks the face order and orientation of the layered rendering), a
-// constant environment stays constant at every mip (white furnace of the filter), GL and CPU
-// agree at a mid roughness, bad input is rejected.
+// The GL prefilter (docs/design.md section 8) against the CPU reference of ibl.hpp, headless on
+// llvmpipe: mip 0 is the input (which also checks the face order and orientation of the layered
+// rendering), a constant environment stays constant at every mip (white furnace of the filter), GL
+// and CPU agree at a mid roughness, bad input is rejected.
 
 #include <cmath>
 #include <iostream>
@@ -10,10 +10,10 @@
 #include <opencv2/core.hpp>
 
 #include "cubemap_test_support.hpp"
+#include "geomr/core/error.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/lighting/gl_ibl.hpp"
 #include "geomr/lighting/ibl.hpp"
-#include "geomr/reconstruction/error.hpp"
 #include "render_test_support.hpp"
 #include "test_support.hpp"
 

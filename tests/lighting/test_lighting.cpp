@@ -10,7 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "geomr/gbuffer/gl_context.hpp"
+#include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/brdf.hpp"
 #include "geomr/lighting/renderer.hpp"
 #include "geomr/lighting/tone_mapping.hpp"

@@ -13,11 +13,11 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/conditioning/depth_conditioner.hpp"
+#include "geomr/core/error.hpp"
 #include "geomr/normals/normal_baselines.hpp"
 #include "geomr/normals/normal_estimation.hpp"
-#include "geomr/reconstruction/depth_conditioner.hpp"
-#include "geomr/reconstruction/error.hpp"
-#include "geomr/reconstruction/frame_source.hpp"
+#include "geomr/sources/frame_source.hpp"
 #include "test_support.hpp"
 
 namespace geomr {

@@ -7,9 +7,9 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "geomr/core/error.hpp"
 #include "geomr/normals/normal_evaluation.hpp"
-#include "geomr/reconstruction/error.hpp"
-#include "geomr/reconstruction/synthetic_scene.hpp"
+#include "geomr/sources/synthetic_scene.hpp"
 
 namespace geomr {
 namespace {

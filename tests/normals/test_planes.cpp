@@ -6,12 +6,12 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "geomr/core/error.hpp"
 #include "geomr/normals/normal_blending.hpp"
 #include "geomr/normals/normal_estimation.hpp"
 #include "geomr/normals/plane_detection.hpp"
 #include "geomr/normals/plane_tracker.hpp"
-#include "geomr/reconstruction/error.hpp"
-#include "geomr/reconstruction/synthetic_scene.hpp"
+#include "geomr/sources/synthetic_scene.hpp"
 
 namespace geomr {
 namespace {

@@ -12,8 +12,8 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "geomr/gbuffer/gl_context.hpp"
-#include "geomr/reconstruction/camera.hpp"
+#include "geomr/core/camera.hpp"
+#include "geomr/gl/gl_context.hpp"
 
 namespace geomr::test {
 

@@ -1,4 +1,4 @@
-"""Context-encoder style generator and discriminator (SPEC 9.4, Pathak et al. 2016), CPU-sized.
+"""Context-encoder style generator and discriminator (docs/design.md section 9.4, Pathak et al. 2016), CPU-sized.
 
 Generator: input 4 x 128 x 256 (tone-mapped RGB in [-1, 1] with the holes pre-filled by pull-push,
 see panorama_data.pull_push, plus the known mask),

@@ -1,6 +1,6 @@
-"""Panorama data, value mapping and hole masks for the inpainting network (SPEC 9.4).
+"""Panorama data, value mapping and hole masks for the inpainting network (docs/design.md section 9.4).
 
-Everything here works on equirectangular panoramas in the convention of SPEC section 1
+Everything here works on equirectangular panoramas in the convention of docs/design.md section 1
 (W = 2H; column u has longitude phi = 2*pi*(u+0.5)/W - pi, row v elevation
 theta = pi/2 - pi*(v+0.5)/H; direction d = (cos(theta) sin(phi), -sin(theta), cos(theta) cos(phi))).
 
@@ -66,7 +66,7 @@ def from_tone(t, scale):
 # ---------------------------------------------------------------------------------------------
 
 def pixel_directions(w, h):
-    """Unit world directions (h, w, 3) of pixel centres, SPEC section 1."""
+    """Unit world directions (h, w, 3) of pixel centres, docs/design.md section 1."""
     u = (np.arange(w, dtype=np.float64) + 0.5) / w
     v = (np.arange(h, dtype=np.float64) + 0.5) / h
     phi = 2 * math.pi * u - math.pi
@@ -149,7 +149,7 @@ def perlin_mask(rng, hole_min=0.3, hole_max=0.6, h=NET_H, w=NET_W):
 
 
 def stitching_mask(rng, h=NET_H, w=NET_W):
-    """Coverage a stitched cubemap has after a hand-held camera path (SPEC 9.3): the union of
+    """Coverage a stitched cubemap has after a hand-held camera path (docs/design.md section 9.3): the union of
     camera frusta (horizontal FOV 55-75 degrees, 4:3) along a yaw sweep near the horizon with a
     little pitch and jitter. Ceiling, floor and the unvisited yaw range stay holes."""
     d = pixel_directions(w, h).reshape(-1, 3)

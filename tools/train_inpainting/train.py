@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Trains the panorama inpainting GAN (SPEC 9.4) on ../shared/data/panoramas/train.
+"""Trains the panorama inpainting GAN (docs/design.md section 9.4) on ../shared/data/panoramas/train.
 
   /usr/bin/python3 tools/train_inpainting/train.py --data ../shared/data/panoramas/train \
       --work /tmp/geomr-inpaint-train

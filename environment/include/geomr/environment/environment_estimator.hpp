@@ -1,6 +1,7 @@
 #pragma once
-// One front end over the environment methods of SPEC section 9 (1-4 and their combinations), as
-// `geomr env` and the renderer use them: camera frames in, a world-frame HDR cube map out.
+// One front end over the environment methods of docs/design.md section 9 (1-4 and their
+// combinations), as `geomr env` and the renderer use them: camera frames in, a world-frame HDR cube
+// map out.
 
 #include <memory>
 #include <optional>
@@ -8,12 +9,12 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "geomr/core/rgbd_frame.hpp"
 #include "geomr/environment/lookup_texture.hpp"
 #include "geomr/environment/single_image.hpp"
 #include "geomr/environment/stitching.hpp"
 #include "geomr/environment/tone_mapping.hpp"
 #include "geomr/lighting/cubemap.hpp"
-#include "geomr/reconstruction/rgbd_frame.hpp"
 
 namespace geomr {
 
@@ -83,11 +84,12 @@ class EnvironmentEstimator {
   /// The current estimate: world-frame linear radiance, CV_32FC3, faceSize texels per face.
   /// For single, lut and stitch+lut the latest frame's camera-frame cube map is rotated into the
   /// world frame here, not in add() (a shader would sample it with the rotated direction instead).
-  /// For stitch+nn the network runs here (at most every nnEvery frames, SPEC 9.4): the stitched
-  /// panorama (4N x 2N) with known = coverage > 0.01 is completed by the Inpainter, and the result
-  /// is premultiplied + (1 - coverage) * completion, i.e. alpha * stitched + (1 - alpha) *
-  /// completed: equal to stitch where the coverage is 1, no seam at the coverage border. That
-  /// caches the completion, so environment() is then not safe to call from several threads.
+  /// For stitch+nn the network runs here (at most every nnEvery frames, docs/design.md
+  /// section 9.4): the stitched panorama (4N x 2N) with known = coverage > 0.01 is completed by the
+  /// Inpainter, and the result is premultiplied + (1 - coverage) * completion, i.e. alpha *
+  /// stitched + (1 - alpha) * completed: equal to stitch where the coverage is 1, no seam at the
+  /// coverage border. That caches the completion, so environment() is then not safe to call from
+  /// several threads.
   Cubemap environment() const;
   /// What the camera has seen, CV_32FC1 in [0, 1]: the stitching alpha, or 1 everywhere for
   /// single / lut (which fill every texel by construction).

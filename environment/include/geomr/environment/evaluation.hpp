@@ -9,9 +9,9 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "geomr/core/camera.hpp"
+#include "geomr/core/rigid_transform.hpp"
 #include "geomr/environment/tone_mapping.hpp"
-#include "geomr/reconstruction/camera.hpp"
-#include "geomr/reconstruction/rigid_transform.hpp"
 
 namespace geomr {
 

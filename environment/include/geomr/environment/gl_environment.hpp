@@ -1,6 +1,6 @@
 #pragma once
-// The GL path of the environment methods (SPEC sections 9.2 and 9.3), OpenGL 4.5 through a
-// headless GlContext (llvmpipe on machines without a GPU). The CPU classes (LookupTexture,
+// The GL path of the environment methods (docs/design.md sections 9.2 and 9.3), OpenGL 4.5 through
+// a headless GlContext (llvmpipe on machines without a GPU). The CPU classes (LookupTexture,
 // Stitcher) are the reference; these produce the same cube maps (cubemap.hpp face order and
 // orientation) within the tolerances documented in docs/benchmarks.md and checked in
 // tests/environment/test_gl_environment.cpp.

@@ -1,17 +1,17 @@
 #pragma once
-// Neural completion of equirectangular environment panoramas (SPEC 9.4): what the camera has not
-// seen is filled by a context-encoder style network (tools/train_inpainting/, model card
-// data/models/inpainting.md), run in-process through OpenCV's DNN module.
+// Neural completion of equirectangular environment panoramas (docs/design.md section 9.4): what the
+// camera has not seen is filled by a context-encoder style network (tools/train_inpainting/, model
+// card data/models/inpainting.md), run in-process through OpenCV's DNN module.
 //
-// Panoramas follow SPEC section 1: W x H with W = 2H, column u has longitude
+// Panoramas follow docs/design.md section 1: W x H with W = 2H, column u has longitude
 // phi = 2 pi (u + 0.5) / W - pi, row v elevation theta = pi/2 - pi (v + 0.5) / H (top row up).
 // Pixels are linear HDR radiance, RGB channel order, CV_32FC3. Masks are CV_8UC1, 255 (any
 // non-zero value) where the panorama is known, 0 in holes.
 //
-// Use from `geomr env --method stitch+nn` (SPEC 9.4): keep one Inpainter for the run; every K
-// frames call complete(stitchedPanorama, coverage > 0) and alpha-blend the stitched panorama over
-// the result with the stitching alpha: out = a * stitched + (1 - a) * completed. Known pixels of
-// `completed` equal the input, so the blend shows no seam.
+// Use from `geomr env --method stitch+nn` (docs/design.md section 9.4): keep one Inpainter for the
+// run; every K frames call complete(stitchedPanorama, coverage > 0) and alpha-blend the stitched
+// panorama over the result with the stitching alpha: out = a * stitched + (1 - a) * completed.
+// Known pixels of `completed` equal the input, so the blend shows no seam.
 
 #include <memory>
 #include <string>

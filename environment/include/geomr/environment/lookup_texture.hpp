@@ -1,7 +1,7 @@
 #pragma once
-// The lookup-texture method (SPEC section 9.2): the single-image mapping precomputed once as a
-// cube map of texture coordinates into the camera image; every frame is then one bilinear fetch
-// per texel. Same output as estimateSingleImage (same homographies, same bilinear weights).
+// The lookup-texture method (docs/design.md section 9.2): the single-image mapping precomputed once
+// as a cube map of texture coordinates into the camera image; every frame is then one bilinear
+// fetch per texel. Same output as estimateSingleImage (same homographies, same bilinear weights).
 
 #include <array>
 #include <string>

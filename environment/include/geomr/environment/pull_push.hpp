@@ -1,14 +1,16 @@
 #pragma once
 // Pull-push hole filling (Gortler et al., "The Lumigraph", SIGGRAPH 1996, section 3.4.1): the
-// non-learned baseline of SPEC 9.4 and the smooth continuation the network fill is corrected with.
+// non-learned baseline of docs/design.md section 9.4 and the smooth continuation the network fill
+// is corrected with.
 
 #include <opencv2/core/mat.hpp>
 
 namespace geomr::environment {
 
 struct PullPushOptions {
-  /// Treat the image as an equirectangular panorama whose left and right edges meet (SPEC 1):
-  /// the pyramid filters wrap around horizontally. Rows are always clamped at the poles.
+  /// Treat the image as an equirectangular panorama whose left and right edges meet (docs/design.md
+  /// section 1): the pyramid filters wrap around horizontally. Rows are always clamped at the
+  /// poles.
   bool wrapHorizontal = true;
 };
 

@@ -1,5 +1,6 @@
 #pragma once
-// Environment from a single camera image (SPEC section 9.1; Schwandt and Broll, ISMAR 2016).
+// Environment from a single camera image (docs/design.md section 9.1; Schwandt and Broll, ISMAR
+// 2016).
 //
 // The camera image is the front of a cube map in the *camera frame* (OpenCV axes: +Z forward, +X
 // right, +Y down; cube faces as in lighting/cubemap.hpp), its horizontally flipped copy the back.

@@ -1,6 +1,6 @@
 #pragma once
-// Stitching camera frames into a cube map (SPEC section 9.3; thesis 4.5), CPU reference of the
-// GL pass (layered rendering of the far-plane quad into all six faces).
+// Stitching camera frames into a cube map (docs/design.md section 9.3; thesis 4.5), CPU reference
+// of the GL pass (layered rendering of the far-plane quad into all six faces).
 //
 // Every frame, the camera image is projected onto its far plane (the plane z = farPlane of the
 // camera frame, with the camera pose), and that quad is seen from the probe position: texel
@@ -16,9 +16,9 @@
 #include <opencv2/core/mat.hpp>
 #include <opencv2/core/matx.hpp>
 
+#include "geomr/core/camera.hpp"
+#include "geomr/core/rigid_transform.hpp"
 #include "geomr/lighting/cubemap.hpp"
-#include "geomr/reconstruction/camera.hpp"
-#include "geomr/reconstruction/rigid_transform.hpp"
 
 namespace geomr {
 

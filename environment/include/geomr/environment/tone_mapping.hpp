@@ -1,6 +1,6 @@
 #pragma once
-// The camera's tone curve and its inverse (SPEC section 7, "HDR"): LDR camera images become
-// linear HDR radiance before they light anything, and HDR panoramas become pictures.
+// The camera's tone curve and its inverse (docs/design.md section 7, "HDR"): LDR camera images
+// become linear HDR radiance before they light anything, and HDR panoramas become pictures.
 //
 // Curve (display value c in [0, 1] before sRGB encoding, radiance L >= 0, exposure e, white W):
 //   forward  c = T(x) = x (1 + 1/W) / (1 + x),  x = min(e L, W)   (Reinhard 2002 with T(W) = 1)

@@ -1,6 +1,6 @@
 #pragma once
-// The differential G-Buffer (SPEC section 6, thesis Section 3.1.2): real surfaces from the
-// conditioned RGB-D frame and virtual objects in one deferred-shading buffer.
+// The differential G-Buffer (docs/design.md section 6, thesis Section 3.1.2): real surfaces from
+// the conditioned RGB-D frame and virtual objects in one deferred-shading buffer.
 //
 // Layout (Frostbite style):
 //   GB1 RGBA8  RGB = octahedral normal (12 + 12 bits), A = perceptual roughness
@@ -19,10 +19,10 @@
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
+#include "geomr/core/camera.hpp"
 #include "geomr/gbuffer/gl_camera.hpp"
 #include "geomr/gbuffer/material.hpp"
-#include "geomr/gbuffer/mesh.hpp"
-#include "geomr/reconstruction/camera.hpp"
+#include "geomr/mesh/mesh.hpp"
 
 namespace geomr {
 

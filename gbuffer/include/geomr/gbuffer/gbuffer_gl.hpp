@@ -6,9 +6,14 @@
 #include <vector>
 
 #include "geomr/gbuffer/gbuffer.hpp"
-#include "geomr/gbuffer/gl.hpp"
+#include "geomr/gl/gl.hpp"
 
 namespace geomr {
+
+namespace gl {
+/// The shader files of gbuffer/shaders/ (generated at build time).
+std::string_view gbufferShaderSource(std::string_view file);
+}  // namespace gl
 
 /// A mesh uploaded to the GPU: interleaved position (3), normal (3), uv (2) floats.
 struct GpuMesh {

@@ -1,9 +1,10 @@
 #pragma once
-// The one place where GeoMR's OpenCV camera frame meets OpenGL clip space (SPEC section 1).
+// The one place where GeoMR's OpenCV camera frame meets OpenGL clip space (docs/design.md section
+// 1).
 
 #include <Eigen/Core>
 
-#include "geomr/reconstruction/camera.hpp"
+#include "geomr/core/camera.hpp"
 
 namespace geomr {
 

@@ -1,12 +1,12 @@
 #pragma once
-// Manipulation of real surfaces (SPEC section 6, thesis 5.1.5): a heightfield placed on a real
-// plane replaces the real depth and normals in its footprint; the camera albedo is kept.
+// Manipulation of real surfaces (docs/design.md section 6, thesis 5.1.5): a heightfield placed on a
+// real plane replaces the real depth and normals in its footprint; the camera albedo is kept.
 
 #include <opencv2/core/mat.hpp>
 
 #include <Eigen/Core>
 
-#include "geomr/reconstruction/camera.hpp"
+#include "geomr/core/camera.hpp"
 
 namespace geomr {
 

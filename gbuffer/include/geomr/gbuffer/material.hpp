@@ -1,5 +1,5 @@
 #pragma once
-// PBR material parameters (SPEC section 6, thesis Table 3.1).
+// PBR material parameters (docs/design.md section 6, thesis Table 3.1).
 
 #include <string>
 
@@ -20,7 +20,7 @@ struct Material {
   /// Throws PreconditionError naming `what` unless every value is finite and in range.
   void validate(const std::string& what) const;
 
-  /// f0 = 0.16 R^2 (1 - M) + C M (SPEC section 6, thesis Eq. 3.1).
+  /// f0 = 0.16 R^2 (1 - M) + C M (docs/design.md section 6, thesis Eq. 3.1).
   Eigen::Vector3f f0() const;
   /// Diffuse albedo A = C (1 - M) (thesis Eq. 3.2).
   Eigen::Vector3f diffuseAlbedo() const;

@@ -1,7 +1,7 @@
 #pragma once
-// CPU reference of the BRDF of SPEC section 7 (mirror of lighting/shaders/brdf.glsl), for tests
-// and for fitting. Vectors are unit vectors in any one frame; n: normal, v: to the viewer,
-// l: to the light.
+// CPU reference of the BRDF of docs/design.md section 7 (mirror of lighting/shaders/brdf.glsl), for
+// tests and for fitting. Vectors are unit vectors in any one frame; n: normal, v: to the viewer, l:
+// to the light.
 
 #include <Eigen/Core>
 

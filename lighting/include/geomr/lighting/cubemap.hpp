@@ -1,5 +1,5 @@
 #pragma once
-// Cube maps and equirectangular panoramas in GeoMR's world frame (SPEC section 1).
+// Cube maps and equirectangular panoramas in GeoMR's world frame (docs/design.md section 1).
 //
 // World frame: OpenCV style, x right, y down, z forward; "up" is -Y. Directions need not be unit
 // length unless stated. Colours are linear RGB radiance (CV_32FC3, channel 0 = R) unless stated.
@@ -66,7 +66,7 @@ void sampleCubemap(const Cubemap& cube, const cv::Vec3f& d, float* out);
 void cubeNearestTexel(const cv::Vec3f& d, int size, int& face, int& x, int& y);
 
 /// World direction (unit) of continuous equirectangular pixel coordinates (u, v) of a W x H
-/// panorama, pixel centres at integers (SPEC section 1): phi = 2 pi (u + 0.5) / W - pi,
+/// panorama, pixel centres at integers (docs/design.md section 1): phi = 2 pi (u + 0.5) / W - pi,
 /// theta = pi/2 - pi (v + 0.5) / H, d = (cos theta sin phi, -sin theta, cos theta cos phi).
 cv::Vec3f equirectDirection(double u, double v, int width, int height);
 /// Inverse of equirectDirection: continuous pixel coordinates (u in [-0.5, W - 0.5), v in
@@ -94,8 +94,9 @@ Cubemap rotateCubemap(const Cubemap& cube, const cv::Matx33f& sourceFromResult);
 namespace geomr {
 
 /// Reads an equirectangular panorama (Radiance .hdr or OpenEXR .exr; EXR reading is enabled
-/// in-process, SPEC section 1; 8-bit files are decoded from sRGB to linear) as CV_32FC3 linear RGB
-/// (channel 0 = R). Throws InputError naming the file when it is missing, unreadable or not 2H x H.
+/// in-process, docs/design.md section 1; 8-bit files are decoded from sRGB to linear) as CV_32FC3
+/// linear RGB (channel 0 = R). Throws InputError naming the file when it is missing, unreadable or
+/// not 2H x H.
 cv::Mat readPanorama(const std::string& path);
 
 }  // namespace geomr

@@ -5,7 +5,7 @@
 
 #include <array>
 
-#include "geomr/gbuffer/gl.hpp"
+#include "geomr/gl/gl.hpp"
 #include "geomr/lighting/cubemap.hpp"
 
 namespace geomr::gl {

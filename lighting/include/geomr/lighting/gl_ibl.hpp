@@ -1,7 +1,7 @@
 #pragma once
-// Image-based lighting on the GPU (SPEC section 8): the GGX-prefiltered specular probe (and the
-// importance-sampled diffuse probe) rendered with OpenGL 4.5, layered rendering into every mip of
-// a cube map. The CPU functions of ibl.hpp are the reference; both use the same sample sets
+// Image-based lighting on the GPU (docs/design.md section 8): the GGX-prefiltered specular probe
+// (and the importance-sampled diffuse probe) rendered with OpenGL 4.5, layered rendering into every
+// mip of a cube map. The CPU functions of ibl.hpp are the reference; both use the same sample sets
 // (ggxFilterSamples, cosineFilterSamples), so they differ only in the cube-map filtering (GL's
 // seamless bilinear and glGenerateTextureMipmap against sampleCubemap and buildMipChain).
 //

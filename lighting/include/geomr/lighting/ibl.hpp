@@ -1,11 +1,12 @@
 #pragma once
-// Image-based lighting on the CPU (SPEC section 8): the split-sum DFG table, the GGX-prefiltered
-// specular probe, the diffuse probe (2nd-order spherical harmonics) and box parallax correction.
-// This is the reference implementation the GL path is tested against (cf. Filament libs/ibl).
+// Image-based lighting on the CPU (docs/design.md section 8): the split-sum DFG table, the
+// GGX-prefiltered specular probe, the diffuse probe (2nd-order spherical harmonics) and box
+// parallax correction. This is the reference implementation the GL path is tested against (cf.
+// Filament libs/ibl).
 //
-// BRDF (SPEC section 7): GGX D, Schlick F, height-correlated Smith visibility (Lagarde and de
-// Rousiers 2014), alpha = perceptual roughness^2. Directions are in the world frame (cubemap.hpp);
-// radiance is linear RGB.
+// BRDF (docs/design.md section 7): GGX D, Schlick F, height-correlated Smith visibility (Lagarde
+// and de Rousiers 2014), alpha = perceptual roughness^2. Directions are in the world frame
+// (cubemap.hpp); radiance is linear RGB.
 
 #include <array>
 #include <cstdint>

@@ -1,5 +1,6 @@
 #pragma once
-// Lights and environments of a mixed-reality scene (SPEC section 7). World frame unless noted.
+// Lights and environments of a mixed-reality scene (docs/design.md section 7). World frame unless
+// noted.
 
 #include <array>
 #include <memory>

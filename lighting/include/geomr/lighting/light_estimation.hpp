@@ -1,6 +1,6 @@
 #pragma once
-// Main light estimation from RGB-D (SPEC section 7): a directional light and an ambient term
-// fitted to the camera intensity of real surfaces with known normals.
+// Main light estimation from RGB-D (docs/design.md section 7): a directional light and an ambient
+// term fitted to the camera intensity of real surfaces with known normals.
 
 #include <optional>
 

@@ -1,6 +1,7 @@
 #pragma once
 // The mixed-reality renderer: shadow maps, differential G-Buffer, deferred PBR lighting, HDR,
-// exposure, tone mapping and FXAA over one RGB-D frame (SPEC section 7, frame order of thesis 4.1).
+// exposure, tone mapping and FXAA over one RGB-D frame (docs/design.md section 7, frame order of
+// thesis 4.1).
 
 #include <memory>
 #include <string>
@@ -10,10 +11,10 @@
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
+#include "geomr/core/rigid_transform.hpp"
 #include "geomr/gbuffer/gbuffer.hpp"
 #include "geomr/gbuffer/manipulation.hpp"
 #include "geomr/lighting/light.hpp"
-#include "geomr/reconstruction/rigid_transform.hpp"
 
 namespace geomr {
 
@@ -53,7 +54,7 @@ struct FrameInput {
   RigidTransform cameraToWorld;
 };
 
-/// Exposure control (SPEC 7: histogram of the previous frame, eye adaptation).
+/// Exposure control (docs/design.md section 7: histogram of the previous frame, eye adaptation).
 struct ExposureOptions {
   bool automatic = false;
   float fixedExposure = 1.0f;  ///< multiplier on HDR radiance before tone mapping

@@ -1,6 +1,8 @@
 #pragma once
-// Tone mapping of the HDR accumulation buffer and its inverse for the camera image (SPEC 7).
-// CPU mirror of lighting/shaders/tonemap.glsl.
+// Tone mapping of the HDR accumulation buffer and its inverse for the camera image (docs/design.md
+// section 7). CPU mirror of lighting/shaders/tonemap.glsl.
+
+#include "geomr/core/colour.hpp"  // srgbToLinear, linearToSrgb
 
 namespace geomr {
 
@@ -11,8 +13,5 @@ float toneMap(float x, float knee);
 /// Inverse of toneMap for display-linear y in [0, 1]; y is clamped to 1 - 0.5 / 255 so white
 /// maps to a finite radiance.
 float inverseToneMap(float y, float knee);
-/// sRGB transfer functions (IEC 61966-2-1).
-float srgbToLinear(float c);
-float linearToSrgb(float c);
 
 }  // namespace geomr

@@ -4,7 +4,7 @@
 
 #include <opencv2/core/mat.hpp>
 
-#include "geomr/reconstruction/camera.hpp"
+#include "geomr/core/camera.hpp"
 
 namespace geomr {
 

@@ -1,6 +1,7 @@
 #pragma once
-// Plane-blended normals (SPEC section 4, thesis Fig. 3.2): per-pixel depth normals are blended
-// with the normal of the approximated geometry (a detected plane or a user mesh) they lie on.
+// Plane-blended normals (docs/design.md section 4, thesis Fig. 3.2): per-pixel depth normals are
+// blended with the normal of the approximated geometry (a detected plane or a user mesh) they lie
+// on.
 //
 // Conventions: normals CV_32FC3 unit vectors in the camera frame (x right, y down, z forward),
 // (0, 0, 0) = invalid or "no reference".
@@ -9,9 +10,9 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "geomr/core/camera.hpp"
+#include "geomr/core/rigid_transform.hpp"
 #include "geomr/normals/plane_detection.hpp"
-#include "geomr/reconstruction/camera.hpp"
-#include "geomr/reconstruction/rigid_transform.hpp"
 
 namespace geomr {
 

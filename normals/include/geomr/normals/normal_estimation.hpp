@@ -1,5 +1,6 @@
 #pragma once
-// Per-pixel surface normals of a depth image (SPEC: plane-blended normals, first stage).
+// Per-pixel surface normals of a depth image (docs/design.md section 4: plane-blended normals,
+// first stage).
 //
 // Conventions (README): metres, OpenCV camera frame (x right, y down, z forward), depth CV_32FC1
 // in metres along the optical axis with 0 = invalid, normals CV_32FC3 unit vectors in the camera
@@ -7,7 +8,7 @@
 
 #include <opencv2/core/mat.hpp>
 
-#include "geomr/reconstruction/camera.hpp"
+#include "geomr/core/camera.hpp"
 
 namespace geomr {
 

@@ -1,7 +1,7 @@
 #pragma once
-// Normal-quality evaluation (SPEC section 4, `geomr normals-eval`): angular error of normal
-// estimation methods against plane normals (real data: robust plane fits on the raw points of
-// detected planes) or ground truth (synthetic data), split into plane and structure pixels, and
+// Normal-quality evaluation (docs/design.md section 4, `geomr normals-eval`): angular error of
+// normal estimation methods against plane normals (real data: robust plane fits on the raw points
+// of detected planes) or ground truth (synthetic data), split into plane and structure pixels, and
 // temporal stability.
 //
 // Angles in degrees (reports), normals CV_32FC3 camera frame, depth CV_32FC1 metres (0 invalid).
@@ -15,12 +15,12 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "geomr/conditioning/depth_conditioner.hpp"
+#include "geomr/core/rgbd_frame.hpp"
 #include "geomr/normals/normal_blending.hpp"
 #include "geomr/normals/normal_estimation.hpp"
 #include "geomr/normals/plane_blended_normals.hpp"
 #include "geomr/normals/plane_tracker.hpp"
-#include "geomr/reconstruction/depth_conditioner.hpp"
-#include "geomr/reconstruction/rgbd_frame.hpp"
 
 namespace geomr {
 

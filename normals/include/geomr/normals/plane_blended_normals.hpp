@@ -1,6 +1,6 @@
 #pragma once
-// The normals stage of the pipeline (SPEC section 4) in one object: per-pixel normals of the
-// conditioned depth, planes tracked over the sequence, and the depth normals blended with them.
+// The normals stage of the pipeline (docs/design.md section 4) in one object: per-pixel normals of
+// the conditioned depth, planes tracked over the sequence, and the depth normals blended with them.
 
 #include <optional>
 

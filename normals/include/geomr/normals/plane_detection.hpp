@@ -1,7 +1,8 @@
 #pragma once
-// Plane detection in an organised depth image (SPEC section 4): PCL's organised multi-plane
-// segmentation finds connected planar regions, coplanar regions are merged, each plane is refined
-// by a robust point-to-plane fit (Ceres) and every pixel close to a plane is labelled with it.
+// Plane detection in an organised depth image (docs/design.md section 4): PCL's organised
+// multi-plane segmentation finds connected planar regions, coplanar regions are merged, each plane
+// is refined by a robust point-to-plane fit (Ceres) and every pixel close to a plane is labelled
+// with it.
 //
 // Conventions: metres, OpenCV camera frame (x right, y down, z forward). A plane is the set of
 // points p with dot(normal, p) + offset = 0, `normal` a unit vector oriented towards the camera,
@@ -13,8 +14,8 @@
 
 #include <opencv2/core/mat.hpp>
 
-#include "geomr/reconstruction/camera.hpp"
-#include "geomr/reconstruction/rigid_transform.hpp"
+#include "geomr/core/camera.hpp"
+#include "geomr/core/rigid_transform.hpp"
 
 namespace geomr {
 

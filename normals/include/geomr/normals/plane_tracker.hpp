@@ -1,17 +1,17 @@
 #pragma once
-// Plane tracking across frames (SPEC section 4): detected planes are matched to tracks by normal
-// angle and offset, their parameters smoothed, and their ids kept, so that plane normals do not
-// jitter from frame to frame. With camera poses the tracks live in the world frame: a plane found
-// once is carried into later frames (also into frames where detection is skipped or fails).
+// Plane tracking across frames (docs/design.md section 4): detected planes are matched to tracks by
+// normal angle and offset, their parameters smoothed, and their ids kept, so that plane normals do
+// not jitter from frame to frame. With camera poses the tracks live in the world frame: a plane
+// found once is carried into later frames (also into frames where detection is skipped or fails).
 
 #include <optional>
 #include <vector>
 
 #include <opencv2/core/mat.hpp>
 
+#include "geomr/core/camera.hpp"
+#include "geomr/core/rigid_transform.hpp"
 #include "geomr/normals/plane_detection.hpp"
-#include "geomr/reconstruction/camera.hpp"
-#include "geomr/reconstruction/rigid_transform.hpp"
 
 namespace geomr {
 

@@ -1,0 +1,13 @@
+# Depth conditioning: depth-to-colour mapping, edge alignment, crop, hole filling, guided filter
+# and the DepthConditioner that runs them in order.
+geomr_module(conditioning
+  SOURCES
+    src/depth_mapping.cpp
+    src/edge_alignment.cpp
+    src/hole_filling.cpp
+    src/guided_filter.cpp
+    src/depth_conditioner.cpp
+  PUBLIC_DEPENDS
+    geomr::core
+  PRIVATE_DEPENDS
+    opencv_imgproc)

@@ -1,0 +1,13 @@
+# Shared vocabulary of every module: the error policy, cameras and distortion, rigid transforms,
+# RGB-D frames, image I/O, colour arithmetic and timing.
+geomr_module(core
+  SOURCES
+    src/camera.cpp
+    src/rigid_transform.cpp
+    src/image_io.cpp
+    src/image_contract.cpp
+    src/colour.cpp
+  PUBLIC_DEPENDS
+    opencv_core Eigen3::Eigen
+  PRIVATE_DEPENDS
+    opencv_imgproc opencv_imgcodecs)

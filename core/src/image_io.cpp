@@ -1,0 +1,141 @@
+#include "geomr/core/image_io.hpp"
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "geomr/core/error.hpp"
+
+namespace geomr {
+namespace fs = std::filesystem;
+
+namespace {
+
+void requireFile(const std::string& path, const char* what) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) {
+    throw InputError(std::string(what) + " '" + path + "' does not exist or is not a file");
+  }
+}
+
+/// The bytes of an encoded image. libjpeg decodes a truncated JPEG into a partly grey image with
+/// only a warning on stderr, so JPEG and PNG files are checked for their end marker here and a
+/// truncated file is an error before any decoder sees it.
+std::vector<uchar> readEncodedImage(const std::string& path, const char* what) {
+  requireFile(path, what);
+  std::ifstream in(path, std::ios::binary);
+  std::vector<uchar> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (!in.good() && !in.eof())
+    throw InputError(std::string(what) + " '" + path + "' cannot be read");
+  auto tailHas = [&](std::initializer_list<uchar> marker) {
+    const std::size_t window = std::min<std::size_t>(bytes.size(), 64);
+    return std::search(bytes.end() - window, bytes.end(), marker.begin(), marker.end()) !=
+           bytes.end();
+  };
+  const bool jpeg = bytes.size() >= 2 && bytes[0] == 0xFF && bytes[1] == 0xD8;
+  const bool png = bytes.size() >= 8 && bytes[0] == 0x89 && bytes[1] == 'P' && bytes[2] == 'N';
+  if ((jpeg && !tailHas({0xFF, 0xD9})) || (png && !tailHas({'I', 'E', 'N', 'D'}))) {
+    throw InputError(std::string(what) + " '" + path + "' is truncated (no " +
+                     (jpeg ? "JPEG EOI" : "PNG IEND") + " marker at its end)");
+  }
+  return bytes;
+}
+
+std::string temporaryPath(const std::string& path) {
+  // Keep the extension last: OpenCV picks the encoder from it.
+  fs::path p(path);
+  return (p.parent_path() / ("." + p.stem().string() + ".tmp" + p.extension().string())).string();
+}
+
+void commit(const std::string& tmp, const std::string& path) {
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    throw InputError("cannot rename '" + tmp + "' to '" + path + "': " + ec.message());
+  }
+}
+
+}  // namespace
+
+cv::Mat readColorImage(const std::string& path) {
+  cv::Mat bgr = cv::imdecode(readEncodedImage(path, "colour image"), cv::IMREAD_COLOR);
+  if (bgr.empty()) {
+    throw InputError("colour image '" + path + "' cannot be decoded (unreadable or truncated)");
+  }
+  cv::Mat rgb;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return rgb;
+}
+
+cv::Mat readDepthImage16(const std::string& path) {
+  cv::Mat raw = cv::imdecode(readEncodedImage(path, "depth image"), cv::IMREAD_UNCHANGED);
+  if (raw.empty()) {
+    throw InputError("depth image '" + path + "' cannot be decoded (unreadable or truncated)");
+  }
+  if (raw.type() != CV_16UC1) {
+    throw InputError("depth image '" + path + "' has " + std::to_string(raw.channels()) +
+                     " channel(s) of " + std::to_string(raw.elemSize1() * 8) +
+                     " bits; expected one 16-bit channel");
+  }
+  return raw;
+}
+
+cv::Mat readFloatImage(const std::string& path) {
+  // OpenCV reads EXR only when this is set before its first EXR read (docs/design.md section 1).
+  ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
+  cv::Mat raw = cv::imdecode(readEncodedImage(path, "float image"), cv::IMREAD_UNCHANGED);
+  if (raw.empty()) {
+    throw InputError("float image '" + path + "' cannot be decoded (unreadable or truncated)");
+  }
+  if (raw.depth() != CV_32F || (raw.channels() != 1 && raw.channels() != 3)) {
+    throw InputError("float image '" + path + "' is " + cv::typeToString(raw.type()) +
+                     "; expected CV_32FC1 or CV_32FC3");
+  }
+  if (raw.channels() == 3) cv::cvtColor(raw, raw, cv::COLOR_BGR2RGB);
+  return raw;
+}
+
+void writeImageAtomic(const std::string& path, const cv::Mat& image, bool rgb) {
+  if (image.empty()) throw PreconditionError("writeImageAtomic: empty image for '" + path + "'");
+  cv::Mat out = image;
+  if (rgb && image.channels() == 3) cv::cvtColor(image, out, cv::COLOR_RGB2BGR);
+  const std::string tmp = temporaryPath(path);
+  bool ok = false;
+  try {
+    ok = cv::imwrite(tmp, out);
+  } catch (const cv::Exception& e) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw InputError("cannot write image '" + path + "': " + e.what());
+  }
+  if (!ok) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw InputError("cannot write image '" + path + "'");
+  }
+  commit(tmp, path);
+}
+
+void writeTextAtomic(const std::string& path, const std::string& text) {
+  const std::string tmp = temporaryPath(path);
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out << text;
+    out.close();
+    if (!out) {
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      throw InputError("cannot write '" + path + "'");
+    }
+  }
+  commit(tmp, path);
+}
+
+}  // namespace geomr

@@ -1,0 +1,144 @@
+// Procedural primitives and mesh validation.
+
+#include "geomr/mesh/mesh.hpp"
+
+#include <cmath>
+
+#include "geomr/core/error.hpp"
+
+namespace geomr {
+
+namespace {
+constexpr float kPi = 3.14159265358979f;
+}
+
+Eigen::AlignedBox3f Mesh::bounds() const {
+  Eigen::AlignedBox3f b;
+  for (const auto& p : positions) b.extend(p);
+  return b;
+}
+
+void Mesh::validate(const std::string& what) const {
+  if (positions.empty() || indices.empty()) throw InputError(what + ": mesh has no triangles");
+  if (indices.size() % 3) throw InputError(what + ": index count is not a multiple of 3");
+  if (normals.size() != positions.size() || uvs.size() != positions.size()) {
+    throw InputError(what + ": per-vertex attribute counts differ");
+  }
+  for (auto i : indices) {
+    if (i >= positions.size()) {
+      throw InputError(what + ": vertex index " + std::to_string(i) + " out of range (" +
+                       std::to_string(positions.size()) + " vertices)");
+    }
+  }
+  for (const auto& p : positions) {
+    if (!p.allFinite()) throw InputError(what + ": non-finite vertex position");
+  }
+}
+
+void computeVertexNormals(Mesh& mesh) {
+  mesh.normals.assign(mesh.positions.size(), Eigen::Vector3f::Zero());
+  for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
+    const auto a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
+    // Cross product length = twice the area: area weighting for free.
+    const Eigen::Vector3f n =
+        (mesh.positions[b] - mesh.positions[a]).cross(mesh.positions[c] - mesh.positions[a]);
+    mesh.normals[a] += n;
+    mesh.normals[b] += n;
+    mesh.normals[c] += n;
+  }
+  for (auto& n : mesh.normals) {
+    const float len = n.norm();
+    n = len > 0.0f ? Eigen::Vector3f(n / len) : Eigen::Vector3f(0.0f, -1.0f, 0.0f);
+  }
+}
+
+Mesh makeSphere(float radius, int segments, int rings) {
+  if (!(radius > 0.0f) || segments < 3 || rings < 2) {
+    throw PreconditionError("makeSphere: radius > 0, segments >= 3, rings >= 2 required");
+  }
+  Mesh m;
+  for (int r = 0; r <= rings; ++r) {
+    const float theta = kPi * r / rings;  // from +y... polar angle
+    for (int s = 0; s <= segments; ++s) {
+      const float phi = 2.0f * kPi * s / segments;
+      const Eigen::Vector3f n(std::sin(theta) * std::cos(phi), std::cos(theta),
+                              std::sin(theta) * std::sin(phi));
+      m.positions.push_back(radius * n);
+      m.normals.push_back(n);
+      m.uvs.emplace_back(static_cast<float>(s) / segments, static_cast<float>(r) / rings);
+    }
+  }
+  const int row = segments + 1;
+  for (int r = 0; r < rings; ++r) {
+    for (int s = 0; s < segments; ++s) {
+      const std::uint32_t a = r * row + s, b = a + row;
+      m.indices.insert(m.indices.end(), {a, b, a + 1, a + 1, b, b + 1});
+    }
+  }
+  return m;
+}
+
+Mesh makeBox(const Eigen::Vector3f& size) {
+  if (!(size.minCoeff() > 0.0f)) throw PreconditionError("makeBox: edge lengths must be > 0");
+  Mesh m;
+  const Eigen::Vector3f h = 0.5f * size;
+  for (int axis = 0; axis < 3; ++axis) {
+    for (int sign = -1; sign <= 1; sign += 2) {
+      Eigen::Vector3f n = Eigen::Vector3f::Zero();
+      n[axis] = static_cast<float>(sign);
+      const Eigen::Vector3f u = Eigen::Vector3f::Unit((axis + 1) % 3);
+      const Eigen::Vector3f v = Eigen::Vector3f::Unit((axis + 2) % 3);
+      const auto base = static_cast<std::uint32_t>(m.positions.size());
+      for (int j = 0; j < 4; ++j) {
+        const float su = (j == 1 || j == 2) ? 1.0f : -1.0f, sv = j >= 2 ? 1.0f : -1.0f;
+        m.positions.push_back(n.cwiseProduct(h) + su * u.cwiseProduct(h) + sv * v.cwiseProduct(h));
+        m.normals.push_back(n);
+        m.uvs.emplace_back(0.5f * (su + 1.0f), 0.5f * (sv + 1.0f));
+      }
+      m.indices.insert(m.indices.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
+    }
+  }
+  return m;
+}
+
+Mesh makePlane(const Eigen::Vector2f& size) {
+  if (!(size.minCoeff() > 0.0f)) throw PreconditionError("makePlane: size must be > 0");
+  Mesh m;
+  const float hx = 0.5f * size.x(), hz = 0.5f * size.y();
+  const Eigen::Vector2f c[4] = {{-1, -1}, {1, -1}, {1, 1}, {-1, 1}};
+  for (const auto& p : c) {
+    m.positions.emplace_back(p.x() * hx, 0.0f, p.y() * hz);
+    m.normals.emplace_back(0.0f, -1.0f, 0.0f);
+    m.uvs.emplace_back(0.5f * (p.x() + 1.0f), 0.5f * (p.y() + 1.0f));
+  }
+  m.indices = {0, 1, 2, 0, 2, 3};
+  return m;
+}
+
+Mesh makeTorus(float majorRadius, float minorRadius, int segments, int sides) {
+  if (!(majorRadius > minorRadius) || !(minorRadius > 0.0f) || segments < 3 || sides < 3) {
+    throw PreconditionError("makeTorus: major > minor > 0, segments and sides >= 3 required");
+  }
+  Mesh m;
+  for (int i = 0; i <= segments; ++i) {
+    const float u = 2.0f * kPi * i / segments;
+    const Eigen::Vector3f radial(std::cos(u), 0.0f, std::sin(u));
+    for (int j = 0; j <= sides; ++j) {
+      const float v = 2.0f * kPi * j / sides;
+      const Eigen::Vector3f n = std::cos(v) * radial + std::sin(v) * Eigen::Vector3f::UnitY();
+      m.positions.push_back(majorRadius * radial + minorRadius * n);
+      m.normals.push_back(n);
+      m.uvs.emplace_back(static_cast<float>(i) / segments, static_cast<float>(j) / sides);
+    }
+  }
+  const int row = sides + 1;
+  for (int i = 0; i < segments; ++i) {
+    for (int j = 0; j < sides; ++j) {
+      const std::uint32_t a = i * row + j, b = a + row;
+      m.indices.insert(m.indices.end(), {a, b, a + 1, a + 1, b, b + 1});
+    }
+  }
+  return m;
+}
+
+}  // namespace geomr
