@@ -14,7 +14,7 @@ geomr_module(environment
     src/inpainting.cpp
     src/gl_environment.cpp
   PUBLIC_DEPENDS
-    geomr::lighting opencv_core
+    geomr::lighting geomr::gl opencv_core
   PRIVATE_DEPENDS
     opencv_dnn opencv_imgproc opencv_imgcodecs)
 geomr_embed_shaders(geomr_environment FUNCTION environmentShaderSource FILES

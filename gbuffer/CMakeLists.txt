@@ -1,5 +1,7 @@
 # The differential G-Buffer (docs/design.md section 6): materials, the real + virtual fill passes and
-# manipulations. GL handles stay in gbuffer_gl.hpp.
+# manipulations, on the GL plumbing of gl/. Passes that read the G-Buffer on the GPU (lighting) see
+# it through gbuffer_textures.hpp only: texture names, sampler units and the shader files they
+# include; its GL state stays in src/.
 geomr_module(gbuffer
   SOURCES
     src/gl_camera.cpp

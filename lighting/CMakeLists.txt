@@ -1,6 +1,7 @@
 # Lighting (docs/design.md sections 7 and 8): BRDF (GLSL + CPU reference), lights, shadow maps,
 # differential shading of real surfaces, HDR, exposure, tone mapping, FXAA, main-light
-# estimation; image-based lighting (cube maps, DFG, prefiltering) with a CPU reference path.
+# estimation; image-based lighting (cube maps, DFG, prefiltering) with a CPU reference path. GL
+# plumbing comes from gl/; the G-Buffer is read through gbuffer_textures.hpp only.
 geomr_module(lighting
   SOURCES
     src/cubemap.cpp
@@ -11,10 +12,9 @@ geomr_module(lighting
     src/environment_textures.cpp
     src/renderer.cpp
     src/light_estimation.cpp
-    src/gl_cubemap.cpp
     src/gl_ibl.cpp
   PUBLIC_DEPENDS
-    geomr::gbuffer opencv_core
+    geomr::gbuffer geomr::gl opencv_core
   PRIVATE_DEPENDS
     opencv_imgproc opencv_imgcodecs Ceres::ceres)
 geomr_embed_shaders(geomr_lighting FUNCTION lightingShaderSource FILES

@@ -1,16 +1,17 @@
 #include "geomr/environment/gl_environment.hpp"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <string>
-#include <tuple>
 
 #include <opencv2/core.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
+#include "geomr/gl/cube_faces.hpp"
+#include "geomr/gl/gl.hpp"
 #include "geomr/gl/gl_context.hpp"
-#include "geomr/lighting/gl_cubemap.hpp"
+#include "geomr/gl/texture_io.hpp"
 
 namespace geomr {
 
@@ -21,27 +22,17 @@ std::string_view environmentShaderSource(std::string_view file);
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double msSince(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
-
 /// A float RGB 2D texture of the camera image, bilinear (trilinear with mipmaps), clamp-to-edge.
 class ImageTexture {
  public:
   explicit ImageTexture(bool mipmaps) : mMipmaps(mipmaps) {}
   void upload(const cv::Mat& image) {
     if (!mTexture || mSize != image.size()) {
-      const int levels =
-          mMipmaps ? 1 + static_cast<int>(std::floor(std::log2(std::max(image.cols, image.rows))))
-                   : 1;
+      const int levels = mMipmaps ? gl::fullMipLevels(image.cols, image.rows) : 1;
       mTexture = gl::makeTexture2D(GL_RGB32F, image.cols, image.rows, levels, true);
       mSize = image.size();
     }
-    const cv::Mat m = image.isContinuous() ? image : image.clone();
-    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-    glTextureSubImage2D(mTexture.id(), 0, 0, 0, m.cols, m.rows, GL_RGB, GL_FLOAT, m.data);
+    gl::uploadImage(mTexture.id(), image);
     if (mMipmaps) glGenerateTextureMipmap(mTexture.id());
   }
   GLuint id() const { return mTexture.id(); }
@@ -51,19 +42,6 @@ class ImageTexture {
   gl::Texture mTexture;
   cv::Size mSize;
 };
-
-/// A framebuffer with all six faces of `cube` (level 0) as one layered colour attachment.
-gl::Framebuffer layeredFramebuffer(GLuint cube) {
-  GLuint f = 0;
-  glCreateFramebuffers(1, &f);
-  gl::Framebuffer fbo(f);
-  glNamedFramebufferTexture(f, GL_COLOR_ATTACHMENT0, cube, 0);  // a cube map: layered
-  glNamedFramebufferDrawBuffer(f, GL_COLOR_ATTACHMENT0);
-  if (glCheckNamedFramebufferStatus(f, GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
-    throw Error("environment GL: layered cube-map framebuffer incomplete");
-  }
-  return fbo;
-}
 
 }  // namespace
 
@@ -90,9 +68,9 @@ struct GlLookupTexture::Impl {
                            {GL_FRAGMENT_SHADER, "lut_apply.frag"}});
     // Float coordinates uploaded into RG16F are rounded by the driver (round to nearest).
     lut = gl::makeTextureCube(f == LutFormat::Rg16f ? GL_RG16F : GL_RG32F, faceSize, 1, false);
-    gl::uploadCubemap(lut.id(), 0, l.coordinates());
+    gl::uploadCubeFaces(lut.id(), 0, l.coordinates().faces);
     target = gl::makeTextureCube(GL_RGBA32F, faceSize, 1, false);
-    fbo = layeredFramebuffer(target.id());
+    fbo = gl::makeLayeredFramebuffer(target.id());
     context.checkErrors("GlLookupTexture");
   }
 };
@@ -103,16 +81,12 @@ GlLookupTexture::~GlLookupTexture() = default;
 
 void GlLookupTexture::render(const cv::Mat& input) {
   Impl& m = *mImpl;
-  if (input.size() != m.imageSize || input.type() != CV_32FC3) {
-    throw PreconditionError("GlLookupTexture::render: expected a CV_32FC3 image of " +
-                            std::to_string(m.imageSize.width) + " x " +
-                            std::to_string(m.imageSize.height));
-  }
+  requireImage(input, CV_32FC3, m.imageSize, "GlLookupTexture::render");
   m.context.makeCurrent();
-  const auto t0 = Clock::now();
   m.timing = {};
-  m.timing.uploadMs = gl::timeWall([&] { m.image.upload(input); });
-  std::tie(m.timing.drawGpuMs, m.timing.drawWallMs) = gl::timeDraws([&] {
+  GlOperationTimer timer;
+  timer.upload([&] { m.image.upload(input); });
+  timer.draws([&] {
     glBindFramebuffer(GL_FRAMEBUFFER, m.fbo.id());
     glViewport(0, 0, m.faceSize, m.faceSize);
     glDisable(GL_DEPTH_TEST);
@@ -127,14 +101,14 @@ void GlLookupTexture::render(const cv::Mat& input) {
     m.program.set("uFaceSize", m.faceSize);
     glDrawArrays(GL_TRIANGLES, 0, 3);  // one draw, six layers
   });
-  m.timing.wallMs = msSince(t0);
+  m.timing = timer.timing();
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
   m.context.checkErrors("GlLookupTexture::render");
 }
 
 void GlLookupTexture::readBack(Cubemap& out) const {
   mImpl->context.makeCurrent();
-  gl::readCubemap(mImpl->target.id(), 0, mImpl->faceSize, CV_32FC3, out);
+  gl::readCubeFaces(mImpl->target.id(), 0, mImpl->faceSize, CV_32FC3, out.faces);
   mImpl->context.checkErrors("GlLookupTexture::readBack");
 }
 
@@ -175,7 +149,7 @@ struct GlStitcher::Impl {
                                                           {GL_GEOMETRY_SHADER, "stitch.geom"},
                                                           {GL_FRAGMENT_SHADER, "stitch.frag"}});
     target = gl::makeTextureCube(GL_RGBA32F, options.faceSize, 1, false);
-    fbo = layeredFramebuffer(target.id());
+    fbo = gl::makeLayeredFramebuffer(target.id());
     context.checkErrors("GlStitcher");
   }
 
@@ -198,10 +172,7 @@ void GlStitcher::reset() {
 }
 
 void GlStitcher::add(const cv::Mat& input, const CameraIntrinsics& k, const RigidTransform& pose) {
-  if (input.empty() || input.cols != k.width || input.rows != k.height ||
-      input.type() != CV_32FC3) {
-    throw PreconditionError("GlStitcher::add: expected a CV_32FC3 image of the intrinsics' size");
-  }
+  requireImage(input, CV_32FC3, cv::Size(k.width, k.height), "GlStitcher::add");
   Impl& m = *mImpl;
   const StitchingGeometry g = stitchingGeometry(k, pose, m.options);
   // Face projections from the probe: every quad point inside a face's frustum lies at distance
@@ -209,16 +180,16 @@ void GlStitcher::add(const cv::Mat& input, const CameraIntrinsics& k, const Rigi
   // only what is behind the face.
   const double planeOffset = g.farPlane[3];
   double farthest = 0.0;
-  for (const cv::Vec3d& c : g.corners) farthest = std::max(farthest, cv::norm(c));
+  for (const Eigen::Vector3d& c : g.corners) farthest = std::max(farthest, c.norm());
   const float near = static_cast<float>(std::max(0.25 * planeOffset, 1e-6 * farthest));
   const float far = static_cast<float>(2.0 * farthest + 1.0);
   const auto faces = gl::cubeFaceViewProjections(near, far);
 
   m.context.makeCurrent();
-  const auto t0 = Clock::now();
   m.timing = {};
-  m.timing.uploadMs = gl::timeWall([&] { m.image.upload(input); });
-  std::tie(m.timing.drawGpuMs, m.timing.drawWallMs) = gl::timeDraws([&] {
+  GlOperationTimer timer;
+  timer.upload([&] { m.image.upload(input); });
+  timer.draws([&] {
     glBindFramebuffer(GL_FRAMEBUFFER, m.fbo.id());
     glViewport(0, 0, m.options.faceSize, m.options.faceSize);
     glDisable(GL_DEPTH_TEST);
@@ -239,7 +210,7 @@ void GlStitcher::add(const cv::Mat& input, const CameraIntrinsics& k, const Rigi
                               faces[0].data());
     glDrawArrays(GL_TRIANGLE_STRIP, 0, 4);  // one draw, six layers
   });
-  m.timing.wallMs = msSince(t0);
+  m.timing = timer.timing();
   glDisable(GL_BLEND);
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
   ++m.frames;
@@ -249,7 +220,7 @@ void GlStitcher::add(const cv::Mat& input, const CameraIntrinsics& k, const Rigi
 void GlStitcher::readBack(Cubemap& premultiplied, Cubemap& coverage) const {
   mImpl->context.makeCurrent();
   Cubemap rgba;
-  gl::readCubemap(mImpl->target.id(), 0, mImpl->options.faceSize, CV_32FC4, rgba);
+  gl::readCubeFaces(mImpl->target.id(), 0, mImpl->options.faceSize, CV_32FC4, rgba.faces);
   const int n = mImpl->options.faceSize;
   if (premultiplied.empty() || premultiplied.size() != n || premultiplied.type() != CV_32FC3)
     premultiplied = Cubemap::create(n, CV_32FC3);

@@ -4,13 +4,18 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <string>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
-#include "geomr/gbuffer/gbuffer_gl.hpp"
+#include "geomr/core/image_contract.hpp"
+#include "geomr/gbuffer/gbuffer_textures.hpp"
 #include "geomr/gl/gl_context.hpp"
+#include "geomr/gl/mesh_cache.hpp"
+#include "geomr/gl/texture_io.hpp"
 
 namespace geomr {
 
@@ -47,83 +52,62 @@ Eigen::Vector3f decodeNormal24(const std::array<std::uint8_t, 3>& b) {
   return n.normalized();
 }
 
-// --- meshes on the GPU -------------------------------------------------------------------------
+// --- GL state ----------------------------------------------------------------------------------
 
-void GpuMesh::draw() const {
-  glBindVertexArray(vao.id());
-  glDrawElements(GL_TRIANGLES, indexCount, GL_UNSIGNED_INT, nullptr);
-}
+struct GBuffer::Impl {
+  GlContext* context = nullptr;
+  CameraIntrinsics k;
+  ClipRange range;
+  Eigen::Matrix4f clipFromCamera;
+  int width = 0, height = 0;
 
-const GpuMesh& MeshCache::get(const std::shared_ptr<const Mesh>& mesh) {
-  auto it = mEntries.find(mesh.get());
-  if (it != mEntries.end() && !it->second.mesh.expired()) return it->second.gpu;
-  std::vector<float> interleaved;
-  interleaved.reserve(mesh->positions.size() * 8);
-  for (std::size_t i = 0; i < mesh->positions.size(); ++i) {
-    const auto& p = mesh->positions[i];
-    const auto& n = mesh->normals[i];
-    const auto& t = mesh->uvs[i];
-    interleaved.insert(interleaved.end(), {p.x(), p.y(), p.z(), n.x(), n.y(), n.z(), t.x(), t.y()});
-  }
-  Entry e;
-  e.mesh = mesh;
-  e.gpu.vertices = gl::makeBuffer(interleaved.size() * sizeof(float), interleaved.data());
-  e.gpu.indices =
-      gl::makeBuffer(mesh->indices.size() * sizeof(std::uint32_t), mesh->indices.data());
-  e.gpu.indexCount = static_cast<GLsizei>(mesh->indices.size());
-  GLuint vao = 0;
-  glCreateVertexArrays(1, &vao);
-  e.gpu.vao = gl::VertexArray(vao);
-  glVertexArrayVertexBuffer(vao, 0, e.gpu.vertices.id(), 0, 8 * sizeof(float));
-  glVertexArrayElementBuffer(vao, e.gpu.indices.id());
-  for (GLuint a = 0; a < 3; ++a) {
-    glEnableVertexArrayAttrib(vao, a);
-    glVertexArrayAttribFormat(vao, a, a == 2 ? 2 : 3, GL_FLOAT, GL_FALSE,
-                              (a == 0   ? 0
-                               : a == 1 ? 3
-                                        : 6) *
-                                  sizeof(float));
-    glVertexArrayAttribBinding(vao, a, 0);
-  }
-  mEntries[mesh.get()] = std::move(e);
-  return mEntries[mesh.get()].gpu;
-}
+  gl::Texture gb1, gb2, gb3, depth, coverage, zbuffer;  // the targets
+  gl::Framebuffer fbo;
+  gl::Texture realDepth, realNormal, cameraColor, regions;  // real_surface.glsl inputs
+  std::vector<Eigen::Vector4f> regionColorRoughness, regionParams;
+  gl::Program realProgram, virtualProgram;
+  gl::VertexArray emptyVao;
+  std::shared_ptr<gl::MeshCache> meshes;
+  std::map<std::string, gl::Texture> textures;  ///< base colour maps by file
 
-void MeshCache::prune() {
-  for (auto it = mEntries.begin(); it != mEntries.end();) {
-    it = it->second.mesh.expired() ? mEntries.erase(it) : std::next(it);
-  }
-}
+  const gl::Texture& baseColorTexture(const std::string& file);
+};
 
-// --- state -------------------------------------------------------------------------------------
-
-void GBufferState::bindRealSurfaces(const gl::Program& p) const {
-  glBindTextureUnit(kUnitRealDepth, realDepth.id());
-  glBindTextureUnit(kUnitRealNormal, realNormal.id());
-  glBindTextureUnit(kUnitCameraColor, cameraColor.id());
-  glBindTextureUnit(kUnitRegions, regions.id());
+void GBuffer::bindRealSurfaces(const gl::Program& p) const {
+  const Impl& s = *mImpl;
+  glBindTextureUnit(kUnitRealDepth, s.realDepth.id());
+  glBindTextureUnit(kUnitRealNormal, s.realNormal.id());
+  glBindTextureUnit(kUnitCameraColor, s.cameraColor.id());
+  glBindTextureUnit(kUnitRegions, s.regions.id());
   p.set("uRealDepth", static_cast<int>(kUnitRealDepth));
   p.set("uRealNormal", static_cast<int>(kUnitRealNormal));
   p.set("uCameraColor", static_cast<int>(kUnitCameraColor));
   p.set("uRegions", static_cast<int>(kUnitRegions));
+  const CameraIntrinsics& k = s.k;
   p.set("uIntrinsics", Eigen::Vector4f(static_cast<float>(k.fx), static_cast<float>(k.fy),
                                        static_cast<float>(k.cx), static_cast<float>(k.cy)));
-  const float n = range.nearZ, f = range.farZ;
+  const float n = s.range.nearZ, f = s.range.farZ;
   p.set("uDepthMapping", Eigen::Vector2f((f + n) / (f - n), 2.0f * f * n / (f - n)));
   const GLint a = p.loc("uRegionColorRoughness[0]"), b = p.loc("uRegionParams[0]");
-  const auto count = static_cast<GLsizei>(regionColorRoughness.size());
-  if (a >= 0) glProgramUniform4fv(p.id(), a, count, regionColorRoughness.data()->data());
-  if (b >= 0) glProgramUniform4fv(p.id(), b, count, regionParams.data()->data());
+  const auto count = static_cast<GLsizei>(s.regionColorRoughness.size());
+  if (a >= 0) glProgramUniform4fv(p.id(), a, count, s.regionColorRoughness.data()->data());
+  if (b >= 0) glProgramUniform4fv(p.id(), b, count, s.regionParams.data()->data());
 }
 
-GBuffer::GBuffer(GlContext& context, const CameraIntrinsics& k, const ClipRange& range)
-    : mState(std::make_unique<GBufferState>()) {
+GBufferTextures GBuffer::textures() const {
+  const Impl& s = *mImpl;
+  return {s.gb1.id(), s.gb2.id(), s.gb3.id(), s.depth.id(), s.coverage.id()};
+}
+
+GBuffer::GBuffer(GlContext& context, const CameraIntrinsics& k, const ClipRange& range,
+                 std::shared_ptr<gl::MeshCache> meshes)
+    : mImpl(std::make_unique<Impl>()) {
   k.validate("G-Buffer camera");
   if (k.hasDistortion()) throw PreconditionError("GBuffer: intrinsics with distortion");
   if (!(range.nearZ > 0.0f) || !(range.farZ > range.nearZ)) {
     throw PreconditionError("GBuffer: 0 < near < far required");
   }
-  GBufferState& s = *mState;
+  Impl& s = *mImpl;
   s.context = &context;
   s.k = k;
   s.range = range;
@@ -138,10 +122,10 @@ GBuffer::GBuffer(GlContext& context, const CameraIntrinsics& k, const ClipRange&
   s.zbuffer = gl::makeTexture2D(GL_DEPTH_COMPONENT32F, k.width, k.height);
   s.fbo = gl::makeFramebuffer({s.gb1.id(), s.gb2.id(), s.gb3.id(), s.depth.id(), s.coverage.id()},
                               s.zbuffer.id());
-  const int levels = 1 + static_cast<int>(std::floor(std::log2(std::max(k.width, k.height))));
   s.realDepth = gl::makeTexture2D(GL_R32F, k.width, k.height);
   s.realNormal = gl::makeTexture2D(GL_RGB32F, k.width, k.height);
-  s.cameraColor = gl::makeTexture2D(GL_SRGB8_ALPHA8, k.width, k.height, levels, true);
+  s.cameraColor = gl::makeTexture2D(GL_SRGB8_ALPHA8, k.width, k.height,
+                                    gl::fullMipLevels(k.width, k.height), true);
   s.regions = gl::makeTexture2D(GL_R8UI, k.width, k.height);
   s.regionColorRoughness.assign(64, Eigen::Vector4f(1, 1, 1, 0.8f));
   s.regionParams.assign(64, Eigen::Vector4f(0.5f, 0.0f, 0.0f, 0.0f));
@@ -151,48 +135,32 @@ GBuffer::GBuffer(GlContext& context, const CameraIntrinsics& k, const ClipRange&
   s.virtualProgram = gl::Program(lookups, {{GL_VERTEX_SHADER, "gbuffer_virtual.vert"},
                                            {GL_FRAGMENT_SHADER, "gbuffer_virtual.frag"}});
   s.emptyVao = gl::makeEmptyVertexArray();
+  s.meshes = meshes ? std::move(meshes) : std::make_shared<gl::MeshCache>();
   context.checkErrors("G-Buffer creation");
 }
 
 GBuffer::~GBuffer() = default;
 
-const CameraIntrinsics& GBuffer::intrinsics() const { return mState->k; }
-const ClipRange& GBuffer::clipRange() const { return mState->range; }
-GBufferState& GBuffer::state() { return *mState; }
-const GBufferState& GBuffer::state() const { return *mState; }
-
-namespace {
-void upload(GLuint texture, const cv::Mat& image, GLenum format, GLenum type) {
-  const cv::Mat c = image.isContinuous() ? image : image.clone();
-  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-  glTextureSubImage2D(texture, 0, 0, 0, c.cols, c.rows, format, type, c.data);
-}
-}  // namespace
+const CameraIntrinsics& GBuffer::intrinsics() const { return mImpl->k; }
 
 void GBuffer::setRealSurfaces(const RealSurfaceInput& real,
                               const std::vector<RealMaterial>& materials) {
-  GBufferState& s = *mState;
+  Impl& s = *mImpl;
   const cv::Size size(s.width, s.height);
-  auto check = [&](const cv::Mat& m, int type, const char* what, bool optional) {
-    if (optional && m.empty()) return;
-    if (m.type() != type || m.size() != size) {
-      throw PreconditionError(std::string("GBuffer::setRealSurfaces: ") + what +
-                              " must be of the G-Buffer's size and type");
-    }
-  };
-  check(real.depth, CV_32FC1, "depth", false);
-  check(real.normals, CV_32FC3, "normals", false);
-  check(real.color, CV_8UC3, "color", false);
-  check(real.regions, CV_8UC1, "regions", true);
+  constexpr const char* who = "GBuffer::setRealSurfaces";
+  requireImage(real.depth, CV_32FC1, size, who, "depth");
+  requireImage(real.normals, CV_32FC3, size, who, "normals");
+  requireImage(real.color, CV_8UC3, size, who, "color");
+  requireOptionalImage(real.regions, CV_8UC1, size, who, "regions");
   if (materials.empty() || materials.size() > static_cast<std::size_t>(kMaxRealRegions)) {
     throw PreconditionError("GBuffer::setRealSurfaces: 1 to 63 region materials expected");
   }
-  upload(s.realDepth.id(), real.depth, GL_RED, GL_FLOAT);
-  upload(s.realNormal.id(), real.normals, GL_RGB, GL_FLOAT);
-  upload(s.cameraColor.id(), real.color, GL_RGB, GL_UNSIGNED_BYTE);
+  gl::uploadImage(s.realDepth.id(), real.depth);
+  gl::uploadImage(s.realNormal.id(), real.normals);
+  gl::uploadImage(s.cameraColor.id(), real.color);
   glGenerateTextureMipmap(s.cameraColor.id());
   const cv::Mat regions = real.regions.empty() ? cv::Mat::zeros(size, CV_8UC1) : real.regions;
-  upload(s.regions.id(), regions, GL_RED_INTEGER, GL_UNSIGNED_BYTE);
+  gl::uploadIntegerImage(s.regions.id(), regions);
   for (std::size_t i = 0; i < s.regionColorRoughness.size(); ++i) {
     const RealMaterial& m = materials[std::min(i, materials.size() - 1)];
     m.material.validate("real surface material " + std::to_string(i));
@@ -203,26 +171,24 @@ void GBuffer::setRealSurfaces(const RealSurfaceInput& real,
   s.context->checkErrors("real-surface upload");
 }
 
-namespace {
-const gl::Texture& baseColorTexture(GBufferState& s, const std::string& file) {
-  auto it = s.textures.find(file);
-  if (it != s.textures.end()) return it->second;
+const gl::Texture& GBuffer::Impl::baseColorTexture(const std::string& file) {
+  auto it = textures.find(file);
+  if (it != textures.end()) return it->second;
   cv::Mat bgr = cv::imread(file, cv::IMREAD_COLOR);
   if (bgr.empty()) throw InputError("texture file '" + file + "' is missing or unreadable");
   cv::Mat rgb;
   cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  const int levels = 1 + static_cast<int>(std::floor(std::log2(std::max(rgb.cols, rgb.rows))));
-  gl::Texture t = gl::makeTexture2D(GL_SRGB8_ALPHA8, rgb.cols, rgb.rows, levels, true);
+  gl::Texture t = gl::makeTexture2D(GL_SRGB8_ALPHA8, rgb.cols, rgb.rows,
+                                    gl::fullMipLevels(rgb.cols, rgb.rows), true);
   glTextureParameteri(t.id(), GL_TEXTURE_WRAP_S, GL_REPEAT);
   glTextureParameteri(t.id(), GL_TEXTURE_WRAP_T, GL_REPEAT);
-  upload(t.id(), rgb, GL_RGB, GL_UNSIGNED_BYTE);
+  gl::uploadImage(t.id(), rgb);
   glGenerateTextureMipmap(t.id());
-  return s.textures.emplace(file, std::move(t)).first->second;
+  return textures.emplace(file, std::move(t)).first->second;
 }
-}  // namespace
 
 void GBuffer::fill(const std::vector<VirtualDraw>& objects, float softEdgeMetres) {
-  GBufferState& s = *mState;
+  Impl& s = *mImpl;
   if (objects.size() > static_cast<std::size_t>(kMaxVirtualObjects)) {
     throw PreconditionError("GBuffer::fill: at most 192 virtual objects");
   }
@@ -240,16 +206,17 @@ void GBuffer::fill(const std::vector<VirtualDraw>& objects, float softEdgeMetres
   glDepthMask(GL_TRUE);
 
   s.realProgram.use();
-  s.bindRealSurfaces(s.realProgram);
+  bindRealSurfaces(s.realProgram);
   glBindVertexArray(s.emptyVao.id());
   glDrawArrays(GL_TRIANGLES, 0, 3);
 
   const gl::Program& p = s.virtualProgram;
   p.use();
-  s.bindRealSurfaces(p);
+  bindRealSurfaces(p);
   p.set("uClipFromCamera", s.clipFromCamera);
   p.set("uSoftEdge", softEdgeMetres);
-  p.set("uBaseColorMap", 4);
+  constexpr GLuint kUnitBaseColorMap = kFirstFreeTextureUnit;
+  p.set("uBaseColorMap", static_cast<int>(kUnitBaseColorMap));
   for (std::size_t i = 0; i < objects.size(); ++i) {
     const VirtualDraw& o = objects[i];
     if (!o.mesh) throw PreconditionError("GBuffer::fill: object without mesh");
@@ -267,41 +234,32 @@ void GBuffer::fill(const std::vector<VirtualDraw>& objects, float softEdgeMetres
     const std::string& map =
         !o.material.baseColorMap.empty() ? o.material.baseColorMap : o.mesh->baseColorMap;
     p.set("uHasBaseColorMap", map.empty() ? 0 : 1);
-    if (!map.empty()) glBindTextureUnit(4, baseColorTexture(s, map).id());
+    if (!map.empty()) glBindTextureUnit(kUnitBaseColorMap, s.baseColorTexture(map).id());
     p.set("uUvTransform", Eigen::Vector4f(o.material.tiling.x(), o.material.tiling.y(),
                                           o.material.offset.x(), o.material.offset.y()));
-    s.meshes.get(o.mesh).draw();
+    s.meshes->get(o.mesh).draw();
   }
-  s.meshes.prune();
+  s.meshes->prune();
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
   s.context->checkErrors("G-Buffer fill");
 }
 
-namespace {
-cv::Mat readTexture(GLuint t, int w, int h, int type, GLenum format, GLenum glType) {
-  cv::Mat m(h, w, type);
-  glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glGetTextureImage(t, 0, format, glType, static_cast<GLsizei>(m.total() * m.elemSize()), m.data);
-  return m;
-}
-}  // namespace
-
 GBufferImages GBuffer::download() const {
-  const GBufferState& s = *mState;
-  const int w = s.width, h = s.height;
-  const cv::Mat gb1 = readTexture(s.gb1.id(), w, h, CV_8UC4, GL_RGBA, GL_UNSIGNED_BYTE);
-  const cv::Mat gb2 = readTexture(s.gb2.id(), w, h, CV_8UC4, GL_RGBA, GL_UNSIGNED_BYTE);
-  const cv::Mat gb3 = readTexture(s.gb3.id(), w, h, CV_8UC4, GL_RGBA, GL_UNSIGNED_BYTE);
+  const Impl& s = *mImpl;
+  const cv::Size size(s.width, s.height);
+  const cv::Mat gb1 = gl::readImage(s.gb1.id(), size, CV_8UC4);
+  const cv::Mat gb2 = gl::readImage(s.gb2.id(), size, CV_8UC4);
+  const cv::Mat gb3 = gl::readImage(s.gb3.id(), size, CV_8UC4);
   GBufferImages out;
-  out.depth = readTexture(s.depth.id(), w, h, CV_32FC1, GL_RED, GL_FLOAT);
-  out.coverage = readTexture(s.coverage.id(), w, h, CV_32FC1, GL_RED, GL_FLOAT);
-  out.normal = cv::Mat::zeros(h, w, CV_32FC3);
-  out.roughness = cv::Mat::zeros(h, w, CV_32FC1);
-  out.albedo = cv::Mat(h, w, CV_8UC3);
-  out.f0 = cv::Mat(h, w, CV_8UC3);
-  out.materialId = cv::Mat(h, w, CV_8UC1);
-  for (int y = 0; y < h; ++y) {
-    for (int x = 0; x < w; ++x) {
+  out.depth = gl::readImage(s.depth.id(), size, CV_32FC1);
+  out.coverage = gl::readImage(s.coverage.id(), size, CV_32FC1);
+  out.normal = cv::Mat::zeros(size, CV_32FC3);
+  out.roughness = cv::Mat::zeros(size, CV_32FC1);
+  out.albedo = cv::Mat(size, CV_8UC3);
+  out.f0 = cv::Mat(size, CV_8UC3);
+  out.materialId = cv::Mat(size, CV_8UC1);
+  for (int y = 0; y < s.height; ++y) {
+    for (int x = 0; x < s.width; ++x) {
       const auto a = gb1.at<cv::Vec4b>(y, x), b = gb2.at<cv::Vec4b>(y, x),
                  c = gb3.at<cv::Vec4b>(y, x);
       out.materialId.at<std::uint8_t>(y, x) = b[3];

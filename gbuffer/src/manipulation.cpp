@@ -6,7 +6,10 @@
 #include <algorithm>
 #include <cmath>
 
+#include <Eigen/Geometry>
+
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 
 namespace geomr {
 
@@ -55,12 +58,9 @@ Eigen::Vector3f Heightfield::normalAt(const Eigen::Vector3f& d) const {
 
 int applyHeightfield(const Heightfield& field, const CameraIntrinsics& k, cv::Mat& depth,
                      cv::Mat& normals, cv::Mat* mask, float occluderMargin) {
-  if (depth.type() != CV_32FC1 || normals.type() != CV_32FC3 || depth.size() != normals.size() ||
-      depth.cols != k.width || depth.rows != k.height) {
-    throw PreconditionError(
-        "applyHeightfield: depth CV_32FC1 and normals CV_32FC3 of the "
-        "intrinsics' size expected");
-  }
+  const cv::Size size(k.width, k.height);
+  requireImage(depth, CV_32FC1, size, "applyHeightfield", "depth");
+  requireImage(normals, CV_32FC3, size, "applyHeightfield", "normals");
   if (!(field.radius > 0.0f) || !std::isfinite(field.height) || !field.centre.allFinite() ||
       std::abs(field.up.norm() - 1.0f) > 1e-3f) {
     throw PreconditionError("applyHeightfield: radius > 0, finite height and a unit normal");

@@ -2,12 +2,14 @@
 
 #include "geomr/gl/gl.hpp"
 
-#include <chrono>
+#include <algorithm>
+#include <cmath>
 #include <limits>
 #include <set>
 #include <sstream>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/stopwatch.hpp"
 
 namespace geomr::gl {
 
@@ -28,6 +30,10 @@ void setSampling(GLuint t, bool linear, int levels) {
   glTextureParameteri(t, GL_TEXTURE_WRAP_R, GL_CLAMP_TO_EDGE);
 }
 }  // namespace
+
+int fullMipLevels(int width, int height) {
+  return 1 + static_cast<int>(std::floor(std::log2(std::max({width, height, 1}))));
+}
 
 Texture makeTexture2D(GLenum internalFormat, int width, int height, int levels, bool linear) {
   GLuint t = 0;
@@ -100,6 +106,16 @@ Framebuffer makeDepthLayerFramebuffer(GLuint depthArray, int layer) {
   glNamedFramebufferReadBuffer(f, GL_NONE);
   checkComplete(f);
   return Framebuffer(f);
+}
+
+Framebuffer makeLayeredFramebuffer(GLuint layers, int level) {
+  GLuint f = 0;
+  glCreateFramebuffers(1, &f);
+  Framebuffer fbo(f);
+  glNamedFramebufferTexture(f, GL_COLOR_ATTACHMENT0, layers, level);  // all layers
+  glNamedFramebufferDrawBuffer(f, GL_COLOR_ATTACHMENT0);
+  checkComplete(f);
+  return fbo;
 }
 
 namespace {
@@ -260,22 +276,21 @@ double ElapsedQuery::milliseconds() const {
 
 std::pair<double, double> timeDraws(const std::function<void()>& work) {
   ElapsedQuery query;
-  const auto t0 = std::chrono::steady_clock::now();
+  const Stopwatch clock;
   query.begin();
   work();
   query.end();
   glFinish();
-  const double wall =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const double wall = clock.elapsedMs();
   const double gpu = query.milliseconds();
   return {gpu <= wall ? gpu : std::numeric_limits<double>::quiet_NaN(), wall};
 }
 
 double timeWall(const std::function<void()>& work) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const Stopwatch clock;
   work();
   glFinish();
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return clock.elapsedMs();
 }
 
 VertexArray makeEmptyVertexArray() {

@@ -213,11 +213,6 @@ std::string GlContext::version() const {
   return reinterpret_cast<const char*>(glGetString(GL_VERSION));
 }
 std::string GlContext::platform() const { return mImpl->platform; }
-bool GlContext::isSoftware() const {
-  const std::string r = renderer();
-  return r.find("llvmpipe") != std::string::npos || r.find("softpipe") != std::string::npos ||
-         r.find("swrast") != std::string::npos;
-}
 
 void GlContext::makeCurrent() {
   if (!eglMakeCurrent(mImpl->display, EGL_NO_SURFACE, EGL_NO_SURFACE, mImpl->context)) {

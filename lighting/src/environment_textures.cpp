@@ -1,42 +1,47 @@
+// Prefiltered environment maps on the GPU for the lighting pass (lighting_gl.hpp).
+
 #include <algorithm>
 
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
+#include "geomr/gl/texture_io.hpp"
 #include "lighting_gl.hpp"
 
 namespace geomr {
 
 namespace {
+
+/// Uploads a square CV_32FC3 face, resampled (area) to `size` when it has another size.
 void uploadFace(GLuint cube, int level, int face, const cv::Mat& image, int size) {
-  if (image.type() != CV_32FC3 || image.rows != image.cols || image.empty()) {
-    throw PreconditionError("environment maps: cube faces must be square CV_32FC3");
-  }
+  constexpr const char* who = "EnvironmentTextures::upload";
+  requireImage(image, CV_32FC3, who, "a cube face");
+  if (image.rows != image.cols)
+    throw PreconditionError(std::string(who) + ": cube faces are square");
   cv::Mat m = image;
   if (image.rows != size) cv::resize(image, m, cv::Size(size, size), 0, 0, cv::INTER_AREA);
-  if (!m.isContinuous()) m = m.clone();
-  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-  glTextureSubImage3D(cube, level, 0, 0, face, size, size, 1, GL_RGB, GL_FLOAT, m.data);
+  gl::uploadCubeFace(cube, level, face, m);
 }
+
 }  // namespace
 
 EnvironmentTextures::EnvironmentTextures() {
-  const float black[3] = {0, 0, 0};
+  const cv::Mat black(1, 1, CV_32FC3, cv::Scalar::all(0));
   mBlackCube = gl::makeTextureCube(GL_RGB16F, 1, 1, true);
-  for (int f = 0; f < 6; ++f) {
-    glTextureSubImage3D(mBlackCube.id(), 0, 0, 0, f, 1, 1, 1, GL_RGB, GL_FLOAT, black);
-  }
+  for (int f = 0; f < 6; ++f) gl::uploadCubeFace(mBlackCube.id(), 0, f, black);
   mBlack2D = gl::makeTexture2D(GL_RGB16F, 1, 1, 1, true);
-  glTextureSubImage2D(mBlack2D.id(), 0, 0, 0, 1, 1, GL_RGB, GL_FLOAT, black);
+  gl::uploadImage(mBlack2D.id(), black);
 }
 
 void EnvironmentTextures::upload(const EnvironmentMaps& maps) {
-  if (maps.specular.empty() || maps.dfg.type() != CV_32FC3) {
-    throw PreconditionError("environment maps: specular mips and a CV_32FC3 DFG table needed");
-  }
+  constexpr const char* who = "EnvironmentTextures::upload";
+  if (maps.specular.empty()) throw PreconditionError(std::string(who) + ": no specular mips");
+  requireImage(maps.dfg, CV_32FC3, who, "the DFG table");
+  requireImage(maps.specular[0][0], CV_32FC3, who, "specular face 0");
+  requireImage(maps.irradiance[0], CV_32FC3, who, "irradiance face 0");
   const int n0 = maps.specular[0][0].rows;
-  const int maxLevels = 1 + static_cast<int>(std::floor(std::log2(std::max(n0, 1))));
-  mSpecularLevels = std::min(static_cast<int>(maps.specular.size()), maxLevels);
+  mSpecularLevels = std::min(static_cast<int>(maps.specular.size()), gl::fullMipLevels(n0, n0));
   mSpecular = gl::makeTextureCube(GL_RGB16F, n0, mSpecularLevels, true);
   for (int level = 0; level < mSpecularLevels; ++level) {
     for (int f = 0; f < 6; ++f) {
@@ -46,10 +51,8 @@ void EnvironmentTextures::upload(const EnvironmentMaps& maps) {
   const int ni = maps.irradiance[0].rows;
   mIrradiance = gl::makeTextureCube(GL_RGB16F, ni, 1, true);
   for (int f = 0; f < 6; ++f) uploadFace(mIrradiance.id(), 0, f, maps.irradiance[f], ni);
-  cv::Mat dfg = maps.dfg.isContinuous() ? maps.dfg : maps.dfg.clone();
-  mDfg = gl::makeTexture2D(GL_RGB32F, dfg.cols, dfg.rows, 1, true);
-  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-  glTextureSubImage2D(mDfg.id(), 0, 0, 0, dfg.cols, dfg.rows, GL_RGB, GL_FLOAT, dfg.data);
+  mDfg = gl::makeTexture2D(GL_RGB32F, maps.dfg.cols, maps.dfg.rows, 1, true);
+  gl::uploadImage(mDfg.id(), maps.dfg);
   mHasMaps = true;
 }
 

@@ -1,24 +1,17 @@
 #include "geomr/lighting/gl_ibl.hpp"
 
-#include <chrono>
 #include <cmath>
 #include <string>
-#include <tuple>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/stopwatch.hpp"
 #include "geomr/gl/gl_context.hpp"
-#include "geomr/lighting/gl_cubemap.hpp"
+#include "geomr/gl/texture_io.hpp"
 #include "lighting_gl.hpp"
 
 namespace geomr {
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double msSince(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
 
 bool isPowerOfTwo(int n) { return n > 0 && (n & (n - 1)) == 0; }
 
@@ -28,7 +21,7 @@ struct GlPrefilter::Impl {
   GlContext& context;
   gl::Program program;
   gl::VertexArray vao = gl::makeEmptyVertexArray();
-  gl::Framebuffer fbo;
+  gl::Framebuffer fbo;  // the level being drawn
   gl::Buffer samples;
   std::size_t samplesBytes = 0;
   gl::Texture source;  // the environment with its full mip chain
@@ -41,9 +34,6 @@ struct GlPrefilter::Impl {
                           {{GL_VERTEX_SHADER, "fullscreen.vert"},
                            {GL_GEOMETRY_SHADER, "cube_layers.geom"},
                            {GL_FRAGMENT_SHADER, "prefilter.frag"}});
-    GLuint f = 0;
-    glCreateFramebuffers(1, &f);
-    fbo = gl::Framebuffer(f);
     context.checkErrors("GlPrefilter");
   }
 
@@ -54,12 +44,11 @@ struct GlPrefilter::Impl {
       throw PreconditionError("GlPrefilter: expected a CV_32FC3 cube map with power-of-two faces");
     }
     const int n = environment.size();
-    const int levels = 1 + static_cast<int>(std::log2(n));
     if (!source || sourceSize != n) {
-      source = gl::makeTextureCube(GL_RGB32F, n, levels, true);
+      source = gl::makeTextureCube(GL_RGB32F, n, gl::fullMipLevels(n, n), true);
       sourceSize = n;
     }
-    gl::uploadCubemap(source.id(), 0, environment);
+    gl::uploadCubeFaces(source.id(), 0, environment.faces);
     glGenerateTextureMipmap(source.id());
   }
 
@@ -92,11 +81,7 @@ struct GlPrefilter::Impl {
 
   /// Renders all six faces of level `level` (size texels) of `target` in one layered draw.
   void draw(GLuint target, int level, int size) {
-    glNamedFramebufferTexture(fbo.id(), GL_COLOR_ATTACHMENT0, target, level);  // layered
-    glNamedFramebufferDrawBuffer(fbo.id(), GL_COLOR_ATTACHMENT0);
-    if (glCheckNamedFramebufferStatus(fbo.id(), GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
-      throw Error("GlPrefilter: layered cube-map framebuffer incomplete");
-    }
+    fbo = gl::makeLayeredFramebuffer(target, level);
     glBindFramebuffer(GL_FRAMEBUFFER, fbo.id());
     glViewport(0, 0, size, size);
     glDisable(GL_DEPTH_TEST);
@@ -129,8 +114,8 @@ std::vector<Cubemap> GlPrefilter::prefilterSpecular(const Cubemap& environment,
   Impl& m = *mImpl;
   m.context.makeCurrent();
   m.timing = {};
-  const auto t0 = Clock::now();
-  m.timing.uploadMs = gl::timeWall([&] { m.upload(environment); });
+  GlOperationTimer timer;
+  timer.upload([&] { m.upload(environment); });
   gl::Texture target = gl::makeTextureCube(GL_RGBA32F, o.size, o.levels, true);
   std::vector<std::vector<FilterSample>> sets;
   for (int i = 0; i < o.levels; ++i) {
@@ -140,7 +125,7 @@ std::vector<Cubemap> GlPrefilter::prefilterSpecular(const Cubemap& environment,
                             : std::vector<FilterSample>{});
   }
   const std::vector<int> offsets = m.setSamples(sets);
-  std::tie(m.timing.drawGpuMs, m.timing.drawWallMs) = gl::timeDraws([&] {
+  timer.draws([&] {
     m.bindCommon();
     for (int i = 0; i < o.levels; ++i) {
       const int size = o.size >> i;
@@ -152,10 +137,11 @@ std::vector<Cubemap> GlPrefilter::prefilterSpecular(const Cubemap& environment,
       m.draw(target.id(), i, size);
     }
   });
-  m.timing.wallMs = msSince(t0);
+  m.timing = timer.timing();
   std::vector<Cubemap> levels(o.levels);
-  for (int i = 0; i < o.levels; ++i)
-    gl::readCubemap(target.id(), i, o.size >> i, CV_32FC3, levels[i]);
+  for (int i = 0; i < o.levels; ++i) {
+    gl::readCubeFaces(target.id(), i, o.size >> i, CV_32FC3, levels[i].faces);
+  }
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
   m.context.checkErrors("GlPrefilter::prefilterSpecular");
   return levels;
@@ -169,18 +155,18 @@ Cubemap GlPrefilter::irradianceImportanceSampled(const Cubemap& environment, int
   Impl& m = *mImpl;
   m.context.makeCurrent();
   m.timing = {};
-  const auto t0 = Clock::now();
-  m.timing.uploadMs = gl::timeWall([&] { m.upload(environment); });
+  GlOperationTimer timer;
+  timer.upload([&] { m.upload(environment); });
   gl::Texture target = gl::makeTextureCube(GL_RGBA32F, size, 1, true);
   const std::vector<FilterSample> set = cosineFilterSamples(samples, m.sourceSize, lodBias);
   m.useSamples(m.setSamples({set})[0], set.size());
-  std::tie(m.timing.drawGpuMs, m.timing.drawWallMs) = gl::timeDraws([&] {
+  timer.draws([&] {
     m.bindCommon();
     m.draw(target.id(), 0, size);
   });
-  m.timing.wallMs = msSince(t0);
+  m.timing = timer.timing();
   Cubemap out;
-  gl::readCubemap(target.id(), 0, size, CV_32FC3, out);
+  gl::readCubeFaces(target.id(), 0, size, CV_32FC3, out.faces);
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
   m.context.checkErrors("GlPrefilter::irradianceImportanceSampled");
   return out;
@@ -192,14 +178,11 @@ void GlPrefilter::refilter(PrefilteredEnvironment& probe, const Cubemap& environ
   GlTiming total = mImpl->timing;
   if (o.diffuse == DiffuseMethod::ImportanceSampled) {
     probe.irradiance = irradianceImportanceSampled(environment, o.irradianceSize, o.diffuseSamples);
-    total.uploadMs += mImpl->timing.uploadMs;
-    total.drawGpuMs += mImpl->timing.drawGpuMs;
-    total.drawWallMs += mImpl->timing.drawWallMs;
-    total.wallMs += mImpl->timing.wallMs;
+    total += mImpl->timing;
   } else {
-    const auto t0 = Clock::now();
+    const Stopwatch cpu;
     probe.irradiance = irradianceCubemap(projectSphericalHarmonics(environment), o.irradianceSize);
-    total.cpuMs = msSince(t0);
+    total.cpuMs = cpu.elapsedMs();
     total.wallMs += total.cpuMs;
   }
   mImpl->timing = total;

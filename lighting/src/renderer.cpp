@@ -1,16 +1,25 @@
-// Frame order (thesis 4.1): shadows, G-Buffer, lighting + background, histogram, tone mapping,
-// FXAA, read back.
+// The mixed-reality renderer as a sequence of passes, one method each (as Filament's
+// PostProcessManager), in the frame order of thesis 4.1: upload, shadow maps, G-Buffer fill,
+// lighting (the background, the camera image on real surfaces, is shaded in the same pass),
+// histogram exposure for the next frame, tone mapping, FXAA, read back (image and AOVs).
+// render() only validates the frame and runs the passes; each GPU pass is one PassTimer entry.
 
 #include "geomr/lighting/renderer.hpp"
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 
+#include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/colour.hpp"
 #include "geomr/core/error.hpp"
-#include "geomr/gbuffer/gbuffer_gl.hpp"
+#include "geomr/core/image_contract.hpp"
+#include "geomr/gbuffer/gbuffer_textures.hpp"
 #include "geomr/gl/gl_context.hpp"
+#include "geomr/gl/mesh_cache.hpp"
+#include "geomr/gl/texture_io.hpp"
 #include "lighting_gl.hpp"
 
 namespace geomr {
@@ -19,10 +28,14 @@ namespace {
 
 constexpr int kMaxLights = 8;
 constexpr int kMaxShadowedLights = 4;
-// Texture units of lighting.frag (0..3: real_surface.glsl).
-constexpr GLuint kUnitGb1 = 4, kUnitGb2 = 5, kUnitGb3 = 6, kUnitGbDepth = 7, kUnitCoverage = 8,
-                 kUnitNormalOriginal = 9, kUnitShadow = 10, kUnitEnvSpecular = 11,
-                 kUnitEnvIrradiance = 12, kUnitDfg = 13;
+// Texture units of lighting.frag; those below kFirstFreeTextureUnit are real_surface.glsl's.
+constexpr GLuint kUnitGb1 = kFirstFreeTextureUnit, kUnitGb2 = 5, kUnitGb3 = 6, kUnitGbDepth = 7,
+                 kUnitCoverage = 8, kUnitNormalOriginal = 9, kUnitShadow = 10,
+                 kUnitEnvSpecular = 11, kUnitEnvIrradiance = 12, kUnitDfg = 13;
+// Texture units of shadow_real.vert besides real_surface.glsl's.
+constexpr GLuint kUnitManipulationMask = kFirstFreeTextureUnit, kUnitDepthOriginal = 5;
+// The exposure histogram samples every 8th pixel of every 8th row.
+constexpr int kHistogramStride = 8;
 
 /// Maps [-1, 1]^3 clip results to [0, 1]^3 texture coordinates and window depth.
 Eigen::Matrix4f biasMatrix() {
@@ -46,102 +59,42 @@ Eigen::Matrix3f frameAlong(const Eigen::Vector3f& forward) {
   return r;
 }
 
-float luminance(const cv::Vec3f& c) { return 0.2126f * c[0] + 0.7152f * c[1] + 0.0722f * c[2]; }
+/// Camera-frame point of pixel (x, y) at depth z (metres).
+Eigen::Vector3f backproject(const CameraIntrinsics& k, int x, int y, float z) {
+  return Eigen::Vector3f(static_cast<float>((x - k.cx) / k.fx * z),
+                         static_cast<float>((y - k.cy) / k.fy * z), z);
+}
 
-}  // namespace
-
-void RenderOptions::validate() const {
-  if (shadowMapSize < 64 || shadowMapSize > 8192) {
-    throw PreconditionError("RenderOptions: shadowMapSize must be in 64..8192");
-  }
-  if (pcfRadius < 0 || pcfRadius > 4) throw PreconditionError("RenderOptions: pcfRadius 0..4");
-  if (realShadowGridStep < 1 || realShadowGridStep > 16) {
-    throw PreconditionError("RenderOptions: realShadowGridStep 1..16");
-  }
-  if (!(softEdge > 0.0f)) throw PreconditionError("RenderOptions: softEdge must be > 0");
-  if (!(toneMapKnee > 0.0f && toneMapKnee < 1.0f)) {
-    throw PreconditionError("RenderOptions: toneMapKnee must be in (0, 1)");
-  }
-  const auto& e = exposure;
-  if (!(e.fixedExposure > 0.0f) || !(e.percentile > 0.0f && e.percentile < 1.0f) ||
-      !(e.target > 0.0f) || !(e.adaptationRate > 0.0f && e.adaptationRate <= 1.0f) ||
-      !(e.minExposure > 0.0f && e.minExposure <= e.maxExposure)) {
-    throw PreconditionError("RenderOptions: invalid exposure options");
+/// uLightType of lighting.frag.
+int lightTypeIndex(Light::Type type) {
+  switch (type) {
+    case Light::Type::Directional:
+      return 0;
+    case Light::Type::Point:
+      return 1;
+    case Light::Type::Spot:
+      return 2;
+    default:
+      return 3;
   }
 }
 
-struct Renderer::Impl {
-  GlContext& context;
-  RenderOptions options;
-  GBuffer gbuffer;
-  int width, height;
-  gl::Texture shadowMaps;
-  std::vector<gl::Framebuffer> shadowFbos;
-  gl::Texture hdr, shadowAov, ldr, ldrAa, realNormalOriginal, manipulationMask, realDepthOriginal;
-  gl::Framebuffer lightingFbo, tonemapFbo, fxaaFbo;
-  gl::Program lighting, tonemap, fxaa, shadowMesh, shadowReal;
-  gl::VertexArray emptyVao;
-  EnvironmentTextures environment;
-  const EnvironmentMaps* uploadedMaps = nullptr;
-  float exposure;
-  gl::PassTimer timer;
-
-  Impl(GlContext& c, const CameraIntrinsics& k, const RenderOptions& o)
-      : context(c),
-        options(o),
-        gbuffer(c, k, o.clip),
-        width(k.width),
-        height(k.height),
-        exposure(o.exposure.fixedExposure) {
-    const int s = o.shadowMapSize;
-    shadowMaps = gl::makeTexture2DArray(GL_DEPTH_COMPONENT32F, s, s, 2 * kMaxShadowedLights, true);
-    glTextureParameteri(shadowMaps.id(), GL_TEXTURE_COMPARE_MODE, GL_COMPARE_REF_TO_TEXTURE);
-    glTextureParameteri(shadowMaps.id(), GL_TEXTURE_COMPARE_FUNC, GL_LEQUAL);
-    for (int l = 0; l < 2 * kMaxShadowedLights; ++l) {
-      shadowFbos.push_back(gl::makeDepthLayerFramebuffer(shadowMaps.id(), l));
-    }
-    const int levels = 1 + static_cast<int>(std::floor(std::log2(std::max(width, height))));
-    hdr = gl::makeTexture2D(GL_RGBA16F, width, height, std::min(levels, 4), true);
-    shadowAov = gl::makeTexture2D(GL_R8, width, height);
-    ldr = gl::makeTexture2D(GL_RGBA8, width, height, 1, true);
-    ldrAa = gl::makeTexture2D(GL_RGBA8, width, height);
-    realNormalOriginal = gl::makeTexture2D(GL_RGB32F, width, height);
-    manipulationMask = gl::makeTexture2D(GL_R8, width, height);
-    realDepthOriginal = gl::makeTexture2D(GL_R32F, width, height);
-    lightingFbo = gl::makeFramebuffer({hdr.id(), shadowAov.id()}, 0);
-    tonemapFbo = gl::makeFramebuffer({ldr.id()}, 0);
-    fxaaFbo = gl::makeFramebuffer({ldrAa.id()}, 0);
-    const std::vector<gl::ShaderLookup> lookups = {gl::lightingShaderSource,
-                                                   gl::gbufferShaderSource, gl::commonShaderSource};
-    lighting = gl::Program(
-        lookups, {{GL_VERTEX_SHADER, "fullscreen.vert"}, {GL_FRAGMENT_SHADER, "lighting.frag"}});
-    tonemap = gl::Program(
-        lookups, {{GL_VERTEX_SHADER, "fullscreen.vert"}, {GL_FRAGMENT_SHADER, "tonemap.frag"}});
-    fxaa = gl::Program(lookups,
-                       {{GL_VERTEX_SHADER, "fullscreen.vert"}, {GL_FRAGMENT_SHADER, "fxaa.frag"}});
-    shadowMesh = gl::Program(
-        lookups, {{GL_VERTEX_SHADER, "shadow_mesh.vert"}, {GL_FRAGMENT_SHADER, "depth_only.frag"}});
-    shadowReal = gl::Program(
-        lookups, {{GL_VERTEX_SHADER, "shadow_real.vert"}, {GL_FRAGMENT_SHADER, "depth_only.frag"}});
-    emptyVao = gl::makeEmptyVertexArray();
-    c.checkErrors("renderer creation");
+/// uEnvironment of lighting.frag.
+int environmentIndex(Environment::Source source) {
+  switch (source) {
+    case Environment::Source::Constant:
+      return 0;
+    case Environment::Source::CameraImage:
+      return 1;
+    default:
+      return 2;
   }
-};
-
-Renderer::Renderer(GlContext& context, const CameraIntrinsics& k, const RenderOptions& options) {
-  options.validate();
-  mImpl = std::make_unique<Impl>(context, k, options);
 }
 
-Renderer::~Renderer() = default;
-
-const CameraIntrinsics& Renderer::intrinsics() const { return mImpl->gbuffer.intrinsics(); }
-const GBuffer& Renderer::gbuffer() const { return mImpl->gbuffer; }
-
-namespace {
-
+/// The shadow maps of one light: layers `layer` (virtual casters and manipulated real cells)
+/// and `layer + 1` (the original real geometry) of the shadow-map array.
 struct ShadowSetup {
-  int layer = -1;
+  int layer = -1;  ///< -1: the light casts no shadow this frame
   Eigen::Matrix4f lightClipFromCamera = Eigen::Matrix4f::Identity();
   float normalOffset = 0.0f;
 };
@@ -151,6 +104,36 @@ struct ShadowBounds {
   std::vector<Eigen::Vector3f> casters;  ///< corners of virtual casters' boxes
   std::vector<Eigen::Vector3f> all;      ///< plus sampled real points
 };
+
+/// Casters: the corners of the objects' boxes and every 2nd manipulated real pixel (they move
+/// with the virtual world); receivers besides: every 8th real pixel.
+ShadowBounds shadowBounds(const std::vector<VirtualDraw>& draws, const cv::Mat& depth,
+                          const cv::Mat& manipulated, const CameraIntrinsics& k) {
+  ShadowBounds bounds;
+  for (const auto& d : draws) {
+    const Eigen::AlignedBox3f box = d.mesh->bounds();
+    for (int c = 0; c < 8; ++c) {
+      const Eigen::Vector3f corner = box.corner(static_cast<Eigen::AlignedBox3f::CornerType>(c));
+      bounds.casters.push_back((d.objectToCamera * corner.homogeneous()).head<3>());
+    }
+  }
+  for (int y = 0; y < depth.rows; y += 2) {
+    for (int x = 0; x < depth.cols; x += 2) {
+      const float z = depth.at<float>(y, x);
+      if (z > 0.0f && manipulated.at<std::uint8_t>(y, x)) {
+        bounds.casters.push_back(backproject(k, x, y, z));
+      }
+    }
+  }
+  bounds.all = bounds.casters;
+  for (int y = 0; y < depth.rows; y += 8) {
+    for (int x = 0; x < depth.cols; x += 8) {
+      const float z = depth.at<float>(y, x);
+      if (z > 0.0f) bounds.all.push_back(backproject(k, x, y, z));
+    }
+  }
+  return bounds;
+}
 
 ShadowSetup directionalShadow(const Eigen::Vector3f& travel, const ShadowBounds& b, int size) {
   ShadowSetup s;
@@ -191,109 +174,266 @@ ShadowSetup spotShadow(const Eigen::Vector3f& position, const Eigen::Vector3f& t
   return s;
 }
 
-cv::Mat readTexture(GLuint t, int level, int w, int h, int type, GLenum format, GLenum glType) {
-  cv::Mat m(h, w, type);
-  glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glGetTextureImage(t, level, format, glType, static_cast<GLsizei>(m.total() * m.elemSize()),
-                    m.data);
-  return m;
-}
+/// What the passes of one frame share, in the output camera's frame.
+struct FrameState {
+  Eigen::Matrix4f worldToCamera;
+  Eigen::Matrix3f rotWorldToCamera;
+  RealSurfaceInput real;  ///< the frame's real surfaces after the manipulations
+  cv::Mat manipulated;    ///< CV_8UC1, 255 where a manipulation moved the surface
+  bool anyManipulated = false;
+  std::vector<VirtualDraw> draws;    ///< RenderScene::objects in the camera frame
+  std::vector<ShadowSetup> shadows;  ///< per light
+  float exposure = 1.0f;             ///< from the previous frame's histogram (or fixed)
+};
 
 }  // namespace
 
+void ExposureOptions::validate() const {
+  if (!(fixedExposure > 0.0f) || !(percentile > 0.0f && percentile < 1.0f) || !(target > 0.0f) ||
+      !(adaptationRate > 0.0f && adaptationRate <= 1.0f) ||
+      !(minExposure > 0.0f && minExposure <= maxExposure)) {
+    throw PreconditionError("ExposureOptions: invalid exposure options");
+  }
+}
+
+void RenderOptions::validate() const {
+  if (shadowMapSize < 64 || shadowMapSize > 8192) {
+    throw PreconditionError("RenderOptions: shadowMapSize must be in 64..8192");
+  }
+  if (pcfRadius < 0 || pcfRadius > 4) throw PreconditionError("RenderOptions: pcfRadius 0..4");
+  if (realShadowGridStep < 1 || realShadowGridStep > 16) {
+    throw PreconditionError("RenderOptions: realShadowGridStep 1..16");
+  }
+  if (!(softEdge > 0.0f)) throw PreconditionError("RenderOptions: softEdge must be > 0");
+  if (!(toneMapKnee > 0.0f && toneMapKnee < 1.0f)) {
+    throw PreconditionError("RenderOptions: toneMapKnee must be in (0, 1)");
+  }
+  exposure.validate();
+}
+
+float adaptExposure(const std::vector<float>& luminance, float previousExposure,
+                    const ExposureOptions& e) {
+  e.validate();
+  if (!(previousExposure > 0.0f)) throw PreconditionError("adaptExposure: exposure must be > 0");
+  constexpr int kBins = kExposureHistogramBins;
+  constexpr float kLo = kExposureHistogramMinEv, kHi = kExposureHistogramMaxEv;
+  std::vector<int> histogram(kBins, 0);
+  int total = 0;
+  for (const float lum : luminance) {
+    if (!(lum > 0.0f)) continue;
+    const float ev = std::clamp(std::log2(lum), kLo, kHi - 1e-3f);
+    ++histogram[static_cast<int>((ev - kLo) / (kHi - kLo) * kBins)];
+    ++total;
+  }
+  if (total == 0) return previousExposure;
+  const int wanted = static_cast<int>(e.percentile * total);
+  int sum = 0, bin = 0;
+  while (bin < kBins - 1 && sum + histogram[bin] <= wanted) sum += histogram[bin++];
+  const float key = std::exp2(kLo + (bin + 0.5f) * (kHi - kLo) / kBins);
+  const float targetExposure = std::clamp(e.target / key, e.minExposure, e.maxExposure);
+  return std::exp2((1.0f - e.adaptationRate) * std::log2(previousExposure) +
+                   e.adaptationRate * std::log2(targetExposure));
+}
+
+struct Renderer::Impl {
+  GlContext& context;
+  RenderOptions options;
+  std::shared_ptr<gl::MeshCache> meshes;  ///< drawn by the shadow and G-Buffer passes
+  GBuffer gbuffer;
+  int width, height;
+  gl::Texture shadowMaps;
+  std::vector<gl::Framebuffer> shadowFbos;
+  gl::Texture hdr, shadowAov, ldr, ldrAa, realNormalOriginal, manipulationMask, realDepthOriginal;
+  gl::Framebuffer lightingFbo, tonemapFbo, fxaaFbo;
+  gl::Program lighting, tonemap, fxaa, shadowMesh, shadowReal;
+  gl::VertexArray emptyVao;
+  EnvironmentTextures environment;
+  const EnvironmentMaps* uploadedMaps = nullptr;
+  float exposure;  ///< of the next frame
+  gl::PassTimer timer;
+
+  Impl(GlContext& c, const CameraIntrinsics& k, const RenderOptions& o);
+
+  // The passes, in frame order.
+  FrameState prepare(const RenderScene& scene, const FrameInput& frame) const;
+  void uploadPass(const RenderScene& scene, const FrameInput& frame, const FrameState& f);
+  void shadowPass(const RenderScene& scene, FrameState& f);
+  void gbufferPass(const FrameState& f);
+  void lightingPass(const RenderScene& scene, const FrameState& f);
+  void exposurePass();
+  GLuint toneMapPass(float frameExposure);
+  GLuint fxaaPass();
+  void readbackPass(GLuint finalTexture, bool aovs, RenderOutput& out) const;
+
+  // Parts of the passes.
+  void applyManipulations(const RenderScene& scene, const FrameInput& frame, FrameState& f) const;
+  void drawShadowLayers(const RenderScene& scene, const FrameState& f, const ShadowSetup& s);
+  void setLightUniforms(const gl::Program& p, const RenderScene& scene, const FrameState& f) const;
+};
+
+Renderer::Impl::Impl(GlContext& c, const CameraIntrinsics& k, const RenderOptions& o)
+    : context(c),
+      options(o),
+      meshes(std::make_shared<gl::MeshCache>()),
+      gbuffer(c, k, o.clip, meshes),
+      width(k.width),
+      height(k.height),
+      exposure(o.exposure.fixedExposure) {
+  const int s = o.shadowMapSize;
+  shadowMaps = gl::makeTexture2DArray(GL_DEPTH_COMPONENT32F, s, s, 2 * kMaxShadowedLights, true);
+  glTextureParameteri(shadowMaps.id(), GL_TEXTURE_COMPARE_MODE, GL_COMPARE_REF_TO_TEXTURE);
+  glTextureParameteri(shadowMaps.id(), GL_TEXTURE_COMPARE_FUNC, GL_LEQUAL);
+  for (int l = 0; l < 2 * kMaxShadowedLights; ++l) {
+    shadowFbos.push_back(gl::makeDepthLayerFramebuffer(shadowMaps.id(), l));
+  }
+  hdr = gl::makeTexture2D(GL_RGBA16F, width, height, std::min(gl::fullMipLevels(width, height), 4),
+                          true);
+  shadowAov = gl::makeTexture2D(GL_R8, width, height);
+  ldr = gl::makeTexture2D(GL_RGBA8, width, height, 1, true);
+  ldrAa = gl::makeTexture2D(GL_RGBA8, width, height);
+  realNormalOriginal = gl::makeTexture2D(GL_RGB32F, width, height);
+  manipulationMask = gl::makeTexture2D(GL_R8, width, height);
+  realDepthOriginal = gl::makeTexture2D(GL_R32F, width, height);
+  lightingFbo = gl::makeFramebuffer({hdr.id(), shadowAov.id()}, 0);
+  tonemapFbo = gl::makeFramebuffer({ldr.id()}, 0);
+  fxaaFbo = gl::makeFramebuffer({ldrAa.id()}, 0);
+  const std::vector<gl::ShaderLookup> lookups = {gl::lightingShaderSource, gl::gbufferShaderSource,
+                                                 gl::commonShaderSource};
+  lighting = gl::Program(
+      lookups, {{GL_VERTEX_SHADER, "fullscreen.vert"}, {GL_FRAGMENT_SHADER, "lighting.frag"}});
+  tonemap = gl::Program(
+      lookups, {{GL_VERTEX_SHADER, "fullscreen.vert"}, {GL_FRAGMENT_SHADER, "tonemap.frag"}});
+  fxaa = gl::Program(lookups,
+                     {{GL_VERTEX_SHADER, "fullscreen.vert"}, {GL_FRAGMENT_SHADER, "fxaa.frag"}});
+  shadowMesh = gl::Program(
+      lookups, {{GL_VERTEX_SHADER, "shadow_mesh.vert"}, {GL_FRAGMENT_SHADER, "depth_only.frag"}});
+  shadowReal = gl::Program(
+      lookups, {{GL_VERTEX_SHADER, "shadow_real.vert"}, {GL_FRAGMENT_SHADER, "depth_only.frag"}});
+  emptyVao = gl::makeEmptyVertexArray();
+  c.checkErrors("renderer creation");
+}
+
+Renderer::Renderer(GlContext& context, const CameraIntrinsics& k, const RenderOptions& options) {
+  options.validate();
+  mImpl = std::make_unique<Impl>(context, k, options);
+}
+
+Renderer::~Renderer() = default;
+
+const CameraIntrinsics& Renderer::intrinsics() const { return mImpl->gbuffer.intrinsics(); }
+const GBuffer& Renderer::gbuffer() const { return mImpl->gbuffer; }
+
 RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame, bool aovs) {
   Impl& m = *mImpl;
-  GBufferState& gs = m.gbuffer.state();
-  const CameraIntrinsics& k = gs.k;
+  FrameState f = m.prepare(scene, frame);
+  m.context.makeCurrent();
+  m.timer.begin("upload");
+  m.uploadPass(scene, frame, f);
+  m.timer.begin("shadows");
+  m.shadowPass(scene, f);
+  m.timer.begin("gbuffer");
+  m.gbufferPass(f);
+  m.timer.begin("lighting");
+  m.lightingPass(scene, f);
+  if (m.options.exposure.automatic) {
+    m.timer.begin("histogram");
+    m.exposurePass();
+  }
+  m.timer.begin("tonemap");
+  GLuint finalTexture = m.toneMapPass(f.exposure);
+  if (m.options.fxaa) {
+    m.timer.begin("fxaa");
+    finalTexture = m.fxaaPass();
+  }
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  m.timer.begin("readback");
+  RenderOutput out;
+  out.exposure = f.exposure;
+  m.readbackPass(finalTexture, aovs, out);
+  out.gpuMs = m.timer.collect();
+  m.context.checkErrors("frame");
+  return out;
+}
+
+int Renderer::width() const { return mImpl->width; }
+int Renderer::height() const { return mImpl->height; }
+
+// --- the passes ----------------------------------------------------------------------------------
+
+/// Checks the scene and the frame (before any GL work, so that a rejected frame leaves no pass
+/// half done) and puts them into the camera frame: manipulated real surfaces, virtual draws.
+FrameState Renderer::Impl::prepare(const RenderScene& scene, const FrameInput& frame) const {
   if (scene.lights.size() > static_cast<std::size_t>(kMaxLights)) {
     throw PreconditionError("Renderer: at most 8 lights");
   }
   for (std::size_t i = 0; i < scene.lights.size(); ++i) {
     scene.lights[i].validate(("light " + std::to_string(i)).c_str());
   }
-  m.context.makeCurrent();
+  if (scene.environment.source == Environment::Source::Maps && !scene.environment.maps) {
+    throw PreconditionError("Renderer: environment maps missing");
+  }
+  const cv::Size size(width, height);
+  constexpr const char* who = "Renderer::render";
+  requireImage(frame.color, CV_8UC3, size, who, "color");
+  requireImage(frame.depth, CV_32FC1, size, who, "depth");
+  requireImage(frame.normals, CV_32FC3, size, who, "normals");
+  requireOptionalImage(frame.regions, CV_8UC1, size, who, "regions");
+
+  FrameState f;
   const Eigen::Matrix4d worldToCameraD = frame.cameraToWorld.inverse().matrix();
-  const Eigen::Matrix4f worldToCamera = worldToCameraD.cast<float>();
-  const Eigen::Matrix3f rotWorldToCamera = worldToCamera.topLeftCorner<3, 3>();
-
-  // Manipulations change a copy of the real depth and normals (docs/design.md section 6).
-  RealSurfaceInput real{frame.depth, frame.normals, frame.color, frame.regions};
-  cv::Mat manipulated = cv::Mat::zeros(height(), width(), CV_8UC1);
-  if (!scene.manipulations.empty()) {
-    real.depth = frame.depth.clone();
-    real.normals = frame.normals.clone();
-    for (const auto& manip : scene.manipulations) {
-      Heightfield f = manip.field;
-      f.centre = (worldToCamera * manip.field.centre.homogeneous()).head<3>();
-      f.up = (rotWorldToCamera * manip.field.up).normalized();
-      cv::Mat mask;
-      applyHeightfield(f, k, real.depth, real.normals, &mask);
-      manipulated |= mask;
-    }
-  }
-  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-  glTextureSubImage2D(m.manipulationMask.id(), 0, 0, 0, width(), height(), GL_RED, GL_UNSIGNED_BYTE,
-                      manipulated.data);
-  const bool anyManipulated = cv::countNonZero(manipulated) > 0;
-  {
-    const cv::Mat d = frame.depth.isContinuous() ? frame.depth : frame.depth.clone();
-    glTextureSubImage2D(m.realDepthOriginal.id(), 0, 0, 0, width(), height(), GL_RED, GL_FLOAT,
-                        d.data);
-  }
-  m.timer.begin("upload");
-  m.gbuffer.setRealSurfaces(real, scene.realMaterials);
-  {
-    const cv::Mat n = frame.normals.isContinuous() ? frame.normals : frame.normals.clone();
-    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-    glTextureSubImage2D(m.realNormalOriginal.id(), 0, 0, 0, width(), height(), GL_RGB, GL_FLOAT,
-                        n.data);
-  }
-  if (scene.environment.source == Environment::Source::Maps) {
-    if (!scene.environment.maps) throw PreconditionError("Renderer: environment maps missing");
-    if (m.uploadedMaps != scene.environment.maps.get()) {
-      m.environment.upload(*scene.environment.maps);
-      m.uploadedMaps = scene.environment.maps.get();
-    }
-  }
-
-  std::vector<VirtualDraw> draws;
+  f.worldToCamera = worldToCameraD.cast<float>();
+  f.rotWorldToCamera = f.worldToCamera.topLeftCorner<3, 3>();
+  applyManipulations(scene, frame, f);
   for (const auto& o : scene.objects) {
-    draws.push_back({o.mesh, worldToCamera * o.objectToWorld, o.material});
+    if (!o.mesh) throw PreconditionError("Renderer: object without mesh");
+    f.draws.push_back({o.mesh, f.worldToCamera * o.objectToWorld, o.material});
   }
+  f.shadows.resize(scene.lights.size());
+  f.exposure = exposure;
+  return f;
+}
 
-  // --- shadows ---------------------------------------------------------------------------------
-  m.timer.begin("shadows");
-  ShadowBounds bounds;
-  for (const auto& d : draws) {
-    if (!d.mesh) throw PreconditionError("Renderer: object without mesh");
-    const Eigen::AlignedBox3f box = d.mesh->bounds();
-    for (int c = 0; c < 8; ++c) {
-      const Eigen::Vector3f corner = box.corner(static_cast<Eigen::AlignedBox3f::CornerType>(c));
-      bounds.casters.push_back((d.objectToCamera * corner.homogeneous()).head<3>());
+/// Manipulations change a copy of the real depth and normals (docs/design.md section 6).
+void Renderer::Impl::applyManipulations(const RenderScene& scene, const FrameInput& frame,
+                                        FrameState& f) const {
+  f.real = {frame.depth, frame.normals, frame.color, frame.regions};
+  f.manipulated = cv::Mat::zeros(height, width, CV_8UC1);
+  if (!scene.manipulations.empty()) {
+    f.real.depth = frame.depth.clone();
+    f.real.normals = frame.normals.clone();
+    for (const auto& manip : scene.manipulations) {
+      Heightfield field = manip.field;
+      field.centre = (f.worldToCamera * manip.field.centre.homogeneous()).head<3>();
+      field.up = (f.rotWorldToCamera * manip.field.up).normalized();
+      cv::Mat mask;
+      applyHeightfield(field, gbuffer.intrinsics(), f.real.depth, f.real.normals, &mask);
+      f.manipulated |= mask;
     }
   }
-  for (int y = 0; y < height(); y += 2) {
-    for (int x = 0; x < width(); x += 2) {
-      const float z = real.depth.at<float>(y, x);
-      if (z > 0.0f && manipulated.at<std::uint8_t>(y, x)) {
-        bounds.casters.emplace_back(static_cast<float>((x - k.cx) / k.fx * z),
-                                    static_cast<float>((y - k.cy) / k.fy * z), z);
-      }
-    }
+  f.anyManipulated = cv::countNonZero(f.manipulated) > 0;
+}
+
+/// The real surfaces (manipulated for the G-Buffer, original for the shadows of real geometry
+/// and the differential shading), the manipulation mask and new environment maps.
+void Renderer::Impl::uploadPass(const RenderScene& scene, const FrameInput& frame,
+                                const FrameState& f) {
+  gl::uploadImage(manipulationMask.id(), f.manipulated);
+  gl::uploadImage(realDepthOriginal.id(), frame.depth);
+  gbuffer.setRealSurfaces(f.real, scene.realMaterials);
+  gl::uploadImage(realNormalOriginal.id(), frame.normals);
+  if (scene.environment.source == Environment::Source::Maps &&
+      uploadedMaps != scene.environment.maps.get()) {
+    environment.upload(*scene.environment.maps);
+    uploadedMaps = scene.environment.maps.get();
   }
-  bounds.all = bounds.casters;
-  for (int y = 0; y < height(); y += 8) {
-    for (int x = 0; x < width(); x += 8) {
-      const float z = real.depth.at<float>(y, x);
-      if (z > 0.0f) {
-        bounds.all.emplace_back(static_cast<float>((x - k.cx) / k.fx * z),
-                                static_cast<float>((y - k.cy) / k.fy * z), z);
-      }
-    }
-  }
-  std::vector<ShadowSetup> shadows(scene.lights.size());
-  int nextLayer = 0;
-  const int size = m.options.shadowMapSize;
+}
+
+/// Two shadow-map layers per shadowed directional or spot light (at most kMaxShadowedLights),
+/// fitted to the casters and receivers of the frame.
+void Renderer::Impl::shadowPass(const RenderScene& scene, FrameState& f) {
+  const ShadowBounds bounds =
+      shadowBounds(f.draws, f.real.depth, f.manipulated, gbuffer.intrinsics());
+  const int size = options.shadowMapSize;
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
   glDepthMask(GL_TRUE);
@@ -302,96 +442,118 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
   glEnable(GL_POLYGON_OFFSET_FILL);
   glPolygonOffset(1.5f, 2.0f);
   glViewport(0, 0, size, size);
+  int nextLayer = 0;
   for (std::size_t i = 0; i < scene.lights.size(); ++i) {
     const Light& l = scene.lights[i];
     if (!l.shadows || l.type == Light::Type::Point || l.type == Light::Type::Area ||
-        (bounds.casters.empty() && !anyManipulated) || nextLayer >= 2 * kMaxShadowedLights) {
+        (bounds.casters.empty() && !f.anyManipulated) || nextLayer >= 2 * kMaxShadowedLights) {
       continue;
     }
-    const Eigen::Vector3f travel = rotWorldToCamera * l.direction.normalized();
+    const Eigen::Vector3f travel = f.rotWorldToCamera * l.direction.normalized();
     ShadowSetup s = l.type == Light::Type::Directional
                         ? directionalShadow(travel, bounds, size)
-                        : spotShadow((worldToCamera * l.position.homogeneous()).head<3>(), travel,
+                        : spotShadow((f.worldToCamera * l.position.homogeneous()).head<3>(), travel,
                                      l.outerAngle, l.range, size);
     s.layer = nextLayer;
     nextLayer += 2;
-    const float one = 1.0f;
-    // Virtual casters.
-    glBindFramebuffer(GL_FRAMEBUFFER, m.shadowFbos[s.layer].id());
-    glClearNamedFramebufferfv(m.shadowFbos[s.layer].id(), GL_DEPTH, 0, &one);
-    m.shadowMesh.use();
-    for (std::size_t o = 0; o < draws.size(); ++o) {
-      if (!scene.objects[o].castsShadows) continue;
-      m.shadowMesh.set("uLightClipFromObject",
-                       Eigen::Matrix4f(s.lightClipFromCamera * draws[o].objectToCamera));
-      gs.meshes.get(draws[o].mesh).draw();
-    }
-    // Real casters: the depth image as a mesh; manipulated cells join the virtual casters.
-    const int step = m.options.realShadowGridStep;
-    const Eigen::Vector2i cells((width() - 1) / step, (height() - 1) / step);
-    m.shadowReal.use();
-    gs.bindRealSurfaces(m.shadowReal);
-    glBindTextureUnit(4, m.manipulationMask.id());
-    m.shadowReal.set("uManipulationMask", 4);
-    m.shadowReal.set("uDepthForShadow", static_cast<int>(kUnitRealDepth));
-    m.shadowReal.set("uStep", step);
-    glProgramUniform2i(m.shadowReal.id(), m.shadowReal.loc("uCells"), cells.x(), cells.y());
-    m.shadowReal.set("uLightClipFromCamera", s.lightClipFromCamera);
-    glBindVertexArray(m.emptyVao.id());
-    if (anyManipulated) {
-      // Into the virtual layer, still bound; pushed further back: it is noisy real geometry.
-      glPolygonOffset(4.0f, 16.0f);
-      m.shadowReal.set("uMaskMode", 1);
-      glDrawArrays(GL_TRIANGLES, 0, 6 * cells.x() * cells.y());
-      glPolygonOffset(1.5f, 2.0f);
-    }
-    glBindFramebuffer(GL_FRAMEBUFFER, m.shadowFbos[s.layer + 1].id());
-    glClearNamedFramebufferfv(m.shadowFbos[s.layer + 1].id(), GL_DEPTH, 0, &one);
-    glBindTextureUnit(5, m.realDepthOriginal.id());
-    m.shadowReal.set("uDepthForShadow", 5);
-    m.shadowReal.set("uMaskMode", 0);
-    glDrawArrays(GL_TRIANGLES, 0, 6 * cells.x() * cells.y());
+    drawShadowLayers(scene, f, s);
     s.lightClipFromCamera = biasMatrix() * s.lightClipFromCamera;
-    shadows[i] = s;
+    f.shadows[i] = s;
   }
   glDisable(GL_POLYGON_OFFSET_FILL);
-  m.context.checkErrors("shadow maps");
+  context.checkErrors("shadow maps");
+}
 
-  // --- G-Buffer --------------------------------------------------------------------------------
-  m.timer.begin("gbuffer");
-  m.gbuffer.fill(draws, m.options.softEdge);
+/// Layer s.layer: the virtual casters and the manipulated real cells; layer s.layer + 1: the
+/// original real geometry. The real geometry is the depth image drawn as a mesh of grid cells.
+void Renderer::Impl::drawShadowLayers(const RenderScene& scene, const FrameState& f,
+                                      const ShadowSetup& s) {
+  const float one = 1.0f;
+  glBindFramebuffer(GL_FRAMEBUFFER, shadowFbos[s.layer].id());
+  glClearNamedFramebufferfv(shadowFbos[s.layer].id(), GL_DEPTH, 0, &one);
+  shadowMesh.use();
+  for (std::size_t o = 0; o < f.draws.size(); ++o) {
+    if (!scene.objects[o].castsShadows) continue;
+    shadowMesh.set("uLightClipFromObject",
+                   Eigen::Matrix4f(s.lightClipFromCamera * f.draws[o].objectToCamera));
+    meshes->get(f.draws[o].mesh).draw();
+  }
+  const int step = options.realShadowGridStep;
+  const Eigen::Vector2i cells((width - 1) / step, (height - 1) / step);
+  shadowReal.use();
+  gbuffer.bindRealSurfaces(shadowReal);
+  glBindTextureUnit(kUnitManipulationMask, manipulationMask.id());
+  shadowReal.set("uManipulationMask", static_cast<int>(kUnitManipulationMask));
+  shadowReal.set("uDepthForShadow", static_cast<int>(kUnitRealDepth));
+  shadowReal.set("uStep", step);
+  glProgramUniform2i(shadowReal.id(), shadowReal.loc("uCells"), cells.x(), cells.y());
+  shadowReal.set("uLightClipFromCamera", s.lightClipFromCamera);
+  glBindVertexArray(emptyVao.id());
+  if (f.anyManipulated) {
+    // Into the virtual layer, still bound; pushed further back: it is noisy real geometry.
+    glPolygonOffset(4.0f, 16.0f);
+    shadowReal.set("uMaskMode", 1);
+    glDrawArrays(GL_TRIANGLES, 0, 6 * cells.x() * cells.y());
+    glPolygonOffset(1.5f, 2.0f);
+  }
+  glBindFramebuffer(GL_FRAMEBUFFER, shadowFbos[s.layer + 1].id());
+  glClearNamedFramebufferfv(shadowFbos[s.layer + 1].id(), GL_DEPTH, 0, &one);
+  glBindTextureUnit(kUnitDepthOriginal, realDepthOriginal.id());
+  shadowReal.set("uDepthForShadow", static_cast<int>(kUnitDepthOriginal));
+  shadowReal.set("uMaskMode", 0);
+  glDrawArrays(GL_TRIANGLES, 0, 6 * cells.x() * cells.y());
+}
 
-  // --- lighting --------------------------------------------------------------------------------
-  m.timer.begin("lighting");
-  glBindFramebuffer(GL_FRAMEBUFFER, m.lightingFbo.id());
-  glViewport(0, 0, width(), height());
+void Renderer::Impl::gbufferPass(const FrameState& f) { gbuffer.fill(f.draws, options.softEdge); }
+
+/// Deferred shading of the G-Buffer into the HDR target (virtual surfaces, differential shading
+/// of real ones, the camera image as background) and the shadow AOV.
+void Renderer::Impl::lightingPass(const RenderScene& scene, const FrameState& f) {
+  glBindFramebuffer(GL_FRAMEBUFFER, lightingFbo.id());
+  glViewport(0, 0, width, height);
   glDisable(GL_DEPTH_TEST);
-  const gl::Program& p = m.lighting;
+  const gl::Program& p = lighting;
   p.use();
-  gs.bindRealSurfaces(p);
+  gbuffer.bindRealSurfaces(p);
+  const GBufferTextures g = gbuffer.textures();
   const std::pair<const char*, std::pair<GLuint, GLuint>> samplers[] = {
-      {"uGb1", {kUnitGb1, gs.gb1.id()}},
-      {"uGb2", {kUnitGb2, gs.gb2.id()}},
-      {"uGb3", {kUnitGb3, gs.gb3.id()}},
-      {"uGbDepth", {kUnitGbDepth, gs.depth.id()}},
-      {"uGbCoverage", {kUnitCoverage, gs.coverage.id()}},
-      {"uRealNormalOriginal", {kUnitNormalOriginal, m.realNormalOriginal.id()}},
-      {"uShadowMaps", {kUnitShadow, m.shadowMaps.id()}}};
+      {"uGb1", {kUnitGb1, g.gb1}},
+      {"uGb2", {kUnitGb2, g.gb2}},
+      {"uGb3", {kUnitGb3, g.gb3}},
+      {"uGbDepth", {kUnitGbDepth, g.depth}},
+      {"uGbCoverage", {kUnitCoverage, g.coverage}},
+      {"uRealNormalOriginal", {kUnitNormalOriginal, realNormalOriginal.id()}},
+      {"uShadowMaps", {kUnitShadow, shadowMaps.id()}}};
   for (const auto& [name, unit] : samplers) {
     glBindTextureUnit(unit.first, unit.second);
     p.set(name, static_cast<int>(unit.first));
   }
-  m.environment.bind(p, kUnitEnvSpecular, kUnitEnvIrradiance, kUnitDfg,
-                     scene.environment.source == Environment::Source::Maps);
-  p.set("uShadowMapTexel", 1.0f / static_cast<float>(size));
-  p.set("uPcfRadius", m.options.pcfRadius);
-  p.set("uShadowBias", m.options.shadowBias);
+  const Environment& env = scene.environment;
+  environment.bind(p, kUnitEnvSpecular, kUnitEnvIrradiance, kUnitDfg,
+                   env.source == Environment::Source::Maps);
+  p.set("uShadowMapTexel", 1.0f / static_cast<float>(options.shadowMapSize));
+  p.set("uPcfRadius", options.pcfRadius);
+  p.set("uShadowBias", options.shadowBias);
   // 1.5 cm per metre of depth: beyond the Kinect's depth noise at the grid step (docs/design.md
   // section 4 model).
   p.set("uRealCasterOffset", 0.015f);
-  p.set("uDiffuseModel", m.options.burleyDiffuse ? 1 : 0);
-  p.set("uKnee", m.options.toneMapKnee);
-  p.set("uExposure", m.exposure);
+  p.set("uDiffuseModel", options.burleyDiffuse ? 1 : 0);
+  p.set("uKnee", options.toneMapKnee);
+  p.set("uExposure", f.exposure);
+  setLightUniforms(p, scene, f);
+  p.set("uEnvironment", environmentIndex(env.source));
+  p.set("uAmbient", env.radiance);
+  p.set("uEnvironmentIntensity", env.intensity);
+  p.set("uCameraToWorldRotation", Eigen::Matrix3f(f.rotWorldToCamera.transpose()));
+  p.set("uCameraLods", std::floor(std::log2(static_cast<float>(std::max(width, height)))));
+  glBindVertexArray(emptyVao.id());
+  glDrawArrays(GL_TRIANGLES, 0, 3);
+  context.checkErrors("lighting");
+}
+
+/// The lights in the camera frame, with their shadow maps.
+void Renderer::Impl::setLightUniforms(const gl::Program& p, const RenderScene& scene,
+                                      const FrameState& f) const {
   p.set("uLightCount", static_cast<int>(scene.lights.size()));
   p.set("uAreaSamples", 8);
   for (std::size_t i = 0; i < scene.lights.size(); ++i) {
@@ -401,131 +563,90 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
       s = std::string(base) + "[" + std::to_string(i) + "]";
       return s.c_str();
     };
-    p.set(name("uLightType"), l.type == Light::Type::Directional ? 0
-                              : l.type == Light::Type::Point     ? 1
-                              : l.type == Light::Type::Spot      ? 2
-                                                                 : 3);
+    const Eigen::Vector3f direction = f.rotWorldToCamera * l.direction.normalized();
+    p.set(name("uLightType"), lightTypeIndex(l.type));
     if (l.type == Light::Type::Area) {
-      const Eigen::Matrix3f frame = frameAlong(rotWorldToCamera * l.direction.normalized());
+      const Eigen::Matrix3f frame = frameAlong(direction);
       p.set(name("uLightAxisU"), Eigen::Vector3f(0.5f * l.size.x() * frame.row(0).transpose()));
       p.set(name("uLightAxisV"), Eigen::Vector3f(0.5f * l.size.y() * frame.row(1).transpose()));
     }
     p.set(name("uLightColor"), Eigen::Vector3f(l.color * l.intensity));
-    p.set(name("uLightDirection"), Eigen::Vector3f(rotWorldToCamera * l.direction.normalized()));
+    p.set(name("uLightDirection"), direction);
     p.set(name("uLightPosition"),
-          Eigen::Vector3f((worldToCamera * l.position.homogeneous()).head<3>()));
+          Eigen::Vector3f((f.worldToCamera * l.position.homogeneous()).head<3>()));
     p.set(name("uLightRange"), l.range);
     const float cosOuter = std::cos(l.outerAngle), cosInner = std::cos(l.innerAngle);
     const float scale = 1.0f / std::max(cosInner - cosOuter, 1e-4f);
     p.set(name("uLightSpot"), Eigen::Vector2f(scale, -cosOuter * scale));
-    p.set(name("uLightShadowLayer"), shadows[i].layer);
-    p.set(name("uLightShadowMatrix"), shadows[i].lightClipFromCamera);
-    p.set(name("uLightShadowOffset"), shadows[i].normalOffset);
+    p.set(name("uLightShadowLayer"), f.shadows[i].layer);
+    p.set(name("uLightShadowMatrix"), f.shadows[i].lightClipFromCamera);
+    p.set(name("uLightShadowOffset"), f.shadows[i].normalOffset);
   }
-  const Environment& env = scene.environment;
-  p.set("uEnvironment", env.source == Environment::Source::Constant      ? 0
-                        : env.source == Environment::Source::CameraImage ? 1
-                                                                         : 2);
-  p.set("uAmbient", env.radiance);
-  p.set("uEnvironmentIntensity", env.intensity);
-  p.set("uCameraToWorldRotation", Eigen::Matrix3f(rotWorldToCamera.transpose()));
-  p.set("uCameraLods", std::floor(std::log2(static_cast<float>(std::max(width(), height())))));
-  glBindVertexArray(m.emptyVao.id());
-  glDrawArrays(GL_TRIANGLES, 0, 3);
-  m.context.checkErrors("lighting");
-
-  RenderOutput out;
-  out.exposure = m.exposure;
-
-  // --- histogram exposure for the next frame ---------------------------------------------------
-  if (m.options.exposure.automatic) {
-    m.timer.begin("histogram");
-    // Only virtual pixels: real pixels are the camera image passed through the inverse of the
-    // same exposure, so they cannot tell the exposure anything (and would make it run away).
-    const int level = 3;
-    const int w = width(), h = height();
-    const cv::Mat full = readTexture(m.hdr.id(), 0, w, h, CV_32FC4, GL_RGBA, GL_FLOAT);
-    const cv::Mat coverage =
-        readTexture(gs.coverage.id(), 0, w, h, CV_8UC1, GL_RED, GL_UNSIGNED_BYTE);
-    // Log2-luminance histogram over [-12, 6] EV, 64 bins, every 8th pixel.
-    constexpr int kBins = 64;
-    constexpr float kLo = -12.0f, kHi = 6.0f;
-    std::vector<int> histogram(kBins, 0);
-    int total = 0;
-    for (int y = 0; y < h; y += 1 << level) {
-      for (int x = 0; x < w; x += 1 << level) {
-        if (coverage.at<std::uint8_t>(y, x) < 128) continue;
-        const cv::Vec4f c = full.at<cv::Vec4f>(y, x);
-        const float lum = luminance({c[0], c[1], c[2]});
-        if (!(lum > 0.0f)) continue;
-        const float ev = std::clamp(std::log2(lum), kLo, kHi - 1e-3f);
-        ++histogram[static_cast<int>((ev - kLo) / (kHi - kLo) * kBins)];
-        ++total;
-      }
-    }
-    if (total > 0) {
-      const int wanted = static_cast<int>(m.options.exposure.percentile * total);
-      int sum = 0, bin = 0;
-      while (bin < kBins - 1 && sum + histogram[bin] <= wanted) sum += histogram[bin++];
-      const float lum = std::exp2(kLo + (bin + 0.5f) * (kHi - kLo) / kBins);
-      const auto& e = m.options.exposure;
-      const float targetExposure = std::clamp(e.target / lum, e.minExposure, e.maxExposure);
-      m.exposure = std::exp2((1.0f - e.adaptationRate) * std::log2(m.exposure) +
-                             e.adaptationRate * std::log2(targetExposure));
-    }
-  }
-
-  // --- tone mapping and FXAA -------------------------------------------------------------------
-  m.timer.begin("tonemap");
-  glBindFramebuffer(GL_FRAMEBUFFER, m.tonemapFbo.id());
-  m.tonemap.use();
-  glBindTextureUnit(0, m.hdr.id());
-  m.tonemap.set("uHdr", 0);
-  m.tonemap.set("uKnee", m.options.toneMapKnee);
-  m.tonemap.set("uExposure", out.exposure);
-  glDrawArrays(GL_TRIANGLES, 0, 3);
-  GLuint finalTexture = m.ldr.id();
-  if (m.options.fxaa) {
-    m.timer.begin("fxaa");
-    glBindFramebuffer(GL_FRAMEBUFFER, m.fxaaFbo.id());
-    m.fxaa.use();
-    glBindTextureUnit(0, m.ldr.id());
-    glBindTextureUnit(1, gs.coverage.id());
-    m.fxaa.set("uLdr", 0);
-    m.fxaa.set("uCoverage", 1);
-    glDrawArrays(GL_TRIANGLES, 0, 3);
-    finalTexture = m.ldrAa.id();
-  }
-  glBindFramebuffer(GL_FRAMEBUFFER, 0);
-  m.timer.begin("readback");
-  const cv::Mat rgba =
-      readTexture(finalTexture, 0, width(), height(), CV_8UC4, GL_RGBA, GL_UNSIGNED_BYTE);
-  cv::cvtColor(rgba, out.image, cv::COLOR_RGBA2RGB);
-  if (aovs) {
-    const cv::Mat hdr4 = readTexture(m.hdr.id(), 0, width(), height(), CV_32FC4, GL_RGBA, GL_FLOAT);
-    cv::cvtColor(hdr4, out.hdr, cv::COLOR_RGBA2RGB);
-    out.shadow =
-        readTexture(m.shadowAov.id(), 0, width(), height(), CV_8UC1, GL_RED, GL_UNSIGNED_BYTE);
-    const GBufferImages g = m.gbuffer.download();
-    out.virtualMask = cv::Mat::zeros(height(), width(), CV_8UC1);
-    for (int y = 0; y < height(); ++y) {
-      for (int x = 0; x < width(); ++x) {
-        if (g.materialId.at<std::uint8_t>(y, x) >= kFirstVirtualMaterialId &&
-            g.coverage.at<float>(y, x) >= 0.5f) {
-          out.virtualMask.at<std::uint8_t>(y, x) = 255;
-        }
-      }
-    }
-    out.normal = g.normal;
-    out.depth = g.depth;
-    out.albedo = g.albedo;
-  }
-  out.gpuMs = m.timer.collect();
-  m.context.checkErrors("frame");
-  return out;
 }
 
-int Renderer::width() const { return mImpl->width; }
-int Renderer::height() const { return mImpl->height; }
+/// The exposure of the next frame (adaptExposure) from the luminance of this frame's virtual
+/// pixels. Real pixels are the camera image passed through the inverse of the same exposure, so
+/// they cannot tell the exposure anything (and would make it run away).
+void Renderer::Impl::exposurePass() {
+  const cv::Size size(width, height);
+  const cv::Mat radiance = gl::readImage(hdr.id(), size, CV_32FC4);
+  const cv::Mat coverage = gl::readImage(gbuffer.textures().coverage, size, CV_8UC1);
+  std::vector<float> luminance;
+  for (int y = 0; y < height; y += kHistogramStride) {
+    for (int x = 0; x < width; x += kHistogramStride) {
+      if (coverage.at<std::uint8_t>(y, x) < 128) continue;
+      const cv::Vec4f c = radiance.at<cv::Vec4f>(y, x);
+      luminance.push_back(luminance709(c[0], c[1], c[2]));
+    }
+  }
+  exposure = adaptExposure(luminance, exposure, options.exposure);
+}
+
+/// HDR to display sRGB with this frame's exposure; returns the LDR texture.
+GLuint Renderer::Impl::toneMapPass(float frameExposure) {
+  glBindFramebuffer(GL_FRAMEBUFFER, tonemapFbo.id());
+  tonemap.use();
+  glBindTextureUnit(0, hdr.id());
+  tonemap.set("uHdr", 0);
+  tonemap.set("uKnee", options.toneMapKnee);
+  tonemap.set("uExposure", frameExposure);
+  glDrawArrays(GL_TRIANGLES, 0, 3);
+  return ldr.id();
+}
+
+/// FXAA on the LDR image, guided by the virtual coverage; returns the anti-aliased texture.
+GLuint Renderer::Impl::fxaaPass() {
+  glBindFramebuffer(GL_FRAMEBUFFER, fxaaFbo.id());
+  fxaa.use();
+  glBindTextureUnit(0, ldr.id());
+  glBindTextureUnit(1, gbuffer.textures().coverage);
+  fxaa.set("uLdr", 0);
+  fxaa.set("uCoverage", 1);
+  glDrawArrays(GL_TRIANGLES, 0, 3);
+  return ldrAa.id();
+}
+
+/// The final image and, with `aovs`, the HDR image, the shadow factor, the G-Buffer channels and
+/// the virtual mask.
+void Renderer::Impl::readbackPass(GLuint finalTexture, bool aovs, RenderOutput& out) const {
+  const cv::Size size(width, height);
+  cv::cvtColor(gl::readImage(finalTexture, size, CV_8UC4), out.image, cv::COLOR_RGBA2RGB);
+  if (!aovs) return;
+  cv::cvtColor(gl::readImage(hdr.id(), size, CV_32FC4), out.hdr, cv::COLOR_RGBA2RGB);
+  out.shadow = gl::readImage(shadowAov.id(), size, CV_8UC1);
+  const GBufferImages g = gbuffer.download();
+  out.virtualMask = cv::Mat::zeros(size, CV_8UC1);
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      if (g.materialId.at<std::uint8_t>(y, x) >= kFirstVirtualMaterialId &&
+          g.coverage.at<float>(y, x) >= 0.5f) {
+        out.virtualMask.at<std::uint8_t>(y, x) = 255;
+      }
+    }
+  }
+  out.normal = g.normal;
+  out.depth = g.depth;
+  out.albedo = g.albedo;
+}
 
 }  // namespace geomr

@@ -32,7 +32,7 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 
 /// Per-channel differences of two radiance cube maps after the environment tone mapping
-/// (toneMapFloat: sRGB-encoded display values in [0, 1]), in units of 1/255.
+/// (radianceToSrgbFloat: sRGB-encoded display values in [0, 1]), in units of 1/255.
 struct ToneMappedDifference {
   double max = 0.0;          ///< largest |a - b| over texels and channels, 1/255
   double mean = 0.0;         ///< mean |a - b|, 1/255
@@ -40,12 +40,13 @@ struct ToneMappedDifference {
 };
 
 ToneMappedDifference toneMappedDifference(const Cubemap& a, const Cubemap& b,
-                                          const ToneCurve& curve) {
+                                          const ReinhardCurve& curve) {
   ToneMappedDifference d;
   double sum = 0.0, above = 0.0, count = 0.0;
   for (int f = 0; f < 6; ++f) {
     cv::Mat diff;
-    cv::absdiff(toneMapFloat(a.faces[f], curve), toneMapFloat(b.faces[f], curve), diff);
+    cv::absdiff(radianceToSrgbFloat(a.faces[f], curve), radianceToSrgbFloat(b.faces[f], curve),
+                diff);
     diff = diff.reshape(1) * 255.0;
     double hi;
     cv::minMaxLoc(diff, nullptr, &hi);
@@ -67,7 +68,7 @@ double maxAbsDifference(const Cubemap& a, const Cubemap& b) {
 }
 
 const cv::Mat& kitchenHdr() {
-  static const cv::Mat hdr = inverseToneMap(
+  static const cv::Mat hdr = srgb8ToRadiance(
       readColorImage(test::dataPath("rgbd/7scenes-redkitchen/frame-000000.color.jpg")));
   return hdr;
 }
@@ -165,12 +166,12 @@ struct PanoramaFrames {
 
 PanoramaFrames panoramaFrames(CameraPath path, int frames, int width, int height) {
   const cv::Mat pano = readPanorama(test::dataPath("panoramas/st_fagans_interior_512.hdr"));
-  const ToneCurve camera{autoExposure(pano), 8.0f};
+  const ReinhardCurve camera{autoExposure(pano), 8.0f};
   PanoramaFrames p{CameraIntrinsics::fromHorizontalFov(width, height, 60.0 * kPi / 180.0),
                    makeCameraPath(path, frames),
                    {}};
   for (const RigidTransform& pose : p.poses) {
-    p.images.push_back(inverseToneMap(renderCameraView(pano, p.k, pose, camera), camera));
+    p.images.push_back(srgb8ToRadiance(renderCameraView(pano, p.k, pose, camera), camera));
   }
   return p;
 }
@@ -201,12 +202,13 @@ void expectGlStitchingMatchesCpu(const PanoramaFrames& frames, bool prefilter,
     cv::minMaxLoc(f.reshape(1), nullptr, &hi);
     peak = std::max(peak, hi);
   }
-  const ToneCurve curve;
+  const ReinhardCurve curve;
   double sum = 0.0, count = 0.0;
   const Cubemap a = stitchedRadiance(colour, coverage), b = cpu.radiance();
   for (int f = 0; f < 6; ++f) {
     cv::Mat diff;
-    cv::absdiff(toneMapFloat(a.faces[f], curve), toneMapFloat(b.faces[f], curve), diff);
+    cv::absdiff(radianceToSrgbFloat(a.faces[f], curve), radianceToSrgbFloat(b.faces[f], curve),
+                diff);
     diff.setTo(cv::Scalar::all(0), cpu.coverage().faces[f] < 0.5f);
     const cv::Scalar s3 = cv::sum(diff);
     sum += s3[0] + s3[1] + s3[2];
@@ -279,7 +281,7 @@ TEST(GlStitcher, BadInputIsAPreconditionError) {
 
 TEST(EnvironmentEstimator, GlBackendMatchesTheCpuBackend) {
   const cv::Mat pano = readPanorama(test::dataPath("panoramas/st_fagans_interior_512.hdr"));
-  const ToneCurve camera{autoExposure(pano), 8.0f};
+  const ReinhardCurve camera{autoExposure(pano), 8.0f};
   const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(80, 60, 60.0 * kPi / 180.0);
   for (EnvironmentMethod m :
        {EnvironmentMethod::Lut, EnvironmentMethod::Stitch, EnvironmentMethod::StitchLut}) {

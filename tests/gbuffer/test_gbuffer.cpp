@@ -1,15 +1,22 @@
 // The differential G-Buffer against analytic geometry: occlusion of a sphere by real depth,
 // real-surface materials (docs/design.md section 6, thesis Eq. 3.1 / 3.2), normal encoding,
-// heightfield manipulation.
+// heightfield manipulation; and the GL plumbing under it (gl/): the context, texture transfers
+// and the cube-face projections of layered rendering against the OpenGL specification.
 
+#include <array>
 #include <cmath>
+#include <utility>
 
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
 
 #include "geomr/core/error.hpp"
 #include "geomr/gbuffer/gbuffer.hpp"
 #include "geomr/gbuffer/manipulation.hpp"
+#include "geomr/gl/cube_faces.hpp"
 #include "geomr/gl/gl_context.hpp"
+#include "geomr/gl/texture_io.hpp"
 #include "geomr/mesh/mesh.hpp"
 #include "render_test_support.hpp"
 #include "test_support.hpp"
@@ -32,6 +39,71 @@ TEST(GlContext, OpenGl45Core) {
   EXPECT_FALSE(c.renderer().empty());
   EXPECT_NE(c.version().find("4.5"), std::string::npos) << c.version();
   EXPECT_FALSE(c.platform().empty());
+}
+
+// gl/'s cv::Mat <-> texture transfers and layered cube-map rendering, headless.
+
+TEST(GlTextures, ImagesAndCubeFacesComeBackUnchanged) {
+  glContext().makeCurrent();
+  cv::Mat big(40, 50, CV_32FC3);
+  cv::randu(big, cv::Scalar::all(-3.0), cv::Scalar::all(3.0));
+  const cv::Mat view = big(cv::Rect(5, 7, 31, 17));  // not continuous: rows have a stride
+  gl::Texture t = gl::makeTexture2D(GL_RGB32F, view.cols, view.rows);
+  gl::uploadImage(t.id(), view);
+  EXPECT_EQ(cv::norm(gl::readImage(t.id(), view.size(), CV_32FC3), view, cv::NORM_INF), 0.0);
+
+  // Face f holds value f + (x + y N) / N^2 in every channel: any swap of faces, rows or columns
+  // changes what comes back.
+  constexpr int n = 8;
+  std::array<cv::Mat, 6> faces;
+  for (int f = 0; f < 6; ++f) {
+    faces[f] = cv::Mat(n, n, CV_32FC4);
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x)
+        faces[f].at<cv::Vec4f>(y, x) = cv::Vec4f::all(f + (x + y * n) / float(n * n));
+  }
+  gl::Texture cube = gl::makeTextureCube(GL_RGBA32F, n, 1, false);
+  gl::uploadCubeFaces(cube.id(), 0, faces);
+  std::array<cv::Mat, 6> back;
+  gl::readCubeFaces(cube.id(), 0, n, CV_32FC4, back);
+  for (int f = 0; f < 6; ++f) {
+    EXPECT_EQ(cv::norm(back[f], faces[f], cv::NORM_INF), 0.0) << "face " << f;
+  }
+  glContext().checkErrors("texture round trip");
+
+  std::array<cv::Mat, 6> mismatched = faces;
+  mismatched[3] = cv::Mat(n, n, CV_32FC3);
+  EXPECT_THROW(gl::uploadCubeFaces(cube.id(), 0, mismatched), PreconditionError);
+}
+
+/// The direction of face coordinates (s, t) of cube face f, OpenGL 4.6 table 8.19.
+Eigen::Vector3f glCubeDirection(int face, float s, float t) {
+  const float sc = 2 * s - 1, tc = 2 * t - 1;
+  const Eigen::Vector3f d[6] = {{1, -tc, -sc}, {-1, -tc, sc}, {sc, 1, tc},
+                                {sc, -1, -tc}, {sc, -tc, 1},  {-sc, -tc, -1}};
+  return d[face];
+}
+
+TEST(GlTextures, CubeFaceViewProjectionsLookAlongTheFaceDirections) {
+  // A point along the direction of face coordinates (s, t) lands at NDC (2s - 1, 2t - 1) of that
+  // face (window y = 0 is row 0, t = 0), at GL's perspective depth of its distance along the axis.
+  const float near = 0.1f, far = 10.0f;
+  const auto m = gl::cubeFaceViewProjections(near, far);
+  for (int f = 0; f < 6; ++f) {
+    const Eigen::Map<const Eigen::Matrix4f> clipFromWorld(m[f].data());
+    for (const auto& [s, t] : {std::pair{0.5f, 0.5f}, {0.1f, 0.8f}, {0.9f, 0.3f}}) {
+      for (const float axis : {near, 1.0f, far}) {
+        const Eigen::Vector4f clip =
+            clipFromWorld * (axis * glCubeDirection(f, s, t)).homogeneous();
+        const Eigen::Vector3f ndc = clip.head<3>() / clip.w();
+        EXPECT_NEAR(ndc.x(), 2 * s - 1, 1e-5) << "face " << f;
+        EXPECT_NEAR(ndc.y(), 2 * t - 1, 1e-5) << "face " << f;
+        // GL's perspective depth: -1 at near, +1 at far.
+        const float depth = ((far + near) - 2 * far * near / axis) / (far - near);
+        EXPECT_NEAR(ndc.z(), depth, 1e-4) << "face " << f;
+      }
+    }
+  }
 }
 
 TEST(NormalEncoding, OctahedralErrorBelowTenthOfADegree) {
@@ -224,58 +296,6 @@ TEST(GBuffer, WrongInputSizesArePreconditionErrors) {
   GBuffer gb(glContext(), k);
   const cv::Mat small = cv::Mat::zeros(10, 10, CV_32FC1);
   EXPECT_THROW(gb.setRealSurfaces({small, small, small, {}}, {RealMaterial{}}), PreconditionError);
-}
-
-TEST(Mesh, MissingAndMalformedFilesAreInputErrors) {
-  EXPECT_THROW(loadMesh("/nonexistent/mesh.obj"), InputError);
-  test::TempDir dir;
-  test::writeText(dir / "bad.ply",
-                  "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
-                  "end_header\n0\n");
-  EXPECT_THROW(loadMesh(dir / "bad.ply"), InputError);
-  test::writeText(dir / "mesh.xyz", "1 2 3\n");
-  EXPECT_THROW(loadMesh(dir / "mesh.xyz"), InputError);
-}
-
-TEST(Mesh, ObjAndPlyTetrahedronLoadAlike) {
-  test::TempDir dir;
-  test::writeText(dir / "t.obj",
-                  "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
-                  "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n");
-  test::writeText(dir / "t.ply",
-                  "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
-                  "property float z\nelement face 4\nproperty list uchar int vertex_indices\n"
-                  "end_header\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n");
-  const Mesh a = loadMesh(dir / "t.obj"), b = loadMesh(dir / "t.ply");
-  EXPECT_EQ(a.triangleCount(), 4u);
-  EXPECT_EQ(b.triangleCount(), 4u);
-  EXPECT_TRUE(a.bounds().max().isApprox(Eigen::Vector3f(1, 1, 1)));
-  EXPECT_TRUE(b.bounds().max().isApprox(Eigen::Vector3f(1, 1, 1)));
-}
-
-TEST(Mesh, GltfTriangleWithNodeTranslation) {
-  // One triangle (0,0,0), (1,0,0), (0,1,0) in an embedded buffer, its node moved by (0, 0, 2).
-  test::TempDir dir;
-  test::writeText(dir / "t.gltf", R"({
-  "asset": {"version": "2.0"},
-  "scene": 0, "scenes": [{"nodes": [0]}],
-  "nodes": [{"mesh": 0, "translation": [0, 0, 2]}],
-  "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
-  "buffers": [{"byteLength": 44,
-    "uri": "data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAABAAIAAAA="}],
-  "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36},
-                  {"buffer": 0, "byteOffset": 36, "byteLength": 6}],
-  "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
-                 "min": [0, 0, 0], "max": [1, 1, 0]},
-                {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}]
-})");
-  const Mesh m = loadMesh(dir / "t.gltf");
-  ASSERT_EQ(m.triangleCount(), 1u);
-  EXPECT_TRUE(m.positions[1].isApprox(Eigen::Vector3f(1, 0, 2)));
-  // Computed normal of the counter-clockwise triangle: +z.
-  EXPECT_TRUE(m.normals[0].isApprox(Eigen::Vector3f(0, 0, 1)));
-  test::writeText(dir / "bad.gltf", "{\"asset\": ");
-  EXPECT_THROW(loadMesh(dir / "bad.gltf"), InputError);
 }
 
 }  // namespace

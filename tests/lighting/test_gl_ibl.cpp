@@ -23,8 +23,8 @@ namespace {
 using test::cubeOf;
 
 /// A field that differs on every face and along both face axes, with a sharp-ish light.
-cv::Vec3f field(const cv::Vec3f& d) {
-  const float light = std::exp(8.0f * (d.dot(cv::normalize(cv::Vec3f(0.3f, -0.8f, 0.5f))) - 1));
+cv::Vec3f field(const Eigen::Vector3f& d) {
+  const float light = std::exp(8.0f * (d.dot(Eigen::Vector3f(0.3f, -0.8f, 0.5f).normalized()) - 1));
   return cv::Vec3f(1 + 0.5f * d[0] + 4 * light, 1 + 0.25f * d[1] * d[1], 2 - d[2] + light);
 }
 

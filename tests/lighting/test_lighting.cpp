@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/error.hpp"
 #include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/brdf.hpp"
 #include "geomr/lighting/renderer.hpp"
@@ -506,6 +507,94 @@ TEST(Exposure, HistogramAdaptsTowardsTheTarget) {
   for (int i = 0; i < 12; ++i) exposure = renderer.render(scene, emptyFrame(k)).exposure;
   // After 11 updates at rate 0.5 the log error is 2^-11 of the first; bins are 18/64 EV wide.
   EXPECT_NEAR(std::log2(exposure), std::log2(wanted), 0.15);
+}
+
+// adaptExposure on the CPU. Expected values come from its documented model: a luminance L that
+// falls into a histogram bin is represented by the bin's centre, the target exposure maps that
+// to the key (E* = target / L), and each frame moves log2 E the share a of the way to log2 E*.
+
+/// Half the width of a histogram bin, EV: the furthest a luminance lies from its bin's centre.
+constexpr double kHalfBinEv =
+    0.5 * (kExposureHistogramMaxEv - kExposureHistogramMinEv) / kExposureHistogramBins;
+
+/// The luminance at the centre of histogram bin `bin` (represented without quantisation error).
+float binCentreLuminance(int bin) {
+  const double width =
+      (kExposureHistogramMaxEv - kExposureHistogramMinEv) / double(kExposureHistogramBins);
+  return static_cast<float>(std::exp2(kExposureHistogramMinEv + (bin + 0.5) * width));
+}
+
+/// Options with the whole adaptation in one frame and no clamping in the tested range.
+ExposureOptions immediateAdaptation() {
+  ExposureOptions o;
+  o.automatic = true;
+  o.target = 0.18f;
+  o.adaptationRate = 1.0f;
+  o.minExposure = 1.0f / 1024.0f;
+  o.maxExposure = 1024.0f;
+  return o;
+}
+
+TEST(Exposure, ConstantLuminanceGetsTheExposureThatMapsItToTheTarget) {
+  const ExposureOptions o = immediateAdaptation();
+  for (const float L : {0.003f, 0.05f, 0.18f, 0.7f, 12.0f}) {
+    const std::vector<float> samples(500, L);
+    const float e = adaptExposure(samples, 1.0f, o);
+    // The exposure maps L to the target up to the bin quantisation (half a bin, EV).
+    EXPECT_NEAR(std::log2(e), std::log2(o.target / L), kHalfBinEv + 1e-4) << "L = " << L;
+  }
+  for (const int bin : {3, 20, 41, 60}) {
+    const float L = binCentreLuminance(bin);
+    const float e = adaptExposure(std::vector<float>(100, L), 1.0f, o);
+    EXPECT_NEAR(e * L, o.target, 1e-5 * o.target) << "bin " << bin;  // exactly mapped
+  }
+}
+
+TEST(Exposure, AdaptationIsExponentialInLog2) {
+  // log2 E_n - log2 E* = (1 - a)^n (log2 E_0 - log2 E*) for a constant view.
+  ExposureOptions o = immediateAdaptation();
+  o.adaptationRate = 0.3f;
+  const float L = binCentreLuminance(25);
+  const std::vector<float> samples(64, L);
+  const double logTarget = std::log2(o.target / L);
+  const double logStart = std::log2(4.0);
+  float e = 4.0f;
+  for (int n = 1; n <= 10; ++n) {
+    e = adaptExposure(samples, e, o);
+    const double expected =
+        logTarget + std::pow(1.0 - o.adaptationRate, n) * (logStart - logTarget);
+    EXPECT_NEAR(std::log2(e), expected, 1e-4) << "frame " << n;  // EV
+  }
+}
+
+TEST(Exposure, PercentileSelectsTheLuminanceBelowWhichThatShareLies) {
+  ExposureOptions o = immediateAdaptation();
+  const float dark = binCentreLuminance(10), bright = binCentreLuminance(50);
+  std::vector<float> samples(300, dark);  // 3/4 of the samples dark, 1/4 bright
+  samples.insert(samples.end(), 100, bright);
+  o.percentile = 0.5f;
+  EXPECT_NEAR(adaptExposure(samples, 1.0f, o) * dark, o.target, 1e-5 * o.target);
+  o.percentile = 0.9f;
+  EXPECT_NEAR(adaptExposure(samples, 1.0f, o) * bright, o.target, 1e-5 * o.target);
+}
+
+TEST(Exposure, TargetExposureIsClampedToTheRange) {
+  ExposureOptions o = immediateAdaptation();
+  o.minExposure = 0.25f;
+  o.maxExposure = 4.0f;
+  // target / L = 180 and 0.018: beyond the range on either side.
+  EXPECT_NEAR(adaptExposure(std::vector<float>(10, 0.001f), 1.0f, o), 4.0f, 1e-5);
+  EXPECT_NEAR(adaptExposure(std::vector<float>(10, 10.0f), 1.0f, o), 0.25f, 1e-6);
+}
+
+TEST(Exposure, NoPositiveLuminanceKeepsTheExposure) {
+  const ExposureOptions o = immediateAdaptation();
+  EXPECT_FLOAT_EQ(adaptExposure({}, 2.5f, o), 2.5f);
+  EXPECT_FLOAT_EQ(adaptExposure({0.0f, -1.0f, std::nanf("")}, 2.5f, o), 2.5f);
+  EXPECT_THROW(adaptExposure({0.18f}, 0.0f, o), PreconditionError);
+  ExposureOptions bad = o;
+  bad.adaptationRate = 0.0f;
+  EXPECT_THROW(adaptExposure({0.18f}, 1.0f, bad), PreconditionError);
 }
 
 }  // namespace

@@ -15,8 +15,8 @@
 
 #include "geomr/environment/lookup_texture.hpp"
 #include "geomr/environment/stitching.hpp"
+#include "geomr/gl/gl_timing.hpp"
 #include "geomr/lighting/cubemap.hpp"
-#include "geomr/lighting/gl_ibl.hpp"  // GlTiming
 
 namespace geomr {
 

@@ -27,7 +27,11 @@
 namespace geomr {
 
 class GlContext;
-struct GBufferState;
+struct GBufferTextures;  // gbuffer_textures.hpp (GL-level)
+namespace gl {
+class MeshCache;  // gl/mesh_cache.hpp
+class Program;    // gl/gl.hpp
+}  // namespace gl
 
 /// Material ids stored in GB2.a.
 constexpr int kMaxRealRegions = 63;
@@ -72,18 +76,21 @@ struct GBufferImages {
 std::array<std::uint8_t, 3> encodeNormal24(const Eigen::Vector3f& n);
 Eigen::Vector3f decodeNormal24(const std::array<std::uint8_t, 3>& rgb);
 
-/// The G-Buffer of one output camera, owning its GL targets, the uploaded real-surface textures
-/// and the GPU copies of the meshes drawn into it.
+/// The G-Buffer of one output camera, owning its GL targets and the uploaded real-surface
+/// textures.
 class GBuffer {
  public:
-  /// `k`: intrinsics of the output image (no distortion). Needs a current GlContext.
-  GBuffer(GlContext& context, const CameraIntrinsics& k, const ClipRange& range = {});
+  /// `k`: intrinsics of the output image (no distortion). `meshes`: where the GPU copies of the
+  /// drawn meshes live, shared with the owner's other passes (the renderer's shadow maps); null:
+  /// the G-Buffer keeps its own. Needs a current GlContext. Throws PreconditionError on
+  /// distorted intrinsics or a clip range without 0 < near < far.
+  GBuffer(GlContext& context, const CameraIntrinsics& k, const ClipRange& range = {},
+          std::shared_ptr<gl::MeshCache> meshes = nullptr);
   ~GBuffer();
   GBuffer(const GBuffer&) = delete;
   GBuffer& operator=(const GBuffer&) = delete;
 
   const CameraIntrinsics& intrinsics() const;
-  const ClipRange& clipRange() const;
 
   /// Uploads the real surfaces and their region materials (index = region value; index 0 is the
   /// default material). Throws PreconditionError on wrong sizes or types or > 63 regions.
@@ -94,12 +101,16 @@ class GBuffer {
   /// Reads the G-Buffer back (blocking).
   GBufferImages download() const;
 
-  /// GL-level state for the lighting module (gbuffer_gl.hpp).
-  GBufferState& state();
-  const GBufferState& state() const;
+  /// For passes that read the G-Buffer on the GPU (gbuffer_textures.hpp): its targets' names.
+  GBufferTextures textures() const;
+  /// Binds the real-surface textures of the last setRealSurfaces() to kUnitRealDepth ..
+  /// kUnitRegions and sets the uniforms of real_surface.glsl and common.glsl (intrinsics, depth
+  /// mapping, region materials) on `program`, which includes them.
+  void bindRealSurfaces(const gl::Program& program) const;
 
  private:
-  std::unique_ptr<GBufferState> mState;
+  struct Impl;
+  std::unique_ptr<Impl> mImpl;
 };
 
 }  // namespace geomr

@@ -1,9 +1,9 @@
 #pragma once
-// GL-level state of a GBuffer, for the lighting module. Includes GL headers (gl.hpp).
+// The G-Buffer as the passes that read it (lighting/) see it on the GPU: read-only texture names,
+// the texture units of the real-surface samplers and the shader files a reading pass includes.
+// Nothing here changes a GBuffer. GL-level: includes gl.hpp; image-level code uses gbuffer.hpp.
 
-#include <map>
-#include <memory>
-#include <vector>
+#include <string_view>
 
 #include "geomr/gbuffer/gbuffer.hpp"
 #include "geomr/gl/gl.hpp"
@@ -11,54 +11,25 @@
 namespace geomr {
 
 namespace gl {
-/// The shader files of gbuffer/shaders/ (generated at build time).
+/// The shader files of gbuffer/shaders/ (generated at build time). A pass reading the G-Buffer
+/// includes common.glsl (normal decoding, back-projection, window depth) and real_surface.glsl
+/// (the real surfaces of the frame, bound by GBuffer::bindRealSurfaces).
 std::string_view gbufferShaderSource(std::string_view file);
 }  // namespace gl
 
-/// A mesh uploaded to the GPU: interleaved position (3), normal (3), uv (2) floats.
-struct GpuMesh {
-  gl::VertexArray vao;
-  gl::Buffer vertices, indices;
-  GLsizei indexCount = 0;
-  void draw() const;
-};
-
-/// GPU copies of meshes, keyed by the mesh object; entries of meshes that are gone are dropped.
-class MeshCache {
- public:
-  const GpuMesh& get(const std::shared_ptr<const Mesh>& mesh);
-  void prune();
-
- private:
-  struct Entry {
-    std::weak_ptr<const Mesh> mesh;
-    GpuMesh gpu;
-  };
-  std::map<const Mesh*, Entry> mEntries;
-};
-
-/// Texture units the real_surface.glsl samplers are bound to.
+/// Texture units GBuffer::bindRealSurfaces binds the real_surface.glsl samplers to; a pass that
+/// calls it binds its own textures from kFirstFreeTextureUnit on.
 constexpr GLuint kUnitRealDepth = 0, kUnitRealNormal = 1, kUnitCameraColor = 2, kUnitRegions = 3;
+constexpr GLuint kFirstFreeTextureUnit = 4;
 
-struct GBufferState {
-  GlContext* context = nullptr;
-  CameraIntrinsics k;
-  ClipRange range;
-  Eigen::Matrix4f clipFromCamera;
-  int width = 0, height = 0;
-
-  gl::Texture gb1, gb2, gb3, depth, coverage, zbuffer;
-  gl::Framebuffer fbo;
-  gl::Texture realDepth, realNormal, cameraColor, regions;
-  std::vector<Eigen::Vector4f> regionColorRoughness, regionParams;
-  gl::Program realProgram, virtualProgram;
-  gl::VertexArray emptyVao;
-  MeshCache meshes;
-  std::map<std::string, gl::Texture> textures;  ///< base colour maps by file
-
-  /// Binds the real-surface textures to their units and sets the uniforms of real_surface.glsl
-  /// and common.glsl (intrinsics, depth mapping, region materials) on `program` (in use).
-  void bindRealSurfaces(const gl::Program& program) const;
+/// GL names of a GBuffer's targets (GBuffer::textures()), layout of gbuffer.hpp, to sample
+/// from. Valid while the GBuffer lives; the contents are those of its last fill().
+struct GBufferTextures {
+  GLuint gb1 = 0;       ///< RGBA8 octahedral normal, roughness
+  GLuint gb2 = 0;       ///< RGBA8 diffuse albedo, material id
+  GLuint gb3 = 0;       ///< RGBA8 f0, ambient occlusion
+  GLuint depth = 0;     ///< R32F camera z, metres (0 = empty)
+  GLuint coverage = 0;  ///< R8 virtual coverage in [0, 1]
 };
 
 }  // namespace geomr

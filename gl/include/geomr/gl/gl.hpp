@@ -62,6 +62,8 @@ using Framebuffer = Handle<destroyFramebuffer>;
 using VertexArray = Handle<destroyVertexArray>;
 using Query = Handle<destroyQuery>;
 
+/// Levels of a full mip chain of a `width` x `height` texture: 1 + floor(log2(max(width, height))).
+int fullMipLevels(int width, int height);
 /// An immutable 2D texture (glTextureStorage2D) with linear or nearest filtering, clamped.
 Texture makeTexture2D(GLenum internalFormat, int width, int height, int levels = 1,
                       bool linear = false);
@@ -77,6 +79,10 @@ Buffer makeBuffer(std::size_t bytes, const void* data);
 Framebuffer makeFramebuffer(std::initializer_list<GLuint> colors, GLuint depth);
 /// A framebuffer with layer `layer` of the array texture `depthArray` as depth attachment only.
 Framebuffer makeDepthLayerFramebuffer(GLuint depthArray, int layer);
+/// A framebuffer with level `level` of the cube map (or array texture) `layers` as one layered
+/// colour attachment: a geometry shader picks the face with gl_Layer (cube_faces.hpp). Throws
+/// geomr::Error if it is incomplete.
+Framebuffer makeLayeredFramebuffer(GLuint layers, int level = 0);
 
 /// Where shader files come from: a module's embedded files, looked up by base name; empty when
 /// the module has no such file.

@@ -45,8 +45,6 @@ class GlContext {
   std::string version() const;
   /// "device" or "surfaceless".
   std::string platform() const;
-  /// True when the renderer is a CPU rasteriser (llvmpipe, softpipe, swrast).
-  bool isSoftware() const;
 
   /// Makes the context current on the calling thread.
   void makeCurrent();

@@ -10,25 +10,13 @@
 #include <memory>
 #include <vector>
 
+#include "geomr/gl/gl_timing.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/lighting/ibl.hpp"
 
 namespace geomr {
 
 class GlContext;
-
-/// Time of one GL operation, milliseconds. The draws are measured with a GL_TIME_ELAPSED query
-/// (read back after the work, so reading blocks) and with the CPU clock up to a glFinish; uploads
-/// with the CPU clock up to a glFinish only (llvmpipe's GL_TIME_ELAPSED over a range without draws
-/// is not reliable). On llvmpipe the first query of a program can return garbage: a GPU time
-/// larger than the wall time of the same range is reported as NaN.
-struct GlTiming {
-  double uploadMs = 0.0;    ///< texture uploads (and mipmap generation), CPU clock + glFinish
-  double drawGpuMs = 0.0;   ///< the draw calls of the method, GL_TIME_ELAPSED (NaN: invalid)
-  double drawWallMs = 0.0;  ///< the same draws, CPU clock + glFinish
-  double cpuMs = 0.0;       ///< work on the CPU inside the call (e.g. the SH2 diffuse probe)
-  double wallMs = 0.0;      ///< the whole call without read-backs, CPU clock
-};
 
 /// The probe filters of ibl.hpp on the GPU. Keeps its GL objects between calls; every call
 /// reads the result back into Cubemaps (CV_32FC3, cubemap.hpp layout).
@@ -53,7 +41,7 @@ class GlPrefilter {
   void refilter(PrefilteredEnvironment& probe, const Cubemap& environment,
                 const PrefilterOptions& o = {});
 
-  /// Timing of the last call (refilter: specular and diffuse together).
+  /// Timing of the last call (gl_timing.hpp; refilter: specular and diffuse together).
   const GlTiming& lastTiming() const;
 
  private:

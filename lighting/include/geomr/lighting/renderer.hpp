@@ -65,7 +65,28 @@ struct ExposureOptions {
   float target = 0.18f;
   float adaptationRate = 0.3f;  ///< share of the change applied per frame (0..1]
   float minExposure = 0.125f, maxExposure = 8.0f;
+
+  /// Throws PreconditionError unless fixedExposure > 0, 0 < percentile < 1, target > 0,
+  /// 0 < adaptationRate <= 1 and 0 < minExposure <= maxExposure.
+  void validate() const;
 };
+
+/// The log2-luminance histogram of adaptExposure: kExposureHistogramBins bins of equal width
+/// over [kExposureHistogramMinEv, kExposureHistogramMaxEv) EV (log2 of linear luminance).
+constexpr int kExposureHistogramBins = 64;
+constexpr float kExposureHistogramMinEv = -12.0f, kExposureHistogramMaxEv = 6.0f;
+
+/// Eye adaptation of ExposureOptions::automatic (docs/design.md section 7), a pure function: the
+/// exposure of the next frame from `luminance`, the linear Rec. 709 luminance (luminance709) of
+/// samples of this frame's virtual pixels before exposure, and the exposure E of this frame.
+/// Samples > 0 go into the histogram above (clamped into its end bins); L is the centre of the
+/// first bin whose cumulative count exceeds floor(percentile x samples), E* = clamp(target / L,
+/// minExposure, maxExposure) the exposure that maps L to the target, and the exposure moves the
+/// share a = adaptationRate of the way there in log2: log2 E' = (1 - a) log2 E + a log2 E*. So
+/// over n frames of one view log2 E_n - log2 E* = (1 - a)^n (log2 E_0 - log2 E*). Without a
+/// sample > 0, E' = E. Throws PreconditionError on invalid options or E <= 0.
+float adaptExposure(const std::vector<float>& luminance, float previousExposure,
+                    const ExposureOptions& options);
 
 struct RenderOptions {
   int shadowMapSize = 2048;    ///< texels per side
