@@ -91,7 +91,7 @@ void BM_ExtractMesh(benchmark::State& state, bool incremental) {
       volume = fused({});
       state.ResumeTiming();
     }
-    triangles = volume->extractMesh().triangles.size();
+    triangles = volume->extractMesh().triangleCount();
   }
   state.counters["triangles"] = double(triangles);
 }

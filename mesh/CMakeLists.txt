@@ -4,7 +4,7 @@ geomr_module(mesh
   SOURCES
     src/mesh.cpp
     src/mesh_io.cpp
-    src/triangle_mesh.cpp
+    src/ply.cpp
   PUBLIC_DEPENDS
     geomr::core
   PRIVATE_DEPENDS

@@ -3,7 +3,6 @@
 #include <sys/resource.h>
 
 #include <algorithm>
-#include <chrono>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -16,19 +15,15 @@
 #include "geomr/conditioning/depth_conditioner.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_io.hpp"
+#include "geomr/core/stopwatch.hpp"
 #include "geomr/fusion/tsdf_volume.hpp"
-#include "geomr/mesh/triangle_mesh.hpp"
+#include "geomr/mesh/ply.hpp"
 #include "progress.hpp"
 
 namespace geomr::cli {
 
 namespace {
 using nlohmann::json;
-using Clock = std::chrono::steady_clock;
-
-double msSince(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
 
 struct FuseArgs {
   SourceArgs source;
@@ -58,13 +53,8 @@ bool registered(const RgbdFrame& f) {
          f.color.size() == f.depth.size();
 }
 
-void runFuse(const FuseArgs& args, const GlobalArgs& global) {
-  const auto wallStart = Clock::now();
-  std::optional<tbb::global_control> threadLimit;
-  if (args.threads > 0) {
-    threadLimit.emplace(tbb::global_control::max_allowed_parallelism,
-                        static_cast<std::size_t>(args.threads));
-  }
+/// The volume the flags ask for; InputError naming the option when one is out of range.
+TsdfVolumeOptions volumeOptions(const FuseArgs& args) {
   TsdfVolumeOptions vo;
   vo.voxelSize = args.voxel;
   vo.truncation = args.trunc.value_or(4.0 * args.voxel);
@@ -77,6 +67,17 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
   } catch (const PreconditionError& e) {
     throw InputError(std::string("fuse options: ") + e.what());
   }
+  return vo;
+}
+
+void runFuse(const FuseArgs& args, const GlobalArgs& global) {
+  const Stopwatch wall;
+  std::optional<tbb::global_control> threadLimit;
+  if (args.threads > 0) {
+    threadLimit.emplace(tbb::global_control::max_allowed_parallelism,
+                        static_cast<std::size_t>(args.threads));
+  }
+  const TsdfVolumeOptions vo = volumeOptions(args);
   TsdfVolume volume(vo);
 
   std::unique_ptr<FrameSource> source = args.source.open();
@@ -98,11 +99,11 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
   double readMs = 0.0, conditionMs = 0.0, integrateMs = 0.0, allocateMs = 0.0, updateMs = 0.0;
   std::size_t done = 0, blocksTouched = 0;
   bool warnedColor = false;
-  auto readStart = Clock::now();
+  Stopwatch reading;  // from the end of one frame's work to the next frame's arrival
   const ReadSummary summary = readFrames(
       *source, read,
       [&](const RgbdFrame& frame) {
-        readMs += msSince(readStart);
+        readMs += reading.elapsedMs();
         if (!frame.cameraToWorld) {
           throw FrameError(frame.index, "has no camera-to-world pose");
         }
@@ -110,9 +111,9 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
         CameraIntrinsics k;
         RigidTransform pose;
         if (conditioner) {
-          const auto t0 = Clock::now();
+          const Stopwatch condition;
           const ConditionedFrame c = conditioner->process(frame);
-          conditionMs += msSince(t0);
+          conditionMs += condition.elapsedMs();
           depth = c.depth;
           color = c.color;
           k = c.intrinsics;
@@ -144,27 +145,26 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
           throw FrameError(frame.index, e.what());
         }
         progress.update(++done);
-        readStart = Clock::now();
+        reading.restart();
         return true;
       },
       [&](const FrameError& e) {
         if (!global.quiet) std::cerr << "warning: skipped " << e.what() << "\n";
-        readStart = Clock::now();
+        reading.restart();
       });
   progress.finish();
   if (done == 0) throw InputError("no frame of '" + args.source.spec + "' could be fused");
 
   const TsdfMemoryStats memory = volume.memoryStats();
-  auto t0 = Clock::now();
-  const TriangleMesh mesh = volume.extractMesh();
-  const double meshMs = msSince(t0);
-  t0 = Clock::now();
-  writePly(args.out, mesh);
-  const double writeMs = msSince(t0);
+  Stopwatch stage;
+  const Mesh mesh = volume.extractMesh();
+  const double meshMs = stage.lapMs();
+  writePly(args.out, mesh, "GeoMR TSDF mesh, metres, world frame");
+  const double writeMs = stage.lapMs();
   if (!args.vdb.empty()) volume.writeVdb(args.vdb);
 
   const double n = static_cast<double>(done);
-  const double wallMs = msSince(wallStart);
+  const double wallMs = wall.elapsedMs();
   json stats = {
       {"source", args.source.spec},
       {"frames", done},
@@ -187,8 +187,8 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
       {"blocks_touched_per_frame", static_cast<double>(blocksTouched) / n},
       {"mesh",
        {{"path", args.out},
-        {"vertices", mesh.vertices.size()},
-        {"triangles", mesh.triangles.size()},
+        {"vertices", mesh.positions.size()},
+        {"triangles", mesh.triangleCount()},
         {"extract_ms", meshMs},
         {"write_ms", writeMs}}},
       {"memory",
@@ -202,7 +202,7 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
   if (!global.quiet) {
     std::cerr << "fuse: " << done << " frames, integrate " << integrateMs / n << " ms per frame, "
               << memory.activeVoxels << " voxels in " << memory.blocks << " blocks ("
-              << memory.bytes / (1024.0 * 1024.0) << " MiB), mesh " << mesh.triangles.size()
+              << memory.bytes / (1024.0 * 1024.0) << " MiB), mesh " << mesh.triangleCount()
               << " triangles in " << meshMs << " ms -> " << args.out << "\n";
   }
 }

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
-#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <limits>
@@ -23,6 +22,8 @@
 #include <Eigen/Geometry>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
+#include "geomr/core/stopwatch.hpp"
 #include "marching_cubes_tables.hpp"
 
 namespace geomr {
@@ -37,12 +38,8 @@ using ColorLeaf = ColorTree::LeafNodeType;
 using MaskTree = openvdb::MaskTree;
 constexpr int kLeafDim = FloatLeaf::DIM;  // 8
 
-using Clock = std::chrono::steady_clock;
 /// Weight of an observation at a grazing angle or without a neighbour to estimate its angle.
 constexpr float kMinObservationWeight = 0.05f;
-double msSince(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
 
 void initOpenVdb() {
   static std::once_flag once;
@@ -89,6 +86,23 @@ void checkPose(const RigidTransform& pose, const char* what) {
   }
 }
 
+/// Throws InputError unless `depth` is CV_32FC1 of the intrinsics' size and `color` is empty or
+/// CV_8UC3 of that size. An InputError, not the PreconditionError of requireImage(): the images
+/// are a sensor's frame (`geomr fuse --skip-bad-frames` skips such a frame).
+void checkFrameImages(const cv::Mat& depth, const cv::Mat& color, const CameraIntrinsics& k) {
+  const cv::Size size(k.width, k.height);
+  if (depth.empty() || depth.type() != CV_32FC1 || depth.size() != size) {
+    throw InputError("TSDF integrate: the depth must be CV_32FC1 metres of the intrinsics' " +
+                     std::to_string(k.width) + " x " + std::to_string(k.height) + ", got " +
+                     describeImage(depth));
+  }
+  if (!color.empty() && (color.type() != CV_8UC3 || color.size() != size)) {
+    throw InputError("TSDF integrate: the colour must be empty or CV_8UC3 RGB of the depth's " +
+                     std::to_string(k.width) + " x " + std::to_string(k.height) + ", got " +
+                     describeImage(color));
+  }
+}
+
 /// One block's share of the mesh: vertices keyed by (lower voxel of their edge, axis).
 struct MeshChunk {
   std::vector<std::uint64_t> keys;
@@ -102,6 +116,352 @@ constexpr int kCorner[8][3] = {{0, 0, 0}, {1, 0, 0}, {1, 0, 1}, {0, 0, 1},
                                {0, 1, 0}, {1, 1, 0}, {1, 1, 1}, {0, 1, 1}};
 constexpr int kEdge[12][2] = {{0, 1}, {1, 2}, {2, 3}, {3, 0}, {4, 5}, {5, 6},
                               {6, 7}, {7, 4}, {0, 4}, {1, 5}, {2, 6}, {3, 7}};
+
+// --- integrate(), stage by stage ---------------------------------------------------------------
+
+/// Blocks (block coordinates: voxel / 8) that one frame's truncation band touches.
+struct TouchedBlocks {
+  MaskTree blocks;
+  std::size_t validPixels = 0;  ///< depth pixels in [minDepth, maxDepth]
+};
+
+/// Marks the blocks after `ca` that the segment from `ga` (in block `ca`) to `gb` (in block
+/// `cb`, != ca) passes through, block index space: a 3D DDA (Amanatides & Woo 1987).
+template <typename Mark>
+inline void walkBlocks(const Eigen::Vector3f& ga, const Eigen::Vector3f& gb,
+                       const Eigen::Vector3i& ca, const Eigen::Vector3i& cb, Mark& mark) {
+  const Eigen::Vector3f dir = gb - ga;
+  int cell[3] = {ca.x(), ca.y(), ca.z()}, step[3];
+  float tMax[3], tDelta[3];
+  for (int i = 0; i < 3; ++i) {
+    step[i] = dir[i] > 0 ? 1 : -1;
+    if (std::abs(dir[i]) < 1e-9f) {
+      tMax[i] = tDelta[i] = std::numeric_limits<float>::infinity();
+    } else {
+      const float boundary = float(cell[i]) + (dir[i] > 0 ? 1.0f : 0.0f);
+      tMax[i] = (boundary - ga[i]) / dir[i];
+      tDelta[i] = 1.0f / std::abs(dir[i]);
+    }
+  }
+  for (int guard = 0; guard < 64; ++guard) {
+    const int axis = tMax[0] < tMax[1] ? (tMax[0] < tMax[2] ? 0 : 2) : (tMax[1] < tMax[2] ? 1 : 2);
+    if (tMax[axis] > 1.0f) break;
+    cell[axis] += step[axis];
+    tMax[axis] += tDelta[axis];
+    mark(Coord(cell[0], cell[1], cell[2]));
+    if (cell[0] == cb.x() && cell[1] == cb.y() && cell[2] == cb.z()) break;
+  }
+}
+
+/// Stage 1 of integrate(): the blocks the band [d - trunc, d + trunc] along each valid pixel's
+/// ray passes through. Block b holds voxels 8b .. 8b + 7, whose cells cover the index-space
+/// interval [8b - 0.5, 8b + 7.5). Neighbouring pixels almost always share the blocks of both
+/// ends of their segment: those skip the walk. `rays` holds (x / z, y / z) per pixel.
+TouchedBlocks findTouchedBlocks(const cv::Mat& depth, const Eigen::Vector2f* rays,
+                                const RigidTransform& cameraToWorld, float minD, float maxD,
+                                float trunc, double voxelSize) {
+  const Eigen::Matrix3f rwcF = cameraToWorld.rotation().cast<float>();
+  const Eigen::Vector3f twcF = cameraToWorld.translation().cast<float>();
+  const float toBlock = float(1.0 / voxelSize) / kLeafDim, halfVoxelInBlocks = 0.5f / kLeafDim;
+  tbb::enumerable_thread_specific<MaskTree> masks;
+  std::atomic<std::size_t> validPixels{0};
+  tbb::parallel_for(
+      tbb::blocked_range<int>(0, depth.rows, 8), [&](const tbb::blocked_range<int>& r) {
+        // Locals, not references into the closure (see ProjectiveUpdate::updateBlocks()).
+        const float minD_ = minD, maxD_ = maxD, trunc_ = trunc, toBlock_ = toBlock;
+        const float halfVoxelInBlocks_ = halfVoxelInBlocks;
+        const Eigen::Matrix3f rwcF_ = rwcF;
+        const Eigen::Vector3f twcF_ = twcF;
+        const Eigen::Vector2f* const rays_ = rays;
+        const int cols = depth.cols;
+        MaskTree& mask = masks.local();
+        openvdb::tree::ValueAccessor<MaskTree> acc(mask);
+        std::size_t valid = 0;
+        Coord lastMarked(std::numeric_limits<int>::max());
+        auto mark = [&](const Coord& c) {
+          if (c != lastMarked) {
+            acc.setValueOn(c);
+            lastMarked = c;
+          }
+        };
+        for (int v = r.begin(); v < r.end(); ++v) {
+          const float* row = depth.ptr<float>(v);
+          const Eigen::Vector2f* rayRow = rays_ + std::size_t(v) * cols;
+          Eigen::Vector3i lastA(std::numeric_limits<int>::max(), 0, 0), lastB = lastA;
+          for (int u = 0; u < cols; ++u) {
+            const float d = row[u];
+            if (!(d >= minD_ && d <= maxD_)) continue;
+            ++valid;
+            const Eigen::Vector3f ray(rayRow[u].x(), rayRow[u].y(), 1.0f);
+            const float halfBand = trunc_ / ray.norm();  // truncation in units of z along this ray
+            const Eigen::Vector3f dirWorld = rwcF_ * ray;
+            const float zNear = std::max(0.0f, d - halfBand), zFar = d + halfBand;
+            const Eigen::Vector3f ga = (twcF_ + dirWorld * zNear) * toBlock_ +
+                                       Eigen::Vector3f::Constant(halfVoxelInBlocks_);
+            const Eigen::Vector3f gb = (twcF_ + dirWorld * zFar) * toBlock_ +
+                                       Eigen::Vector3f::Constant(halfVoxelInBlocks_);
+            const Eigen::Vector3i ca(floorToInt(ga.x()), floorToInt(ga.y()), floorToInt(ga.z()));
+            const Eigen::Vector3i cb(floorToInt(gb.x()), floorToInt(gb.y()), floorToInt(gb.z()));
+            if (ca == lastA && cb == lastB) continue;
+            lastA = ca;
+            lastB = cb;
+            mark(Coord(ca.x(), ca.y(), ca.z()));
+            if (ca != cb) walkBlocks(ga, gb, ca, cb, mark);
+          }
+        }
+        validPixels += valid;
+      });
+  TouchedBlocks touched;
+  touched.validPixels = validPixels.load();
+  for (MaskTree& mask : masks) touched.blocks.topologyUnion(mask);
+  return touched;
+}
+
+/// Stage 3 of integrate(): observation weights, cos^2 of the angle between the pixel's ray and
+/// the measured surface (normal from central differences of the back-projected depth), at
+/// least kMinObservationWeight. The error of a projective distance grows as 1 / cos (a depth
+/// error, or half a pixel of lateral error, seen along a slanted ray), so cos^2 is its inverse
+/// variance (KinectFusion weights by cos). Grazing rays also write negative distances just
+/// outside a convex surface near its silhouette (behind the far end of a short chord); with unit
+/// weights that pulls an analytic sphere outwards by up to 0.3 voxels, with cos^2 by about 0.1
+/// (tests/fusion/test_tsdf.cpp). CV_32FC1 of the depth's size.
+cv::Mat observationWeights(const cv::Mat& depth, const Eigen::Vector2f* rays, float minD,
+                           float maxD, float trunc) {
+  cv::Mat weights(depth.size(), CV_32FC1, cv::Scalar(kMinObservationWeight));
+  const float jump = 0.5f * trunc;
+  const int cols = depth.cols, rows = depth.rows;
+  tbb::parallel_for(tbb::blocked_range<int>(0, rows, 8), [&](const tbb::blocked_range<int>& r) {
+    for (int v = r.begin(); v < r.end(); ++v) {
+      const float* row = depth.ptr<float>(v);
+      const float* up = v > 0 ? depth.ptr<float>(v - 1) : nullptr;
+      const float* down = v + 1 < rows ? depth.ptr<float>(v + 1) : nullptr;
+      const Eigen::Vector2f* rayRow = rays + std::size_t(v) * cols;
+      const Eigen::Vector2f* rayUp = v > 0 ? rayRow - cols : nullptr;
+      const Eigen::Vector2f* rayDown = down ? rayRow + cols : nullptr;
+      float* out = weights.ptr<float>(v);
+      auto usable = [&](float dn, float d) {
+        return dn >= minD && dn <= maxD && std::abs(dn - d) <= jump;
+      };
+      auto point = [](const Eigen::Vector2f& ray, float d) {
+        return Eigen::Vector3f(ray.x() * d, ray.y() * d, d);
+      };
+      for (int u = 0; u < cols; ++u) {
+        const float d = row[u];
+        if (!(d >= minD && d <= maxD)) continue;
+        const Eigen::Vector3f c = point(rayRow[u], d);
+        // Central differences, one-sided where a neighbour is missing or across a depth jump.
+        const bool right = u + 1 < cols && usable(row[u + 1], d);
+        const bool left = u > 0 && usable(row[u - 1], d);
+        const bool below = down && usable(down[u], d);
+        const bool above = up && usable(up[u], d);
+        if (!(right || left) || !(below || above)) continue;
+        const Eigen::Vector3f tu = (right ? point(rayRow[u + 1], row[u + 1]) : c) -
+                                   (left ? point(rayRow[u - 1], row[u - 1]) : c);
+        const Eigen::Vector3f tv =
+            (below ? point(rayDown[u], down[u]) : c) - (above ? point(rayUp[u], up[u]) : c);
+        const Eigen::Vector3f nrm = tu.cross(tv);
+        const float len2 = nrm.squaredNorm() * c.squaredNorm();
+        if (len2 <= 0.0f) continue;
+        const float dot = nrm.dot(c);
+        out[u] = std::max(kMinObservationWeight, dot * dot / len2);  // cos^2
+      }
+    }
+  });
+  return weights;
+}
+
+/// The leaves of the three grids for the touched blocks, in one order (stage 2 of integrate()).
+struct BlockLeaves {
+  std::vector<FloatLeaf*> tsdf, weight;
+  std::vector<ColorLeaf*> color;  // empty without a colour grid
+  std::size_t allocated = 0;      // blocks new to the volume
+};
+
+/// Stage 4 of integrate(): the projective update of every voxel of a block, with the frame's
+/// constants (camera frame: x right, y down, z forward; pixels; metres).
+struct ProjectiveUpdate {
+  Eigen::Matrix3f rcw;                  ///< world-to-camera rotation
+  Eigen::Vector3f tcw;                  ///< world-to-camera translation
+  Eigen::Vector3f stepX, stepY, stepZ;  ///< camera-frame offset of one voxel along world x, y, z
+  float voxel = 0.0f, fx = 0.0f, fy = 0.0f, cx = 0.0f, cy = 0.0f;
+  float uMax = 0.0f, vMax = 0.0f;  ///< projections at or beyond these miss the image
+  float minD = 0.0f, maxD = 0.0f, trunc = 0.0f, maxW = 0.0f;
+  float zSkip = 0.0f;     ///< voxels nearer than this cannot be in front of a valid depth's band
+  float edgeJump = 0.0f;  ///< largest depth step inside a patch that is interpolated
+  bool bilinear = false;
+  const std::array<double, 5>* distortion = nullptr;  ///< null without lens distortion
+  const float* depth = nullptr;
+  std::size_t depthStride = 0;
+  const float* weights = nullptr;  ///< observation weights; null: weight 1
+  std::size_t weightStride = 0;
+  const std::uint8_t* color = nullptr;  ///< RGB; null: no colour update
+  std::size_t colorStride = 0;
+
+  static ProjectiveUpdate forFrame(const cv::Mat& depth, const cv::Mat& weights,
+                                   const cv::Mat& color, const CameraIntrinsics& k,
+                                   const RigidTransform& cameraToWorld,
+                                   const TsdfVolumeOptions& o) {
+    ProjectiveUpdate p;
+    const Eigen::Matrix3d rwc = cameraToWorld.rotation();
+    p.rcw = rwc.transpose().cast<float>();
+    p.tcw = (-(rwc.transpose() * cameraToWorld.translation())).cast<float>();
+    p.voxel = float(o.voxelSize);
+    p.stepX = p.rcw.col(0) * p.voxel;
+    p.stepY = p.rcw.col(1) * p.voxel;
+    p.stepZ = p.rcw.col(2) * p.voxel;
+    p.fx = float(k.fx), p.fy = float(k.fy), p.cx = float(k.cx), p.cy = float(k.cy);
+    p.uMax = float(depth.cols) - 0.5f;
+    p.vMax = float(depth.rows) - 0.5f;
+    p.minD = float(o.minDepth), p.maxD = float(o.maxDepth), p.trunc = float(o.truncation);
+    p.maxW = o.maxWeight;
+    p.zSkip = std::max(p.minD - p.trunc, 1e-6f);
+    p.edgeJump = 0.5f * p.trunc;
+    p.bilinear = o.interpolateDepth && depth.cols >= 2 && depth.rows >= 2;
+    if (k.hasDistortion()) p.distortion = &k.distortion;
+    p.depth = depth.ptr<float>();
+    p.depthStride = depth.step1();
+    if (!weights.empty()) {
+      p.weights = weights.ptr<float>();
+      p.weightStride = weights.step1();
+    }
+    if (!color.empty()) {
+      p.color = color.ptr<std::uint8_t>();
+      p.colorStride = color.step1();
+    }
+    return p;
+  }
+
+  /// Projects the 8 voxels of a row along z starting at camera-frame point `p0`: their depth
+  /// `z`, pixel (u, v) and ray length per unit z `scale`.
+  void projectRow(const Eigen::Vector3f& p0, float* zs, float* us, float* vs, float* scale) const {
+    for (int kk = 0; kk < kLeafDim; ++kk) {
+      const float x = p0.x() + stepZ.x() * float(kk), y = p0.y() + stepZ.y() * float(kk);
+      const float z = p0.z() + stepZ.z() * float(kk);
+      const float invZ = 1.0f / std::max(z, 1e-6f);
+      const float xn = x * invZ, yn = y * invZ;
+      zs[kk] = z;
+      us[kk] = fx * xn + cx;
+      vs[kk] = fy * yn + cy;
+      scale[kk] = std::sqrt(1.0f + xn * xn + yn * yn);
+    }
+    if (distortion) {
+      for (int kk = 0; kk < kLeafDim; ++kk) {
+        double xd = (us[kk] - cx) / fx, yd = (vs[kk] - cy) / fy;
+        distortNormalised(*distortion, xd, yd);
+        us[kk] = fx * float(xd) + cx;
+        vs[kk] = fy * float(yd) + cy;
+      }
+    }
+  }
+
+  /// Measured depth at pixel (u, v) (nearest pixel (iu, iv)) for a voxel at depth z, or -1
+  /// when the voxel is to be left alone (no valid depth, or farther than the band behind it);
+  /// a valid depth is >= minDepth >= 0. Bilinear depth moves d by less than edgeJump: "far behind"
+  /// is decided on the nearest pixel, and depth is interpolated only near the band.
+  float measuredDepth(float u, float v, int iu, int iv, float z, float scale) const {
+    float d = depth[std::size_t(iv) * depthStride + iu];
+    if (!(d >= minD && d <= maxD)) return -1.0f;
+    const float sdfNearest = (d - z) * scale;
+    const float margin = edgeJump * scale;
+    if (sdfNearest < -trunc - margin) return -1.0f;
+    if (bilinear && sdfNearest < trunc + margin && u >= 0.0f && v >= 0.0f && u < uMax - 0.5f &&
+        v < vMax - 0.5f) {
+      // Bilinear depth inside a continuous 2 x 2 patch: the measured surface between pixel
+      // centres, not the staircase of the nearest pixel.
+      const int u0 = int(u), v0 = int(v);
+      const float au = u - float(u0), av = v - float(v0);
+      const float* r0 = depth + std::size_t(v0) * depthStride + u0;
+      const float* r1 = r0 + depthStride;
+      const float d00 = r0[0], d01 = r0[1], d10 = r1[0], d11 = r1[1];
+      const float lo = std::min(std::min(d00, d01), std::min(d10, d11));
+      const float hi = std::max(std::max(d00, d01), std::max(d10, d11));
+      // Written so that a NaN among the four fails the test.
+      if (d00 >= minD && d01 >= minD && d10 >= minD && d11 >= minD && hi - lo < edgeJump) {
+        const float top = d00 + au * (d01 - d00), bottom = d10 + au * (d11 - d10);
+        d = top + av * (bottom - top);
+      }
+    }
+    return d;
+  }
+
+  /// Updates the observed voxels of blocks [begin, end) of `leaves`: running weighted averages
+  /// of the truncated distance and (when the frame has colour) of the colour.
+  void updateBlocks(const BlockLeaves& leaves, std::size_t begin, std::size_t end) const {
+    // A local copy, not `this`: the compiler must otherwise reload every constant after each
+    // store through a float pointer (it may alias them).
+    const ProjectiveUpdate c = *this;
+    for (std::size_t l = begin; l < end; ++l) {
+      FloatLeaf& tLeaf = *leaves.tsdf[l];
+      FloatLeaf& wLeaf = *leaves.weight[l];
+      ColorLeaf* cLeaf = c.color ? leaves.color[l] : nullptr;
+      float* tBuf = tLeaf.buffer().data();
+      float* wBuf = wLeaf.buffer().data();
+      openvdb::Vec3s* cBuf = cLeaf ? cLeaf->buffer().data() : nullptr;
+      const Coord& origin = tLeaf.origin();
+      const Eigen::Vector3f base =
+          c.rcw *
+              (Eigen::Vector3f(float(origin.x()), float(origin.y()), float(origin.z())) * c.voxel) +
+          c.tcw;
+      for (int i = 0; i < kLeafDim; ++i) {
+        for (int j = 0; j < kLeafDim; ++j) {
+          // One row of 8 voxels along z (contiguous in the leaf buffer): project, then update.
+          float zs[kLeafDim], us[kLeafDim], vs[kLeafDim], scale[kLeafDim];
+          c.projectRow(base + c.stepX * float(i) + c.stepY * float(j), zs, us, vs, scale);
+          const openvdb::Index rowStart = openvdb::Index((i << 6) | (j << 3));
+          for (int kk = 0; kk < kLeafDim; ++kk) {
+            const float z = zs[kk], u = us[kk], v = vs[kk];
+            if (z < c.zSkip || !(u >= -0.5f && u < c.uMax && v >= -0.5f && v < c.vMax)) continue;
+            const int iu = int(u + 0.5f), iv = int(v + 0.5f);
+            const float d = c.measuredDepth(u, v, iu, iv, z, scale[kk]);
+            if (d < 0.0f) continue;
+            const float sdf = (d - z) * scale[kk];
+            if (sdf < -c.trunc) continue;
+            const openvdb::Index n = rowStart + openvdb::Index(kk);
+            const float obs = std::min(sdf, c.trunc);
+            const float wObs = c.weights ? c.weights[std::size_t(iv) * c.weightStride + iu] : 1.0f;
+            const float w = wBuf[n];
+            const float wNew = w + wObs;
+            const float inv = 1.0f / wNew;
+            tBuf[n] = (tBuf[n] * w + obs * wObs) * inv;
+            // Colour only from observations inside the band: free space in front says nothing
+            // about the surface's colour (and skipping it saves much of the colour traffic).
+            if (cBuf && sdf < c.trunc) {
+              const std::uint8_t* rgb = c.color + std::size_t(iv) * c.colorStride + 3 * iu;
+              openvdb::Vec3s& avg = cBuf[n];
+              avg = openvdb::Vec3s((avg.x() * w + float(rgb[0]) * wObs) * inv,
+                                   (avg.y() * w + float(rgb[1]) * wObs) * inv,
+                                   (avg.z() * w + float(rgb[2]) * wObs) * inv);
+            }
+            wBuf[n] = std::min(wNew, c.maxW);
+            tLeaf.setValueOn(n);
+            wLeaf.setValueOn(n);
+            if (cLeaf) cLeaf->setValueOn(n);
+          }
+        }
+      }
+    }
+  }
+};
+
+// --- rayCast() ---------------------------------------------------------------------------------
+
+/// Read accessors of the grids, one set per TBB task.
+struct GridReaders {
+  openvdb::FloatGrid::ConstAccessor tsdf, weight;
+  std::optional<openvdb::Vec3SGrid::ConstAccessor> color;
+};
+
+/// One pixel's ray in voxel index space: origin + dir * z at depth z along the optical axis.
+struct IndexRay {
+  Eigen::Vector3d cam;  ///< camera-frame direction with z = 1
+  double norm = 1.0;    ///< metres per unit z
+  Eigen::Vector3d origin, dir;
+};
+
+/// A hit of rayCast(): camera-frame unit normal facing the camera, and RGB.
+struct SurfaceSample {
+  Eigen::Vector3f normal, rgb;
+};
 
 }  // namespace
 
@@ -229,6 +589,173 @@ struct TsdfVolume::Impl {
 
   MeshChunk meshBlock(const Coord& origin) const;
 
+  /// Stage 2 of integrate(): allocates the touched blocks in the three grids (serial: OpenVDB
+  /// trees are not safe to grow concurrently) and marks them dirty for extractMesh().
+  BlockLeaves allocateBlocks(const MaskTree& touched) {
+    BlockLeaves leaves;
+    openvdb::tree::ValueAccessor<FloatTree> tAcc(tsdf->tree()), wAcc(weight->tree());
+    std::optional<openvdb::tree::ValueAccessor<ColorTree>> cAcc;
+    if (color) cAcc.emplace(color->tree());
+    openvdb::tree::ValueAccessor<MaskTree> dirtyAcc(dirtyBlocks);
+    const std::size_t count = touched.activeVoxelCount();
+    leaves.tsdf.reserve(count);
+    leaves.weight.reserve(count);
+    if (color) leaves.color.reserve(count);
+    for (auto it = touched.cbeginValueOn(); it; ++it) {
+      const Coord b = it.getCoord();  // block coordinates -> voxel coordinates of its origin
+      const Coord origin(b.x() * kLeafDim, b.y() * kLeafDim, b.z() * kLeafDim);
+      FloatLeaf* t = tAcc.probeLeaf(origin);
+      if (!t) {
+        t = tAcc.touchLeaf(origin);
+        ++leaves.allocated;
+      }
+      leaves.tsdf.push_back(t);
+      leaves.weight.push_back(wAcc.touchLeaf(origin));
+      if (cAcc) leaves.color.push_back(cAcc->touchLeaf(origin));
+      dirtyAcc.setValueOn(b);
+    }
+    return leaves;
+  }
+
+  /// Stage 4 of integrate(): `update` of every touched block, one block per task item.
+  void updateBlocks(const BlockLeaves& leaves, const ProjectiveUpdate& update) {
+    const bool useColor = update.color != nullptr;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.tsdf.size(), 4),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        update.updateBlocks(leaves, r.begin(), r.end());
+                      });
+    // Blocks touched by a colourless frame still need the colour grid's topology.
+    if (color && !useColor) {
+      for (std::size_t l = 0; l < leaves.tsdf.size(); ++l) {
+        leaves.color[l]->setValueMask(leaves.tsdf[l]->getValueMask());
+      }
+    }
+  }
+
+  GridReaders readers(bool withColor) const {
+    GridReaders r{tsdf->getConstAccessor(), weight->getConstAccessor(), std::nullopt};
+    if (withColor) r.color.emplace(color->getConstAccessor());
+    return r;
+  }
+
+  /// Trilinear distance at depth `z` on `ray`; false outside observed voxels. `skip` receives
+  /// the depth where the ray leaves the absent block around the sample's nearest voxel (no
+  /// sample before it can be valid), or `z` where the block exists.
+  bool sampleRay(GridReaders& acc, const IndexRay& ray, double z, float& f,
+                 double* skip = nullptr) const {
+    const Eigen::Vector3d p = ray.origin + ray.dir * z;
+    const Coord nearest = nearestVoxel(p);
+    if (!acc.tsdf.probeConstLeaf(nearest)) {
+      if (skip) {
+        double exit = std::numeric_limits<double>::infinity();
+        for (int a = 0; a < 3; ++a) {
+          const double o = double(nearest[a] & ~(kLeafDim - 1));
+          if (ray.dir[a] > 1e-12) exit = std::min(exit, (o + kLeafDim - 0.5 - p[a]) / ray.dir[a]);
+          if (ray.dir[a] < -1e-12) exit = std::min(exit, (o - 0.5 - p[a]) / ray.dir[a]);
+        }
+        *skip = z + exit;
+      }
+      return false;
+    }
+    if (skip) *skip = z;
+    using ColorAcc = openvdb::Vec3SGrid::ConstAccessor;
+    return trilinear(acc.tsdf, acc.weight, static_cast<ColorAcc*>(nullptr), p, f, nullptr, nullptr);
+  }
+
+  /// Regula falsi on the bracket [zPos, zNeg] of a crossing (distances fPos > 0 > fNeg): the
+  /// clamped far side makes one linear step inaccurate.
+  double regulaFalsi(GridReaders& acc, const IndexRay& ray, double zPos, float fPos, double zNeg,
+                     float fNeg) const {
+    for (int it = 0; it < 3; ++it) {
+      const double zm = zPos + (zNeg - zPos) * fPos / (fPos - fNeg);
+      float fm = 0.0f;
+      if (!sampleRay(acc, ray, zm, fm)) break;
+      if (fm > 0.0f) {
+        zPos = zm;
+        fPos = fm;
+      } else {
+        zNeg = zm;
+        fNeg = fm;
+      }
+    }
+    return zPos + (zNeg - zPos) * fPos / (fPos - fNeg);
+  }
+
+  /// The ray stepped from unknown space (last unknown sample at `zPrev`) onto the negative side
+  /// of a band at (z, f): walks back in half voxels to its positive side, if it has one, and
+  /// refines the crossing there. Nullopt for the back of a surface seen only from behind.
+  std::optional<double> crossingFromUnknown(GridReaders& acc, const IndexRay& ray, double minDepth,
+                                            double zPrev, double z, float f) const {
+    const double halfVoxelZ = 0.5 * options.voxelSize / ray.norm;
+    for (double zz = z - halfVoxelZ; zz >= minDepth && zz > zPrev - halfVoxelZ; zz -= halfVoxelZ) {
+      float g = 0.0f;
+      if (!sampleRay(acc, ray, zz, g)) break;
+      if (g > 0.0f) return regulaFalsi(acc, ray, zz, g, z, f);
+      z = zz;
+      f = g;
+    }
+    return std::nullopt;
+  }
+
+  /// Depth of the first crossing from positive to negative distance along `ray` in
+  /// [minDepth, maxDepth]: sphere tracing through observed voxels, steps of `unknownStep`
+  /// metres (or to the end of an absent block) through unknown space.
+  std::optional<double> firstCrossing(GridReaders& acc, const IndexRay& ray,
+                                      const RayCastOptions& ro, double unknownStep) const {
+    const double voxel = options.voxelSize;
+    double z = ro.minDepth, zPrev = z;
+    float fPrev = 0.0f;
+    bool prevValid = false;
+    while (z <= ro.maxDepth) {
+      float f = 0.0f;
+      double skipTo = z;
+      if (!sampleRay(acc, ray, z, f, &skipTo)) {
+        prevValid = false;
+        zPrev = z;
+        z = std::max(z + unknownStep / ray.norm, skipTo + 1e-4 / ray.norm);
+        continue;
+      }
+      if (f < 0.0f) {
+        // A crossing, or the back of a surface seen only from behind.
+        if (prevValid && fPrev > 0.0f) return regulaFalsi(acc, ray, zPrev, fPrev, z, f);
+        return crossingFromUnknown(acc, ray, ro.minDepth, zPrev, z, f);
+      }
+      prevValid = true;
+      fPrev = f;
+      zPrev = z;
+      z += std::max(0.5 * voxel, 0.75 * double(f)) / ray.norm;
+    }
+    return std::nullopt;
+  }
+
+  /// Normal (camera frame, facing along -ray.cam) and colour of the surface at index-space `p`:
+  /// central differences of the trilinear field one voxel apart, the cell gradient where a
+  /// neighbour is unobserved. `rwc`: camera-to-world rotation.
+  SurfaceSample surfaceAt(GridReaders& acc, const IndexRay& ray, const Eigen::Vector3d& p,
+                          const Eigen::Matrix3d& rwc) const {
+    using ColorAcc = openvdb::Vec3SGrid::ConstAccessor;
+    ColorAcc* const kNoColor = nullptr;
+    SurfaceSample s{Eigen::Vector3f::Zero(), Eigen::Vector3f::Zero()};
+    float f = 0.0f, fp[3], fm[3];
+    Eigen::Vector3f grad;
+    bool central = true;
+    for (int a = 0; a < 3 && central; ++a) {
+      Eigen::Vector3d d = Eigen::Vector3d::Zero();
+      d[a] = 1.0;
+      central = trilinear(acc.tsdf, acc.weight, kNoColor, p + d, fp[a], nullptr, nullptr) &&
+                trilinear(acc.tsdf, acc.weight, kNoColor, p - d, fm[a], nullptr, nullptr);
+    }
+    if (!trilinear(acc.tsdf, acc.weight, acc.color ? &*acc.color : nullptr, p, f, &grad, &s.rgb)) {
+      // The refined point can sit in a cell the march did not sample; keep the depth.
+      grad.setZero();
+    }
+    if (central) grad = Eigen::Vector3f(fp[0] - fm[0], fp[1] - fm[1], fp[2] - fm[2]);
+    s.normal = rwc.transpose().cast<float>() * grad;
+    if (s.normal.norm() > 0.0f) s.normal.normalize();
+    if (s.normal.dot(ray.cam.cast<float>()) > 0.0f) s.normal = -s.normal;
+    return s;
+  }
+
   /// Undistorted (x / z, y / z) of every pixel of `k`, row-major; cached for the last intrinsics.
   const std::vector<Eigen::Vector2f>& rayTable(const CameraIntrinsics& k) {
     if (rays.empty() || !(raysFor == k)) {
@@ -275,338 +802,36 @@ std::size_t TsdfVolume::framesIntegrated() const { return mImpl->frames; }
 
 IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrinsics& k,
                                        const RigidTransform& cameraToWorld, const cv::Mat& color) {
-  const auto start = Clock::now();
+  const Stopwatch total;
   Impl& m = *mImpl;
   const TsdfVolumeOptions& o = m.options;
-  if (depth.empty()) throw InputError("TSDF integrate: the depth image is empty");
-  if (depth.type() != CV_32FC1) {
-    throw InputError("TSDF integrate: depth must be CV_32FC1 metres (type " +
-                     std::to_string(depth.type()) + " given)");
-  }
   k.validate("TSDF integrate intrinsics");
-  if (depth.cols != k.width || depth.rows != k.height) {
-    throw InputError("TSDF integrate: depth is " + std::to_string(depth.cols) + " x " +
-                     std::to_string(depth.rows) + " but the intrinsics are " +
-                     std::to_string(k.width) + " x " + std::to_string(k.height));
-  }
-  const bool useColor = m.color && !color.empty();
-  if (!color.empty() && (color.type() != CV_8UC3 || color.size() != depth.size())) {
-    throw InputError("TSDF integrate: colour must be CV_8UC3 RGB of the depth's size " +
-                     std::to_string(depth.cols) + " x " + std::to_string(depth.rows));
-  }
+  checkFrameImages(depth, color, k);
   checkPose(cameraToWorld, "TSDF integrate");
-
+  const bool useColor = m.color && !color.empty();
   const float minD = float(o.minDepth), maxD = float(o.maxDepth), trunc = m.trunc();
-  const double invVoxel = 1.0 / o.voxelSize;
-  const Eigen::Matrix3d rwc = cameraToWorld.rotation();
-  const Eigen::Vector3d twc = cameraToWorld.translation();
-  const bool distorted = k.hasDistortion();
+  const Eigen::Vector2f* rays = m.rayTable(k).data();  // (x / z, y / z) per pixel
 
-  const std::vector<Eigen::Vector2f>& rays = m.rayTable(k);  // (x / z, y / z) per pixel
-  const Eigen::Matrix3f rwcF = rwc.cast<float>();
-  const Eigen::Vector3f twcF = twc.cast<float>();
-
-  // 1. Blocks the band [d - trunc, d + trunc] along each pixel's ray passes through, by a 3D DDA
-  //    (Amanatides & Woo 1987) over the block grid. Block b holds voxels 8b .. 8b + 7, whose cells
-  //    cover the index-space interval [8b - 0.5, 8b + 7.5). Neighbouring pixels almost always
-  //    share the blocks of both ends of their segment: those skip the walk.
-  tbb::enumerable_thread_specific<MaskTree> masks;
-  std::atomic<std::size_t> validPixels{0};
-  const float toBlock = float(invVoxel) / kLeafDim, halfVoxelInBlocks = 0.5f / kLeafDim;
-  tbb::parallel_for(
-      tbb::blocked_range<int>(0, depth.rows, 8), [&](const tbb::blocked_range<int>& r) {
-        // Locals, not references into the closure (see the voxel update below).
-        const float minD_ = minD, maxD_ = maxD, trunc_ = trunc, toBlock_ = toBlock;
-        const float halfVoxelInBlocks_ = halfVoxelInBlocks;
-        const Eigen::Matrix3f rwcF_ = rwcF;
-        const Eigen::Vector3f twcF_ = twcF;
-        const Eigen::Vector2f* const rays_ = rays.data();
-        const int cols = depth.cols;
-        MaskTree& mask = masks.local();
-        openvdb::tree::ValueAccessor<MaskTree> acc(mask);
-        std::size_t valid = 0;
-        Coord lastMarked(std::numeric_limits<int>::max());
-        auto mark = [&](const Coord& c) {
-          if (c != lastMarked) {
-            acc.setValueOn(c);
-            lastMarked = c;
-          }
-        };
-        for (int v = r.begin(); v < r.end(); ++v) {
-          const float* row = depth.ptr<float>(v);
-          const Eigen::Vector2f* rayRow = rays_ + std::size_t(v) * cols;
-          Eigen::Vector3i lastA(std::numeric_limits<int>::max(), 0, 0), lastB = lastA;
-          for (int u = 0; u < cols; ++u) {
-            const float d = row[u];
-            if (!(d >= minD_ && d <= maxD_)) continue;
-            ++valid;
-            const Eigen::Vector3f ray(rayRow[u].x(), rayRow[u].y(), 1.0f);
-            const float halfBand = trunc_ / ray.norm();  // truncation in units of z along this ray
-            const Eigen::Vector3f dirWorld = rwcF_ * ray;
-            const float zNear = std::max(0.0f, d - halfBand), zFar = d + halfBand;
-            const Eigen::Vector3f ga = (twcF_ + dirWorld * zNear) * toBlock_ +
-                                       Eigen::Vector3f::Constant(halfVoxelInBlocks_);
-            const Eigen::Vector3f gb = (twcF_ + dirWorld * zFar) * toBlock_ +
-                                       Eigen::Vector3f::Constant(halfVoxelInBlocks_);
-            const Eigen::Vector3i ca(floorToInt(ga.x()), floorToInt(ga.y()), floorToInt(ga.z()));
-            const Eigen::Vector3i cb(floorToInt(gb.x()), floorToInt(gb.y()), floorToInt(gb.z()));
-            if (ca == lastA && cb == lastB) continue;
-            lastA = ca;
-            lastB = cb;
-            mark(Coord(ca.x(), ca.y(), ca.z()));
-            if (ca == cb) continue;
-            const Eigen::Vector3f dir = gb - ga;
-            int cell[3] = {ca.x(), ca.y(), ca.z()}, step[3];
-            float tMax[3], tDelta[3];
-            for (int i = 0; i < 3; ++i) {
-              step[i] = dir[i] > 0 ? 1 : -1;
-              if (std::abs(dir[i]) < 1e-9f) {
-                tMax[i] = tDelta[i] = std::numeric_limits<float>::infinity();
-              } else {
-                const float boundary = float(cell[i]) + (dir[i] > 0 ? 1.0f : 0.0f);
-                tMax[i] = (boundary - ga[i]) / dir[i];
-                tDelta[i] = 1.0f / std::abs(dir[i]);
-              }
-            }
-            for (int guard = 0; guard < 64; ++guard) {
-              const int axis =
-                  tMax[0] < tMax[1] ? (tMax[0] < tMax[2] ? 0 : 2) : (tMax[1] < tMax[2] ? 1 : 2);
-              if (tMax[axis] > 1.0f) break;
-              cell[axis] += step[axis];
-              tMax[axis] += tDelta[axis];
-              mark(Coord(cell[0], cell[1], cell[2]));
-              if (cell[0] == cb.x() && cell[1] == cb.y() && cell[2] == cb.z()) break;
-            }
-          }
-        }
-        validPixels += valid;
-      });
   IntegrationStats stats;
-  stats.validPixels = validPixels.load();
+  const TouchedBlocks touched =
+      findTouchedBlocks(depth, rays, cameraToWorld, minD, maxD, trunc, o.voxelSize);
+  stats.validPixels = touched.validPixels;
   if (stats.validPixels == 0) {
     throw InputError("TSDF integrate: the depth image has no valid pixel in [" +
                      std::to_string(o.minDepth) + ", " + std::to_string(o.maxDepth) + "] m");
   }
-  MaskTree touched;
-  for (MaskTree& mask : masks) touched.topologyUnion(mask);
+  const BlockLeaves leaves = m.allocateBlocks(touched.blocks);
+  stats.blocks = leaves.tsdf.size();
+  stats.newBlocks = leaves.allocated;
+  stats.allocateMs = total.elapsedMs();
 
-  // 2. Allocate the blocks (serial: OpenVDB trees are not safe to grow concurrently).
-  FloatTree& tsdfTree = m.tsdf->tree();
-  FloatTree& weightTree = m.weight->tree();
-  std::vector<FloatLeaf*> tsdfLeaves, weightLeaves;
-  std::vector<ColorLeaf*> colorLeaves;
-  {
-    openvdb::tree::ValueAccessor<FloatTree> tAcc(tsdfTree), wAcc(weightTree);
-    std::optional<openvdb::tree::ValueAccessor<ColorTree>> cAcc;
-    if (m.color) cAcc.emplace(m.color->tree());
-    openvdb::tree::ValueAccessor<MaskTree> dirtyAcc(m.dirtyBlocks);
-    const std::size_t count = touched.activeVoxelCount();
-    tsdfLeaves.reserve(count);
-    weightLeaves.reserve(count);
-    if (m.color) colorLeaves.reserve(count);
-    for (auto it = touched.cbeginValueOn(); it; ++it) {
-      const Coord b = it.getCoord();  // block coordinates -> voxel coordinates of its origin
-      const Coord origin(b.x() * kLeafDim, b.y() * kLeafDim, b.z() * kLeafDim);
-      FloatLeaf* t = tAcc.probeLeaf(origin);
-      if (!t) {
-        t = tAcc.touchLeaf(origin);
-        ++stats.newBlocks;
-      }
-      tsdfLeaves.push_back(t);
-      weightLeaves.push_back(wAcc.touchLeaf(origin));
-      if (cAcc) colorLeaves.push_back(cAcc->touchLeaf(origin));
-      dirtyAcc.setValueOn(b);
-    }
-  }
-  stats.blocks = tsdfLeaves.size();
-  stats.allocateMs = msSince(start);
-
-  // 3. Observation weights: cos^2 of the angle between the pixel's ray and the measured surface
-  //    (normal from central differences of the back-projected depth). The error of a projective
-  //    distance grows as 1 / cos (a depth error, or half a pixel of lateral error, seen along a
-  //    slanted ray), so cos^2 is its inverse variance (KinectFusion weights by cos). Grazing rays
-  //    also write negative distances just outside a convex surface near its silhouette (behind
-  //    the far end of a short chord); with unit weights that pulls an analytic sphere outwards by
-  //    up to 0.3 voxels, with cos^2 by about 0.1 (tests/fusion/test_tsdf.cpp).
-  cv::Mat angleWeights;
-  if (o.angleWeighting) {
-    angleWeights = cv::Mat(depth.size(), CV_32FC1, cv::Scalar(kMinObservationWeight));
-    const float jump = 0.5f * trunc;
-    const int cols = depth.cols, rows = depth.rows;
-    tbb::parallel_for(tbb::blocked_range<int>(0, rows, 8), [&](const tbb::blocked_range<int>& r) {
-      for (int v = r.begin(); v < r.end(); ++v) {
-        const float* row = depth.ptr<float>(v);
-        const float* up = v > 0 ? depth.ptr<float>(v - 1) : nullptr;
-        const float* down = v + 1 < rows ? depth.ptr<float>(v + 1) : nullptr;
-        const Eigen::Vector2f* rayRow = rays.data() + std::size_t(v) * cols;
-        const Eigen::Vector2f* rayUp = v > 0 ? rayRow - cols : nullptr;
-        const Eigen::Vector2f* rayDown = down ? rayRow + cols : nullptr;
-        float* out = angleWeights.ptr<float>(v);
-        auto usable = [&](float dn, float d) {
-          return dn >= minD && dn <= maxD && std::abs(dn - d) <= jump;
-        };
-        auto point = [](const Eigen::Vector2f& ray, float d) {
-          return Eigen::Vector3f(ray.x() * d, ray.y() * d, d);
-        };
-        for (int u = 0; u < cols; ++u) {
-          const float d = row[u];
-          if (!(d >= minD && d <= maxD)) continue;
-          const Eigen::Vector3f c = point(rayRow[u], d);
-          // Central differences, one-sided where a neighbour is missing or across a depth jump.
-          const bool right = u + 1 < cols && usable(row[u + 1], d);
-          const bool left = u > 0 && usable(row[u - 1], d);
-          const bool below = down && usable(down[u], d);
-          const bool above = up && usable(up[u], d);
-          if (!(right || left) || !(below || above)) continue;
-          const Eigen::Vector3f tu = (right ? point(rayRow[u + 1], row[u + 1]) : c) -
-                                     (left ? point(rayRow[u - 1], row[u - 1]) : c);
-          const Eigen::Vector3f tv =
-              (below ? point(rayDown[u], down[u]) : c) - (above ? point(rayUp[u], up[u]) : c);
-          const Eigen::Vector3f nrm = tu.cross(tv);
-          const float len2 = nrm.squaredNorm() * c.squaredNorm();
-          if (len2 <= 0.0f) continue;
-          const float dot = nrm.dot(c);
-          out[u] = std::max(kMinObservationWeight, dot * dot / len2);  // cos^2
-        }
-      }
-    });
-  }
-
-  // 4. Projective update of every voxel of the touched blocks, one block per task item.
-  const auto updateStart = Clock::now();
-  const Eigen::Matrix3f rcw = rwc.transpose().cast<float>();
-  const Eigen::Vector3f tcw = (-(rwc.transpose() * twc)).cast<float>();
-  const float voxel = float(o.voxelSize), maxW = o.maxWeight;
-  const float fx = float(k.fx), fy = float(k.fy), cx = float(k.cx), cy = float(k.cy);
-  const float uMax = float(depth.cols) - 0.5f, vMax = float(depth.rows) - 0.5f;
-  const bool bilinear = o.interpolateDepth && depth.cols >= 2 && depth.rows >= 2;
-  const float edgeJump = 0.5f * trunc;
-  const Eigen::Vector3f stepX = rcw.col(0) * voxel, stepY = rcw.col(1) * voxel,
-                        stepZ = rcw.col(2) * voxel;
-  const float* depthData = depth.ptr<float>();
-  const std::size_t depthStride = depth.step1();
-  const float* weightData = angleWeights.empty() ? nullptr : angleWeights.ptr<float>();
-  const std::size_t weightStride = angleWeights.empty() ? 0 : angleWeights.step1();
-  const float zSkip = std::max(minD - trunc, 1e-6f);
-  tbb::parallel_for(
-      tbb::blocked_range<std::size_t>(0, tsdfLeaves.size(), 4),
-      [&](const tbb::blocked_range<std::size_t>& r) {
-        // Locals, not references into the closure: the compiler must otherwise reload every
-        // parameter after each store through a float pointer (it may alias them).
-        const float minD_ = minD, maxD_ = maxD, trunc_ = trunc, zSkip_ = zSkip, maxW_ = maxW;
-        const float fx_ = fx, fy_ = fy, cx_ = cx, cy_ = cy, uMax_ = uMax, vMax_ = vMax;
-        const float edgeJump_ = edgeJump, voxel_ = voxel;
-        const bool bilinear_ = bilinear, distorted_ = distorted;
-        const float* const depthData_ = depthData;
-        const float* const weightData_ = weightData;
-        const std::size_t depthStride_ = depthStride, weightStride_ = weightStride;
-        const Eigen::Matrix3f rcw_ = rcw;
-        const Eigen::Vector3f tcw_ = tcw, stepX_ = stepX, stepY_ = stepY, stepZ_ = stepZ;
-        const std::uint8_t* const colorData = useColor ? color.ptr<std::uint8_t>() : nullptr;
-        const std::size_t colorStride = useColor ? color.step1() : 0;
-        for (std::size_t l = r.begin(); l < r.end(); ++l) {
-          FloatLeaf& tLeaf = *tsdfLeaves[l];
-          FloatLeaf& wLeaf = *weightLeaves[l];
-          ColorLeaf* cLeaf = useColor ? colorLeaves[l] : nullptr;
-          float* tBuf = tLeaf.buffer().data();
-          float* wBuf = wLeaf.buffer().data();
-          openvdb::Vec3s* cBuf = cLeaf ? cLeaf->buffer().data() : nullptr;
-          const Coord& origin = tLeaf.origin();
-          const Eigen::Vector3f base =
-              rcw_ * (Eigen::Vector3f(float(origin.x()), float(origin.y()), float(origin.z())) *
-                      voxel_) +
-              tcw_;
-          for (int i = 0; i < kLeafDim; ++i) {
-            for (int j = 0; j < kLeafDim; ++j) {
-              // One row of 8 voxels along z (contiguous in the leaf buffer): project all, then
-              // update.
-              const Eigen::Vector3f p0 = base + stepX_ * float(i) + stepY_ * float(j);
-              float zs[kLeafDim], us[kLeafDim], vs[kLeafDim], scale[kLeafDim];
-              for (int kk = 0; kk < kLeafDim; ++kk) {
-                const float x = p0.x() + stepZ_.x() * float(kk),
-                            y = p0.y() + stepZ_.y() * float(kk);
-                const float z = p0.z() + stepZ_.z() * float(kk);
-                const float invZ = 1.0f / std::max(z, 1e-6f);
-                const float xn = x * invZ, yn = y * invZ;
-                zs[kk] = z;
-                us[kk] = fx_ * xn + cx_;
-                vs[kk] = fy_ * yn + cy_;
-                scale[kk] = std::sqrt(1.0f + xn * xn + yn * yn);
-              }
-              if (distorted_) {
-                for (int kk = 0; kk < kLeafDim; ++kk) {
-                  double xd = (us[kk] - cx_) / fx_, yd = (vs[kk] - cy_) / fy_;
-                  distortNormalised(k.distortion, xd, yd);
-                  us[kk] = fx_ * float(xd) + cx_;
-                  vs[kk] = fy_ * float(yd) + cy_;
-                }
-              }
-              const openvdb::Index rowStart = openvdb::Index((i << 6) | (j << 3));
-              for (int kk = 0; kk < kLeafDim; ++kk) {
-                const float z = zs[kk], u = us[kk], v = vs[kk];
-                if (z < zSkip_ || !(u >= -0.5f && u < uMax_ && v >= -0.5f && v < vMax_)) continue;
-                const int iu = int(u + 0.5f), iv = int(v + 0.5f);
-                float d = depthData_[std::size_t(iv) * depthStride_ + iu];
-                if (!(d >= minD_ && d <= maxD_)) continue;
-                // Bilinear depth moves d by less than edgeJump: decide "far behind" on the nearest
-                // pixel, and interpolate only near the band.
-                const float sdfNearest = (d - z) * scale[kk];
-                const float margin = edgeJump_ * scale[kk];
-                if (sdfNearest < -trunc_ - margin) continue;
-                if (bilinear_ && sdfNearest < trunc_ + margin && u >= 0.0f && v >= 0.0f &&
-                    u < uMax_ - 0.5f && v < vMax_ - 0.5f) {
-                  // Bilinear depth inside a continuous 2 x 2 patch: the measured surface between
-                  // pixel centres, not the staircase of the nearest pixel.
-                  const int u0 = int(u), v0 = int(v);
-                  const float au = u - float(u0), av = v - float(v0);
-                  const float* r0 = depthData_ + std::size_t(v0) * depthStride_ + u0;
-                  const float* r1 = r0 + depthStride_;
-                  const float d00 = r0[0], d01 = r0[1], d10 = r1[0], d11 = r1[1];
-                  const float lo = std::min(std::min(d00, d01), std::min(d10, d11));
-                  const float hi = std::max(std::max(d00, d01), std::max(d10, d11));
-                  // Written so that a NaN among the four fails the test.
-                  if (d00 >= minD_ && d01 >= minD_ && d10 >= minD_ && d11 >= minD_ &&
-                      hi - lo < edgeJump_) {
-                    const float top = d00 + au * (d01 - d00), bottom = d10 + au * (d11 - d10);
-                    d = top + av * (bottom - top);
-                  }
-                }
-                const float sdf = (d - z) * scale[kk];
-                if (sdf < -trunc_) continue;
-                const openvdb::Index n = rowStart + openvdb::Index(kk);
-                const float obs = std::min(sdf, trunc_);
-                const float wObs =
-                    weightData_ ? weightData_[std::size_t(iv) * weightStride_ + iu] : 1.0f;
-                const float w = wBuf[n];
-                const float wNew = w + wObs;
-                const float inv = 1.0f / wNew;
-                tBuf[n] = (tBuf[n] * w + obs * wObs) * inv;
-                // Colour only from observations inside the band: free space in front says nothing
-                // about the surface's colour (and skipping it saves much of the colour traffic).
-                if (cBuf && sdf < trunc_) {
-                  const std::uint8_t* c = colorData + std::size_t(iv) * colorStride + 3 * iu;
-                  openvdb::Vec3s& avg = cBuf[n];
-                  avg = openvdb::Vec3s((avg.x() * w + float(c[0]) * wObs) * inv,
-                                       (avg.y() * w + float(c[1]) * wObs) * inv,
-                                       (avg.z() * w + float(c[2]) * wObs) * inv);
-                }
-                wBuf[n] = std::min(wNew, maxW_);
-                tLeaf.setValueOn(n);
-                wLeaf.setValueOn(n);
-                if (cLeaf) cLeaf->setValueOn(n);
-              }
-            }
-          }
-        }
-      });
-  // Blocks touched by a colourless frame still need the colour grid's topology.
-  if (m.color && !useColor) {
-    for (std::size_t l = 0; l < tsdfLeaves.size(); ++l) {
-      colorLeaves[l]->setValueMask(tsdfLeaves[l]->getValueMask());
-    }
-  }
-  stats.updateMs = msSince(updateStart);
-  stats.totalMs = msSince(start);
+  const cv::Mat weights =
+      o.angleWeighting ? observationWeights(depth, rays, minD, maxD, trunc) : cv::Mat();
+  const Stopwatch update;
+  m.updateBlocks(leaves, ProjectiveUpdate::forFrame(depth, weights, useColor ? color : cv::Mat(), k,
+                                                    cameraToWorld, o));
+  stats.updateMs = update.elapsedMs();
+  stats.totalMs = total.elapsedMs();
   ++m.frames;
   return stats;
 }
@@ -705,132 +930,24 @@ RayCastResult TsdfVolume::rayCast(const CameraIntrinsics& k, const RigidTransfor
   const Eigen::Vector3d originIdx = cameraToWorld.translation() / voxel;
   // Unknown space is crossed in steps no longer than the band is thick on one side.
   const double unknownStep = std::min(0.5 * kLeafDim * voxel, trunc);
-
-  using ColorAcc = openvdb::Vec3SGrid::ConstAccessor;
-  ColorAcc* const kNoColor = nullptr;
   tbb::parallel_for(tbb::blocked_range<int>(0, k.height, 4), [&](const tbb::blocked_range<int>& r) {
-    auto tAcc = m.tsdf->getConstAccessor();
-    auto wAcc = m.weight->getConstAccessor();
-    std::optional<openvdb::Vec3SGrid::ConstAccessor> cAcc;
-    if (wantColor) cAcc.emplace(m.color->getConstAccessor());
+    GridReaders acc = m.readers(wantColor);
     for (int v = r.begin(); v < r.end(); ++v) {
       for (int u = 0; u < k.width; ++u) {
-        const Eigen::Vector3d rayCam = k.backproject(u, v, 1.0);  // z = 1
-        const double norm = rayCam.norm();                        // metres per unit z
-        const Eigen::Vector3d dirIdx = rwc * rayCam / voxel;      // index units per unit z
-        // Trilinear distance at depth zz on this ray; false outside observed voxels.
-        // Trilinear distance at depth zz; false outside observed voxels. `skip` receives the
-        // depth where the ray leaves the absent block around the sample's nearest voxel (no
-        // sample before it can be valid), or zz where the block exists.
-        auto sampleAt = [&](double zz, float& f, double* skip = nullptr) {
-          const Eigen::Vector3d p = originIdx + dirIdx * zz;
-          const Coord nearest = nearestVoxel(p);
-          if (!tAcc.probeConstLeaf(nearest)) {
-            if (skip) {
-              double exit = std::numeric_limits<double>::infinity();
-              for (int a = 0; a < 3; ++a) {
-                const double o = double(nearest[a] & ~(kLeafDim - 1));
-                if (dirIdx[a] > 1e-12)
-                  exit = std::min(exit, (o + kLeafDim - 0.5 - p[a]) / dirIdx[a]);
-                if (dirIdx[a] < -1e-12) exit = std::min(exit, (o - 0.5 - p[a]) / dirIdx[a]);
-              }
-              *skip = zz + exit;
-            }
-            return false;
-          }
-          if (skip) *skip = zz;
-          return m.trilinear(tAcc, wAcc, kNoColor, p, f, nullptr, nullptr);
-        };
-        const double halfVoxelZ = 0.5 * voxel / norm;
-        double z = ro.minDepth, zPrev = z;
-        float fPrev = 0.0f;
-        bool prevValid = false, hit = false;
-        double zHit = 0.0;
-        while (z <= ro.maxDepth) {
-          float f = 0.0f;
-          double skipTo = z;
-          if (!sampleAt(z, f, &skipTo)) {
-            prevValid = false;
-            zPrev = z;
-            z = std::max(z + unknownStep / norm, skipTo + 1e-4 / norm);
-            continue;
-          }
-          if (f < 0.0f) {
-            double zPos = zPrev;
-            float fPos = fPrev;
-            bool bracket = prevValid && fPrev > 0.0f;
-            if (!bracket) {
-              // Stepped from unknown space onto the negative side of a band: walk back in half
-              // voxels to its positive side, if it has one.
-              for (double zz = z - halfVoxelZ; zz >= ro.minDepth && zz > zPrev - halfVoxelZ;
-                   zz -= halfVoxelZ) {
-                float g = 0.0f;
-                if (!sampleAt(zz, g)) break;
-                if (g > 0.0f) {
-                  zPos = zz;
-                  fPos = g;
-                  bracket = true;
-                  break;
-                }
-                z = zz;
-                f = g;
-              }
-            }
-            if (bracket) {
-              // Regula falsi on the bracket [zPos, z]: the clamped far side makes one linear
-              // step inaccurate.
-              double zNeg = z;
-              float fNeg = f;
-              for (int it = 0; it < 3; ++it) {
-                const double zm = zPos + (zNeg - zPos) * fPos / (fPos - fNeg);
-                float fm = 0.0f;
-                if (!sampleAt(zm, fm)) break;
-                if (fm > 0.0f) {
-                  zPos = zm;
-                  fPos = fm;
-                } else {
-                  zNeg = zm;
-                  fNeg = fm;
-                }
-              }
-              zHit = zPos + (zNeg - zPos) * fPos / (fPos - fNeg);
-              hit = true;
-            }
-            break;  // a crossing, or the back of a surface seen only from behind
-          }
-          prevValid = true;
-          fPrev = f;
-          zPrev = z;
-          z += std::max(0.5 * voxel, 0.75 * double(f)) / norm;
-        }
-        if (!hit) continue;
-        const Eigen::Vector3d p = originIdx + dirIdx * zHit;
-        float f = 0.0f;
-        Eigen::Vector3f grad, rgb(0, 0, 0);
-        // Central differences of the trilinear field one voxel apart, the cell gradient where a
-        // neighbour is unobserved.
-        float fp[3], fm[3];
-        bool central = true;
-        for (int a = 0; a < 3 && central; ++a) {
-          Eigen::Vector3d d = Eigen::Vector3d::Zero();
-          d[a] = 1.0;
-          central = m.trilinear(tAcc, wAcc, kNoColor, p + d, fp[a], nullptr, nullptr) &&
-                    m.trilinear(tAcc, wAcc, kNoColor, p - d, fm[a], nullptr, nullptr);
-        }
-        if (!m.trilinear(tAcc, wAcc, cAcc ? &*cAcc : nullptr, p, f, &grad, &rgb)) {
-          // The refined point can sit in a cell the march did not sample; keep the depth.
-          grad.setZero();
-        }
-        if (central) grad = Eigen::Vector3f(fp[0] - fm[0], fp[1] - fm[1], fp[2] - fm[2]);
-        Eigen::Vector3f n = (rwc.transpose().cast<float>() * grad);
-        if (n.norm() > 0.0f) n.normalize();
-        if (n.dot(rayCam.cast<float>()) > 0.0f) n = -n;
-        out.depth.at<float>(v, u) = float(zHit);
-        out.normals.at<cv::Vec3f>(v, u) = cv::Vec3f(n.x(), n.y(), n.z());
+        IndexRay ray;
+        ray.cam = k.backproject(u, v, 1.0);  // z = 1
+        ray.norm = ray.cam.norm();
+        ray.origin = originIdx;
+        ray.dir = rwc * ray.cam / voxel;  // index units per unit z
+        const std::optional<double> zHit = m.firstCrossing(acc, ray, ro, unknownStep);
+        if (!zHit) continue;
+        const SurfaceSample s = m.surfaceAt(acc, ray, ray.origin + ray.dir * *zHit, rwc);
+        out.depth.at<float>(v, u) = float(*zHit);
+        out.normals.at<cv::Vec3f>(v, u) = cv::Vec3f(s.normal.x(), s.normal.y(), s.normal.z());
         if (wantColor) {
           out.color.at<cv::Vec3b>(v, u) =
-              cv::Vec3b(cv::saturate_cast<uchar>(rgb.x()), cv::saturate_cast<uchar>(rgb.y()),
-                        cv::saturate_cast<uchar>(rgb.z()));
+              cv::Vec3b(cv::saturate_cast<uchar>(s.rgb.x()), cv::saturate_cast<uchar>(s.rgb.y()),
+                        cv::saturate_cast<uchar>(s.rgb.z()));
         }
       }
     }
@@ -939,7 +1056,7 @@ MeshChunk TsdfVolume::Impl::meshBlock(const Coord& origin) const {
   return chunk;
 }
 
-TriangleMesh TsdfVolume::extractMesh() {
+Mesh TsdfVolume::extractMesh() {
   Impl& m = *mImpl;
   // Re-mesh the dirty blocks that exist; forget chunks of blocks that went away.
   std::unordered_set<std::uint64_t> dirty;
@@ -984,7 +1101,7 @@ TriangleMesh TsdfVolume::extractMesh() {
   m.dirtyBlocks.clear();
 
   // Weld: an edge vertex computed by two blocks (cubes at a block's +x/+y/+z side) is one vertex.
-  TriangleMesh mesh;
+  Mesh mesh;
   std::size_t vertexCount = 0, triangleCount = 0;
   for (const auto& [key, chunk] : m.chunks) {
     vertexCount += chunk.positions.size();
@@ -992,8 +1109,8 @@ TriangleMesh TsdfVolume::extractMesh() {
   }
   std::unordered_map<std::uint64_t, std::uint32_t> index;
   index.reserve(vertexCount);
-  mesh.vertices.reserve(vertexCount);
-  mesh.triangles.reserve(triangleCount);
+  mesh.positions.reserve(vertexCount);
+  mesh.indices.reserve(3 * triangleCount);
   if (m.color) mesh.colors.reserve(vertexCount);
   // Chunks in a fixed order (by block key) so that a mesh does not depend on hash order.
   std::vector<std::uint64_t> order;
@@ -1006,15 +1123,15 @@ TriangleMesh TsdfVolume::extractMesh() {
     local.resize(chunk.positions.size());
     for (std::size_t v = 0; v < chunk.positions.size(); ++v) {
       const auto [it, inserted] =
-          index.try_emplace(chunk.keys[v], std::uint32_t(mesh.vertices.size()));
+          index.try_emplace(chunk.keys[v], std::uint32_t(mesh.positions.size()));
       if (inserted) {
-        mesh.vertices.push_back(chunk.positions[v]);
+        mesh.positions.push_back(chunk.positions[v]);
         if (m.color) mesh.colors.push_back(chunk.colors[v]);
       }
       local[v] = it->second;
     }
     for (const auto& t : chunk.triangles) {
-      mesh.triangles.push_back({local[t[0]], local[t[1]], local[t[2]]});
+      mesh.indices.insert(mesh.indices.end(), {local[t[0]], local[t[1]], local[t[2]]});
     }
   }
   return mesh;

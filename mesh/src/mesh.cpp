@@ -10,7 +10,19 @@ namespace geomr {
 
 namespace {
 constexpr float kPi = 3.14159265358979f;
+
+/// Two triangles per cell of a (rows + 1) x (columns + 1) vertex grid stored row by row.
+void appendGridTriangles(Mesh& m, int rows, int columns) {
+  const int row = columns + 1;
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < columns; ++c) {
+      const std::uint32_t a = r * row + c, b = a + row;
+      m.indices.insert(m.indices.end(), {a, b, a + 1, a + 1, b, b + 1});
+    }
+  }
 }
+
+}  // namespace
 
 Eigen::AlignedBox3f Mesh::bounds() const {
   Eigen::AlignedBox3f b;
@@ -18,21 +30,39 @@ Eigen::AlignedBox3f Mesh::bounds() const {
   return b;
 }
 
-void Mesh::validate(const std::string& what) const {
-  if (positions.empty() || indices.empty()) throw InputError(what + ": mesh has no triangles");
-  if (indices.size() % 3) throw InputError(what + ": index count is not a multiple of 3");
-  if (normals.size() != positions.size() || uvs.size() != positions.size()) {
-    throw InputError(what + ": per-vertex attribute counts differ");
+std::string Mesh::inconsistency() const {
+  const std::size_t n = positions.size();
+  auto perVertex = [n](std::size_t size, const char* what) {
+    return size == 0 || size == n ? std::string()
+                                  : std::string(what) + " count " + std::to_string(size) +
+                                        " is neither 0 nor the vertex count " + std::to_string(n);
+  };
+  for (const std::string& s : {perVertex(normals.size(), "normal"), perVertex(uvs.size(), "uv"),
+                               perVertex(colors.size(), "colour")}) {
+    if (!s.empty()) return s;
   }
-  for (auto i : indices) {
-    if (i >= positions.size()) {
-      throw InputError(what + ": vertex index " + std::to_string(i) + " out of range (" +
-                       std::to_string(positions.size()) + " vertices)");
+  if (indices.size() % 3) {
+    return "index count " + std::to_string(indices.size()) + " is not a multiple of 3";
+  }
+  for (std::size_t i = 0; i < indices.size(); ++i) {
+    if (indices[i] >= n) {
+      return "triangle " + std::to_string(i / 3) + " indexes vertex " + std::to_string(indices[i]) +
+             " of " + std::to_string(n);
     }
   }
-  for (const auto& p : positions) {
-    if (!p.allFinite()) throw InputError(what + ": non-finite vertex position");
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!positions[i].allFinite()) return "vertex " + std::to_string(i) + " is not finite";
+    if (!normals.empty() && !normals[i].allFinite()) {
+      return "normal " + std::to_string(i) + " is not finite";
+    }
+    if (!uvs.empty() && !uvs[i].allFinite()) return "uv " + std::to_string(i) + " is not finite";
   }
+  return {};
+}
+
+void Mesh::validate(const std::string& what) const {
+  const std::string problem = inconsistency();
+  if (!problem.empty()) throw InputError(what + ": " + problem);
 }
 
 void computeVertexNormals(Mesh& mesh) {
@@ -68,13 +98,7 @@ Mesh makeSphere(float radius, int segments, int rings) {
       m.uvs.emplace_back(static_cast<float>(s) / segments, static_cast<float>(r) / rings);
     }
   }
-  const int row = segments + 1;
-  for (int r = 0; r < rings; ++r) {
-    for (int s = 0; s < segments; ++s) {
-      const std::uint32_t a = r * row + s, b = a + row;
-      m.indices.insert(m.indices.end(), {a, b, a + 1, a + 1, b, b + 1});
-    }
-  }
+  appendGridTriangles(m, rings, segments);
   return m;
 }
 
@@ -131,13 +155,7 @@ Mesh makeTorus(float majorRadius, float minorRadius, int segments, int sides) {
       m.uvs.emplace_back(static_cast<float>(i) / segments, static_cast<float>(j) / sides);
     }
   }
-  const int row = sides + 1;
-  for (int i = 0; i < segments; ++i) {
-    for (int j = 0; j < sides; ++j) {
-      const std::uint32_t a = i * row + j, b = a + row;
-      m.indices.insert(m.indices.end(), {a, b, a + 1, a + 1, b, b + 1});
-    }
-  }
+  appendGridTriangles(m, segments, sides);
   return m;
 }
 

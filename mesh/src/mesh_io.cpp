@@ -1,4 +1,4 @@
-// Mesh files: OBJ (tinyobjloader), PLY (own reader), glTF 2.0 (tinygltf).
+// Mesh files for rendering: OBJ (tinyobjloader), PLY (ply.cpp), glTF 2.0 (tinygltf).
 
 #include <tiny_gltf.h>
 #include <tiny_obj_loader.h>
@@ -7,29 +7,32 @@
 #include <cctype>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <functional>
 #include <map>
-#include <sstream>
 
 #include <Eigen/Geometry>
 
 #include "geomr/core/error.hpp"
 #include "geomr/mesh/mesh.hpp"
+#include "geomr/mesh/ply.hpp"
 
 namespace geomr {
 
 namespace {
 namespace fs = std::filesystem;
 
+/// Completes a loaded mesh for rendering: uvs 0 where the file has none, normals computed where
+/// it has none (or not for every vertex) and normalised, then checked.
 void finish(Mesh& m, const std::string& path, bool haveNormals) {
-  if (m.uvs.size() != m.positions.size()) m.uvs.assign(m.positions.size(), {0.0f, 0.0f});
-  if (!haveNormals || m.normals.size() != m.positions.size()) computeVertexNormals(m);
+  const std::string what = "mesh file '" + path + "'";
+  if (m.positions.empty() || m.indices.empty()) throw InputError(what + ": mesh has no triangles");
+  if (!m.hasUvs()) m.uvs.assign(m.positions.size(), {0.0f, 0.0f});
+  if (!haveNormals || !m.hasNormals()) computeVertexNormals(m);
   for (auto& n : m.normals) {
     const float len = n.norm();
     if (len > 0.0f) n /= len;
   }
-  m.validate("mesh file '" + path + "'");
+  m.validate(what);
 }
 
 Mesh loadObj(const std::string& path) {
@@ -77,142 +80,6 @@ Mesh loadObj(const std::string& path) {
   const auto& materials = reader.GetMaterials();
   if (!materials.empty() && !materials[0].diffuse_texname.empty()) {
     m.baseColorMap = (fs::path(path).parent_path() / materials[0].diffuse_texname).string();
-  }
-  finish(m, path, haveNormals);
-  return m;
-}
-
-// --- PLY ---------------------------------------------------------------------------------------
-
-struct PlyProperty {
-  std::string name, type, countType;  // countType non-empty: a list
-};
-struct PlyElement {
-  std::string name;
-  std::size_t count = 0;
-  std::vector<PlyProperty> properties;
-};
-
-std::size_t plySize(const std::string& t) {
-  if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
-  if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
-  if (t == "int" || t == "uint" || t == "float" || t == "int32" || t == "uint32" || t == "float32")
-    return 4;
-  if (t == "double" || t == "float64") return 8;
-  return 0;
-}
-
-double plyBinary(const char* p, const std::string& t) {
-  auto get = [p](auto v) {
-    std::memcpy(&v, p, sizeof v);
-    return static_cast<double>(v);
-  };
-  if (t == "char" || t == "int8") return get(std::int8_t{});
-  if (t == "uchar" || t == "uint8") return get(std::uint8_t{});
-  if (t == "short" || t == "int16") return get(std::int16_t{});
-  if (t == "ushort" || t == "uint16") return get(std::uint16_t{});
-  if (t == "int" || t == "int32") return get(std::int32_t{});
-  if (t == "uint" || t == "uint32") return get(std::uint32_t{});
-  if (t == "float" || t == "float32") return get(float{});
-  return get(double{});
-}
-
-Mesh loadPly(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError("mesh file '" + path + "' cannot be opened");
-  auto bad = [&](const std::string& why) {
-    return InputError("mesh file '" + path + "' is not a valid PLY file: " + why);
-  };
-  std::string line;
-  if (!std::getline(in, line) || line.rfind("ply", 0) != 0) throw bad("no 'ply' magic line");
-  std::string format;
-  std::vector<PlyElement> elements;
-  while (std::getline(in, line)) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    std::istringstream s(line);
-    std::string word;
-    s >> word;
-    if (word == "format") {
-      s >> format;
-    } else if (word == "element") {
-      PlyElement e;
-      s >> e.name >> e.count;
-      if (!s) throw bad("malformed element line '" + line + "'");
-      elements.push_back(e);
-    } else if (word == "property") {
-      if (elements.empty()) throw bad("property before any element");
-      PlyProperty p;
-      s >> p.type;
-      if (p.type == "list") s >> p.countType >> p.type;
-      s >> p.name;
-      if (!s || plySize(p.type) == 0 || (!p.countType.empty() && plySize(p.countType) == 0)) {
-        throw bad("malformed property line '" + line + "'");
-      }
-      elements.back().properties.push_back(p);
-    } else if (word == "end_header") {
-      break;
-    }
-  }
-  const bool ascii = format == "ascii";
-  if (!ascii && format != "binary_little_endian") {
-    throw bad("format '" + format + "' (expected ascii or binary_little_endian)");
-  }
-  Mesh m;
-  bool haveNormals = false;
-  std::vector<double> values;
-  for (const auto& e : elements) {
-    auto index = [&](const char* name) {
-      for (std::size_t i = 0; i < e.properties.size(); ++i)
-        if (e.properties[i].name == name) return static_cast<int>(i);
-      return -1;
-    };
-    const int ix = index("x"), iy = index("y"), iz = index("z");
-    const int inx = index("nx"), iny = index("ny"), inz = index("nz");
-    int iu = index("u"), iv = index("v");
-    if (iu < 0) iu = index("s"), iv = index("t");
-    if (iu < 0) iu = index("texture_u"), iv = index("texture_v");
-    if (e.name == "vertex" && (ix < 0 || iy < 0 || iz < 0)) throw bad("vertex without x y z");
-    haveNormals = haveNormals || (e.name == "vertex" && inx >= 0);
-    for (std::size_t r = 0; r < e.count; ++r) {
-      values.clear();
-      std::vector<std::uint32_t> face;
-      std::istringstream row;
-      if (ascii) {
-        if (!std::getline(in, line)) throw bad("truncated " + e.name + " data");
-        row.str(line);
-      }
-      for (const auto& p : e.properties) {
-        auto read = [&](const std::string& type) {
-          if (ascii) {
-            double v;
-            if (!(row >> v)) throw bad("truncated " + e.name + " row " + std::to_string(r));
-            return v;
-          }
-          char buf[8];
-          if (!in.read(buf, static_cast<std::streamsize>(plySize(type))))
-            throw bad("truncated " + e.name + " data");
-          return plyBinary(buf, type);
-        };
-        if (p.countType.empty()) {
-          values.push_back(read(p.type));
-        } else {
-          const auto n = static_cast<std::size_t>(read(p.countType));
-          std::vector<std::uint32_t> list(n);
-          for (auto& v : list) v = static_cast<std::uint32_t>(read(p.type));
-          if (p.name == "vertex_indices" || p.name == "vertex_index") face = list;
-          values.push_back(0.0);
-        }
-      }
-      if (e.name == "vertex") {
-        m.positions.emplace_back(values[ix], values[iy], values[iz]);
-        if (inx >= 0) m.normals.emplace_back(values[inx], values[iny], values[inz]);
-        if (iu >= 0 && iv >= 0) m.uvs.emplace_back(values[iu], 1.0 - values[iv]);
-      } else if (e.name == "face") {
-        for (std::size_t k = 2; k < face.size(); ++k) {  // fan triangulation
-          m.indices.insert(m.indices.end(), {face[0], face[k - 1], face[k]});
-        }
-      }
-    }
   }
   finish(m, path, haveNormals);
   return m;
@@ -369,7 +236,11 @@ Mesh loadMesh(const std::string& path) {
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   try {
     if (ext == ".obj") return loadObj(path);
-    if (ext == ".ply") return loadPly(path);
+    if (ext == ".ply") {
+      Mesh m = readPly(path);
+      finish(m, path, m.hasNormals());
+      return m;
+    }
     if (ext == ".gltf" || ext == ".glb") return loadGltf(path);
   } catch (const std::out_of_range&) {
     throw InputError("mesh file '" + path + "' refers to an element that does not exist");

@@ -8,7 +8,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "geomr/mesh/triangle_mesh.hpp"
+#include "geomr/mesh/ply.hpp"
 #include "geomr/sources/frame_source.hpp"
 #include "test_support.hpp"
 
@@ -24,8 +24,8 @@ TEST(CliFuse, BundledFramesGiveAColouredMeshAndStats) {
                          dir / "stats.json", "--voxel", "0.02", "--frames", "0:8", "-q"});
   ASSERT_EQ(r.exitCode, 0) << r.err;
   EXPECT_TRUE(r.err.empty()) << "--quiet: " << r.err;
-  const TriangleMesh mesh = readPly(dir / "mesh.ply");
-  ASSERT_GT(mesh.triangles.size(), 5000u);
+  const Mesh mesh = readPly(dir / "mesh.ply");
+  ASSERT_GT(mesh.triangleCount(), 5000u);
   ASSERT_TRUE(mesh.hasColors());
   // The kitchen seen by the first 8 frames lies within 4.5 m (max depth 4 m) of their cameras,
   // all within a few decimetres of each other.
@@ -33,7 +33,7 @@ TEST(CliFuse, BundledFramesGiveAColouredMeshAndStats) {
       readTransformFile(test::sevenScenesDir() + "/" + test::frameName(0, "pose.txt"))
           .translation()
           .cast<float>();
-  for (const auto& v : mesh.vertices) ASSERT_LT((v - camera0).norm(), 4.5f);
+  for (const auto& v : mesh.positions) ASSERT_LT((v - camera0).norm(), 4.5f);
 
   std::ifstream in(dir / "stats.json");
   const nlohmann::json s = nlohmann::json::parse(in);
@@ -41,8 +41,8 @@ TEST(CliFuse, BundledFramesGiveAColouredMeshAndStats) {
   EXPECT_EQ(s["depth"], "raw");
   EXPECT_DOUBLE_EQ(s["voxel_size_m"].get<double>(), 0.02);
   EXPECT_DOUBLE_EQ(s["truncation_m"].get<double>(), 0.08);  // 4 voxels by default
-  EXPECT_EQ(s["mesh"]["triangles"], mesh.triangles.size());
-  EXPECT_EQ(s["mesh"]["vertices"], mesh.vertices.size());
+  EXPECT_EQ(s["mesh"]["triangles"], mesh.triangleCount());
+  EXPECT_EQ(s["mesh"]["vertices"], mesh.positions.size());
   EXPECT_GT(s["ms_per_frame"]["integrate"].get<double>(), 0.0);
   EXPECT_GT(s["memory"]["active_voxels"].get<double>(), 0.0);
   EXPECT_GT(s["memory"]["grid_bytes"].get<double>(),

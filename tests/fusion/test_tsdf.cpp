@@ -17,7 +17,7 @@
 
 #include "geomr/core/error.hpp"
 #include "geomr/fusion/tsdf_volume.hpp"
-#include "geomr/mesh/triangle_mesh.hpp"
+#include "geomr/mesh/mesh.hpp"
 #include "geomr/sources/frame_source.hpp"
 #include "test_support.hpp"
 
@@ -109,10 +109,11 @@ struct EdgeCounts {
   std::size_t edges = 0, boundary = 0, nonManifold = 0, sameDirectionTwice = 0;
 };
 
-EdgeCounts countEdges(const TriangleMesh& mesh) {
+EdgeCounts countEdges(const Mesh& mesh) {
   std::unordered_map<std::uint64_t, int> undirected, directed;
   auto key = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t(a) << 32) | b; };
-  for (const auto& t : mesh.triangles) {
+  for (std::size_t i = 0; i < mesh.triangleCount(); ++i) {
+    const auto t = mesh.triangle(i);
     for (int e = 0; e < 3; ++e) {
       const std::uint32_t a = t[e], b = t[(e + 1) % 3];
       ++directed[key(a, b)];
@@ -263,25 +264,26 @@ TEST_F(TsdfSphere, ZeroCrossingWithinATenthOfAVoxel) {
 }
 
 TEST_F(TsdfSphere, MeshIsClosedOrientedAndOnTheSurface) {
-  const TriangleMesh mesh = volume->extractMesh();
-  ASSERT_GT(mesh.triangles.size(), 1000u);
+  const Mesh mesh = volume->extractMesh();
+  ASSERT_GT(mesh.triangleCount(), 1000u);
   const EdgeCounts e = countEdges(mesh);
   EXPECT_EQ(e.boundary, 0u) << "every edge of a closed sphere is shared by two triangles";
   EXPECT_EQ(e.nonManifold, 0u);
   EXPECT_EQ(e.sameDirectionTwice, 0u) << "neighbouring triangles are wound consistently";
   // Euler characteristic of a sphere: V - E + F = 2.
-  EXPECT_EQ(long(mesh.vertices.size()) - long(e.edges) + long(mesh.triangles.size()), 2);
+  EXPECT_EQ(long(mesh.positions.size()) - long(e.edges) + long(mesh.triangleCount()), 2);
   double volumeSum = 0.0, worst = 0.0;
   std::size_t inward = 0;
-  for (const auto& t : mesh.triangles) {
-    const Eigen::Vector3d a = mesh.vertices[t[0]].cast<double>() - kCentre;
-    const Eigen::Vector3d b = mesh.vertices[t[1]].cast<double>() - kCentre;
-    const Eigen::Vector3d c = mesh.vertices[t[2]].cast<double>() - kCentre;
+  for (std::size_t i = 0; i < mesh.triangleCount(); ++i) {
+    const auto t = mesh.triangle(i);
+    const Eigen::Vector3d a = mesh.positions[t[0]].cast<double>() - kCentre;
+    const Eigen::Vector3d b = mesh.positions[t[1]].cast<double>() - kCentre;
+    const Eigen::Vector3d c = mesh.positions[t[2]].cast<double>() - kCentre;
     volumeSum += a.dot(b.cross(c)) / 6.0;
     if ((b - a).cross(c - a).dot(a + b + c) < 0) ++inward;
   }
   double sum = 0.0;
-  for (const auto& v : mesh.vertices) {
+  for (const auto& v : mesh.positions) {
     const double off = std::abs((v.cast<double>() - kCentre).norm() - kRadius);
     worst = std::max(worst, off);
     sum += off;
@@ -291,7 +293,7 @@ TEST_F(TsdfSphere, MeshIsClosedOrientedAndOnTheSurface) {
   // Vertices interpolate linearly along one grid edge of a field that is not a Euclidean
   // distance: a little looser than the trilinear zero crossing above.
   EXPECT_LT(worst, 0.2 * kVoxel) << "vertex off the sphere by " << worst / kVoxel << " voxels";
-  EXPECT_LT(sum / double(mesh.vertices.size()), 0.05 * kVoxel);
+  EXPECT_LT(sum / double(mesh.positions.size()), 0.05 * kVoxel);
 }
 
 TEST_F(TsdfSphere, RayCastDepthAndNormalsFromANewView) {
@@ -471,11 +473,11 @@ TEST(TsdfVolumeState, MemoryGrowsWithTheSurfaceAndPruneRemovesWeakVoxels) {
   // A second view shifted sideways: only the overlap reaches weight 2.
   const RigidTransform b = lookAt({0.8, 0, 0}, {0.8, 0, 1});
   volume.integrate(render(s, k, b), k, b);
-  const TriangleMesh before = volume.extractMesh();
+  const Mesh before = volume.extractMesh();
   ASSERT_FALSE(before.empty());
   // View a sees x in [-0.91, 0.91] m on the wall, view b [-0.11, 1.71] m: only the overlap has
   // weight 2.
-  for (const auto& p : before.vertices) {
+  for (const auto& p : before.positions) {
     ASSERT_GT(p.x(), -0.114f - 0.02f);
     ASSERT_LT(p.x(), 0.914f + 0.02f);
   }
@@ -500,37 +502,20 @@ TEST(TsdfVolumeState, IncrementalMeshEqualsAFreshExtraction) {
   const RigidTransform p2 = lookAt({0.6, 0, 0.3}, {0, 0, 1.2});
   const cv::Mat d1 = render(s, k, p1), d2 = render(s, k, p2);
   incremental.integrate(d1, k, p1);
-  const TriangleMesh first = incremental.extractMesh();
+  const Mesh first = incremental.extractMesh();
   incremental.integrate(d2, k, p2);
-  const TriangleMesh second = incremental.extractMesh();
+  const Mesh second = incremental.extractMesh();
   fresh.integrate(d1, k, p1);
   fresh.integrate(d2, k, p2);
-  const TriangleMesh reference = fresh.extractMesh();
-  EXPECT_GT(second.triangles.size(), first.triangles.size());
-  ASSERT_EQ(second.triangles.size(), reference.triangles.size());
-  ASSERT_EQ(second.vertices.size(), reference.vertices.size());
+  const Mesh reference = fresh.extractMesh();
+  EXPECT_GT(second.triangleCount(), first.triangleCount());
+  ASSERT_EQ(second.triangleCount(), reference.triangleCount());
+  ASSERT_EQ(second.positions.size(), reference.positions.size());
   // Same chunks in the same order: identical meshes.
-  for (std::size_t i = 0; i < reference.vertices.size(); ++i) {
-    ASSERT_LT((second.vertices[i] - reference.vertices[i]).norm(), 1e-6f) << i;
+  for (std::size_t i = 0; i < reference.positions.size(); ++i) {
+    ASSERT_LT((second.positions[i] - reference.positions[i]).norm(), 1e-6f) << i;
   }
-  EXPECT_EQ(second.triangles, reference.triangles);
-}
-
-TEST(TsdfMeshIo, PlyRoundTrip) {
-  test::TempDir dir;
-  TriangleMesh m;
-  m.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0.5f}};
-  m.colors = {{255, 0, 0}, {0, 255, 0}, {0, 0, 255}};
-  m.triangles = {{0, 1, 2}};
-  writePly(dir / "m.ply", m);
-  const TriangleMesh r = readPly(dir / "m.ply");
-  EXPECT_EQ(r.vertices, m.vertices);
-  EXPECT_EQ(r.colors, m.colors);
-  EXPECT_EQ(r.triangles, m.triangles);
-  m.triangles = {{0, 1, 3}};
-  EXPECT_THROW(writePly(dir / "bad.ply", m), PreconditionError);
-  test::writeText(dir / "text.ply", "ply\nformat ascii 1.0\nend_header\n");
-  EXPECT_THROW(readPly(dir / "text.ply"), InputError);
+  EXPECT_EQ(second.indices, reference.indices);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -539,12 +524,12 @@ TEST(TsdfMeshIo, PlyRoundTrip) {
 /// Hits of a ray with a mesh, through a uniform grid of triangle lists (cell 2 cm).
 class MeshRayIntersector {
  public:
-  explicit MeshRayIntersector(const TriangleMesh& mesh) : mMesh(mesh) {
-    for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t) {
-      Eigen::Vector3f lo = mesh.vertices[mesh.triangles[t][0]], hi = lo;
+  explicit MeshRayIntersector(const Mesh& mesh) : mMesh(mesh) {
+    for (std::uint32_t t = 0; t < mesh.triangleCount(); ++t) {
+      Eigen::Vector3f lo = mesh.positions[mesh.triangle(t)[0]], hi = lo;
       for (int i = 1; i < 3; ++i) {
-        lo = lo.cwiseMin(mesh.vertices[mesh.triangles[t][i]]);
-        hi = hi.cwiseMax(mesh.vertices[mesh.triangles[t][i]]);
+        lo = lo.cwiseMin(mesh.positions[mesh.triangle(t)[i]]);
+        hi = hi.cwiseMax(mesh.positions[mesh.triangle(t)[i]]);
       }
       // Inflated by half the sampling step of hits(), so that the sample nearest to a hit
       // point always finds the triangle.
@@ -566,9 +551,9 @@ class MeshRayIntersector {
       for (std::uint32_t tri : it->second) {
         if (std::find(seen.begin(), seen.end(), tri) != seen.end()) continue;
         seen.push_back(tri);
-        const Eigen::Vector3d a = mMesh.vertices[mMesh.triangles[tri][0]].cast<double>();
-        const Eigen::Vector3d b = mMesh.vertices[mMesh.triangles[tri][1]].cast<double>();
-        const Eigen::Vector3d c = mMesh.vertices[mMesh.triangles[tri][2]].cast<double>();
+        const Eigen::Vector3d a = mMesh.positions[mMesh.triangle(tri)[0]].cast<double>();
+        const Eigen::Vector3d b = mMesh.positions[mMesh.triangle(tri)[1]].cast<double>();
+        const Eigen::Vector3d c = mMesh.positions[mMesh.triangle(tri)[2]].cast<double>();
         // Moller-Trumbore.
         const Eigen::Vector3d e1 = b - a, e2 = c - a, p = dir.cross(e2);
         const double det = e1.dot(p);
@@ -594,7 +579,7 @@ class MeshRayIntersector {
     return (std::uint64_t(c.x() + (1 << 20)) << 42) | (std::uint64_t(c.y() + (1 << 20)) << 21) |
            std::uint64_t(c.z() + (1 << 20));
   }
-  const TriangleMesh& mMesh;
+  const Mesh& mMesh;
   std::unordered_map<std::uint64_t, std::vector<std::uint32_t>> mCells;
 };
 
@@ -612,8 +597,8 @@ TEST(TsdfRealData, SevenScenesMeshIsManifoldAndWallsAreThin) {
     if (!first) first = *frame;
   }
   EXPECT_EQ(volume.framesIntegrated(), 16u);
-  const TriangleMesh mesh = volume.extractMesh();
-  ASSERT_GT(mesh.triangles.size(), 50000u);
+  const Mesh mesh = volume.extractMesh();
+  ASSERT_GT(mesh.triangleCount(), 50000u);
   ASSERT_TRUE(mesh.hasColors());
   const EdgeCounts e = countEdges(mesh);
   EXPECT_EQ(e.nonManifold, 0u) << "no edge is shared by more than two triangles";

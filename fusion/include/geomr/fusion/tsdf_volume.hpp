@@ -24,7 +24,7 @@
 
 #include "geomr/core/camera.hpp"
 #include "geomr/core/rigid_transform.hpp"
-#include "geomr/mesh/triangle_mesh.hpp"
+#include "geomr/mesh/mesh.hpp"
 
 namespace geomr {
 
@@ -128,12 +128,13 @@ class TsdfVolume {
   /// change from a corner clamped to +truncation to one below -truncation / 2 are skipped: such
   /// a sign change sits between free space and the inside of a band (an occlusion edge), not on
   /// a surface.
-  /// Vertices are shared between triangles (the mesh is watertight where the surface was seen
-  /// all around) and carry interpolated colour when the volume has colour.
+  /// The mesh is in the world frame, metres, with positions, indices and (when the volume has
+  /// colour) interpolated per-vertex colours; no normals or uvs. Vertices are shared between
+  /// triangles (the mesh is watertight where the surface was seen all around).
   ///
   /// Incremental: the triangles of each block are kept between calls and only blocks changed
   /// since the last call (and their neighbours) are meshed again.
-  TriangleMesh extractMesh();
+  Mesh extractMesh();
 
   /// Signed distance (metres) and weight of the voxel nearest to `world` (metres); nullopt when
   /// that voxel is not observed.
