@@ -1,4 +1,4 @@
-# Frame sources: every dataset reader, OpenNI2 recordings and sensors, and the synthetic scene,
+# Frame sources: every dataset reader, OpenNI2 recordings and sensors, and the synthetic scene
 # behind one FrameSource interface. OpenNI2 stays private: no public header includes it.
 geomr_module(sources
   SOURCES
@@ -10,6 +10,7 @@ geomr_module(sources
     src/single_frame_source.cpp
     src/openni2_source.cpp
     src/synthetic_scene.cpp
+    src/synthetic_source.cpp
   PUBLIC_DEPENDS
     geomr::core
   PRIVATE_DEPENDS

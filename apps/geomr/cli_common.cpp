@@ -11,7 +11,7 @@ void SourceArgs::addTo(CLI::App& command) {
   command
       .add_option("SOURCE", spec,
                   "Dataset folder (7-Scenes, TUM, Redwood, colour-only), single frame, "
-                  "recording.oni or openni2://[uri]")
+                  "recording.oni, openni2://[uri] or synth://table[?key=value&...]")
       ->required();
   command.add_option("--intrinsics", colorIntrinsicsFile,
                      "Colour (and registered depth) intrinsics: 3x3 text or Open3D JSON");

@@ -15,7 +15,7 @@
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_io.hpp"
 #include "geomr/normals/normal_evaluation.hpp"
-#include "geomr/sources/synthetic_scene.hpp"
+#include "geomr/sources/synthetic_source.hpp"
 #include "progress.hpp"
 
 namespace geomr::cli {
@@ -166,19 +166,21 @@ void runNormalsEval(const NormalsEvalArgs& args, const GlobalArgs& global) {
   if (ec) throw InputError("cannot create output folder '" + args.out + "': " + ec.message());
 
   NormalEvaluator evaluator(options);
+  // Ground truth: from a synth:// source itself, or beside the frames of a `geomr synth` folder.
+  const auto* synthetic = dynamic_cast<const SyntheticSource*>(source.get());
   const std::string location = source->info().location;
-  const bool folder = fs::is_directory(location);
+  const bool folder = !synthetic && fs::is_directory(location);
   std::vector<std::size_t> heatmapFrames;
   Progress progress("normals-eval", total, global.quiet);
   std::size_t done = 0;
   readFrames(
       *source, read,
       [&](const RgbdFrame& frame) {
+        std::optional<SyntheticGroundTruth> truth;
+        if (synthetic) truth = synthetic->groundTruth(frame.index);
+        if (folder) truth = readSyntheticGroundTruth(location, frame.index);
         std::optional<NormalGroundTruth> gt;
-        if (folder) {
-          const SyntheticGroundTruth s = readSyntheticGroundTruth(location, frame.index);
-          if (!s.normals.empty()) gt = NormalGroundTruth{s.normals, s.planeLabels};
-        }
+        if (truth) gt = NormalGroundTruth{truth->normals, truth->planeLabels};
         const FrameNormalEvaluation e = evaluator.addFrame(frame, gt ? &*gt : nullptr);
         if (done % every == 0) {
           heatmapFrames.push_back(e.index);
@@ -265,9 +267,9 @@ void addNormalsEvalCommand(CLI::App& app, const GlobalArgs& global) {
   CLI::App* cmd = app.add_subcommand(
       "normals-eval",
       "Compare normal estimation methods against plane normals (real data: robust fits on the "
-      "raw points of detected planes) or the ground truth of `geomr synth` folders (plane and "
-      "structure pixels); write report.json, report.csv, heatmap_<method>_<frame>.png, "
-      "histogram_<method>.png and index.html");
+      "raw points of detected planes) or the ground truth of synth:// sources and `geomr synth` "
+      "folders (plane and structure pixels); write report.json, report.csv, "
+      "heatmap_<method>_<frame>.png, histogram_<method>.png and index.html");
   args->source.addTo(*cmd);
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_option("--methods", args->methods, "Comma-separated methods (default: all): " + names);

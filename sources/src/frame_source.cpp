@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/sources/synthetic_source.hpp"
 #include "source_detail.hpp"
 
 namespace geomr {
@@ -127,6 +128,9 @@ bool hasFrameFiles(const fs::path& folder, const std::string& suffix) {
 std::unique_ptr<FrameSource> detect(const std::string& spec) {
   const std::string scheme = "openni2://";
   if (startsWith(spec, scheme)) return detail::makeOpenNI2Source("", spec.substr(scheme.size()));
+  if (startsWith(spec, "synth://")) {
+    return std::make_unique<SyntheticSource>(parseSyntheticSpec(spec), spec);
+  }
 
   std::error_code ec;
   const fs::path path(spec);

@@ -9,7 +9,7 @@
 
 #include "geomr/core/error.hpp"
 #include "geomr/normals/normal_evaluation.hpp"
-#include "geomr/sources/synthetic_scene.hpp"
+#include "geomr/sources/synthetic_source.hpp"
 
 namespace geomr {
 namespace {
@@ -60,20 +60,23 @@ TEST(AngularErrorMap, AnglesOfKnownNormals) {
 }
 
 /// Three frames of the synthetic table scene at 640 x 480 (the test bed's resolution: the
-/// quality goals are stated there) through the evaluator.
+/// quality goals are stated there), the camera moving 0.2 m sideways on its arc, through the
+/// evaluator.
 std::map<EvalMethod, MethodEvaluation> evaluateSynthetic(bool noise) {
-  const CameraIntrinsics k = CameraIntrinsics::fromFocal(640, 480, 585, 585, 320, 240);
-  KinectNoiseModel model;
-  model.enabled = noise;
-  const SyntheticScene scene = SyntheticScene::tableScene();
+  SyntheticSourceOptions s;
+  s.frames = 3;
+  s.seed = 5;
+  s.noise.enabled = noise;
+  s.sweepDeg = 2.0 * std::asin(0.1 / s.distance) * 180.0 / 3.14159265358979323846;
+  SyntheticSource source(s);
   NormalEvaluationOptions o;
   o.methods = {EvalMethod::Raw, EvalMethod::Gif, EvalMethod::Blended, EvalMethod::PclGradient};
   NormalEvaluator evaluator(o);
-  for (int i = 0; i < 3; ++i) {
-    const RigidTransform pose = lookAt({0.1 * i, -1.5, -1.8}, SyntheticScene::tableTarget());
-    const SyntheticScene::Frame f = scene.render(k, pose, model, 5, i);
-    const NormalGroundTruth gt{f.normals, f.planeLabels};
-    const FrameNormalEvaluation e = evaluator.addFrame(f.rgbd, &gt);
+  for (std::size_t i = 0; i < 3; ++i) {
+    const RgbdFrame frame = source.read(i);
+    const SyntheticGroundTruth truth = source.groundTruth(i);
+    const NormalGroundTruth gt{truth.normals, truth.planeLabels};
+    const FrameNormalEvaluation e = evaluator.addFrame(frame, &gt);
     EXPECT_GT(e.planes, 1u);
     EXPECT_GT(cv::countNonZero(e.structureMask), 500);
   }

@@ -4,7 +4,9 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <set>
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <Eigen/Geometry>
 #include <opencv2/imgcodecs.hpp>
@@ -12,6 +14,7 @@
 
 #include "geomr/core/error.hpp"
 #include "geomr/sources/frame_source.hpp"
+#include "geomr/sources/synthetic_source.hpp"
 #include "test_support.hpp"
 
 namespace geomr {
@@ -329,6 +332,241 @@ TEST(CalibrationFiles, IntrinsicsTextAndTransform) {
   const Eigen::Matrix4d expected =
       readMatrixText(sevenScenesDir() + "/" + frameName(3, "pose.txt"));
   EXPECT_LT((t.matrix() - expected).cwiseAbs().maxCoeff(), kPoseTolerance);
+}
+
+// ---------------------------------------------------------------------------------------------
+// synth://table: the scene's geometry (synthetic_source.hpp) gives the expected answers.
+
+constexpr double kPi = 3.14159265358979323846;
+/// Frame 0 of a single-frame source: the camera of the documented path at angle 0.
+const Eigen::Vector3d kEye(0.0, -1.5, -1.8);
+const Eigen::Vector3d kTableCentre(0.0, -0.75, 0.0);  ///< the table top centre, looked at
+constexpr double kTableTopY = -0.75;                  ///< the table top is the plane y = -0.75
+
+/// A plane dot(normal, p) + offset = 0 of the scene (world frame, normal unit, towards the
+/// cameras) and a point on it.
+struct ScenePlane {
+  Eigen::Vector3d normal;
+  double offset;
+  Eigen::Vector3d point;
+};
+const ScenePlane kTableTop{{0, -1, 0}, kTableTopY, {0.45, kTableTopY, -0.3}};
+
+/// The pixel whose centre sees `plane.point`, and the depth along the optical axis at which its
+/// ray meets the plane (the ray parameter of the z = 1 ray).
+struct PlanePixel {
+  cv::Point pixel;
+  double depth;
+};
+PlanePixel rayToPlane(const CameraIntrinsics& k, const RigidTransform& cameraToWorld,
+                      const ScenePlane& plane) {
+  const Eigen::Vector3d c = cameraToWorld.inverse() * plane.point;
+  const cv::Point pixel(static_cast<int>(std::lround(k.fx * c.x() / c.z() + k.cx)),
+                        static_cast<int>(std::lround(k.fy * c.y() / c.z() + k.cy)));
+  const Eigen::Vector3d ray((pixel.x - k.cx) / k.fx, (pixel.y - k.cy) / k.fy, 1.0);
+  const Eigen::Vector3d d = cameraToWorld.rotation() * ray;
+  const Eigen::Vector3d& o = cameraToWorld.translation();
+  return {pixel, -(plane.normal.dot(o) + plane.offset) / plane.normal.dot(d)};
+}
+
+TEST(SyntheticSource, OpenSourceDetectsSynthAndReportsInfo) {
+  auto source = openSource("synth://table?frames=3&width=320&height=240&seed=7");
+  const SourceInfo& info = source->info();
+  EXPECT_EQ(info.format, "synth");
+  EXPECT_EQ(info.location, "synth://table?frames=3&width=320&height=240&seed=7");
+  ASSERT_TRUE(info.frameCount);
+  EXPECT_EQ(*info.frameCount, 3u);
+  EXPECT_TRUE(info.hasDepth);
+  EXPECT_TRUE(info.hasPoses);
+  EXPECT_TRUE(info.randomAccess);
+  EXPECT_EQ(info.color.width, 320);
+  EXPECT_EQ(info.color.height, 240);
+  // The default field of view (585 px at 640 wide) at half the width; principal point centred.
+  EXPECT_DOUBLE_EQ(info.color.fx, 292.5);
+  EXPECT_DOUBLE_EQ(info.color.fy, 292.5);
+  EXPECT_DOUBLE_EQ(info.color.cx, 160.0);
+  EXPECT_DOUBLE_EQ(info.color.cy, 120.0);
+  EXPECT_TRUE(info.depthToColor.matrix().isIdentity());
+  const auto* synthetic = dynamic_cast<const SyntheticSource*>(source.get());
+  ASSERT_NE(synthetic, nullptr);
+  EXPECT_EQ(synthetic->options().seed, 7u);
+  EXPECT_TRUE(synthetic->options().noise.enabled);
+
+  // Every key optional: the defaults are those of `geomr synth`.
+  auto defaults = openSource("synth://table");
+  EXPECT_EQ(*defaults->info().frameCount, 30u);
+  EXPECT_EQ(defaults->info().color.width, 640);
+  EXPECT_EQ(defaults->info().color.height, 480);
+  EXPECT_DOUBLE_EQ(defaults->info().color.fx, 585.0);
+  EXPECT_EQ(dynamic_cast<const SyntheticSource&>(*defaults).options().seed, 1u);
+
+  const RgbdFrame f = source->read(2);
+  EXPECT_EQ(f.index, 2u);
+  ASSERT_EQ(f.color.type(), CV_8UC3);
+  ASSERT_EQ(f.depth.type(), CV_32FC1);
+  EXPECT_EQ(f.depth.size(), cv::Size(320, 240));
+  EXPECT_DOUBLE_EQ(f.depthIntrinsics.fx, 292.5);
+  ASSERT_TRUE(f.cameraToWorld);
+  EXPECT_GT(f.validDepthFraction(), 0.5);
+}
+
+TEST(SyntheticSource, SameSeedSameFramesInAnyReadingOrder) {
+  const std::string spec = "synth://table?frames=3&width=160&height=120&seed=11";
+  auto forward = openSource(spec), backward = openSource(spec);
+  std::vector<RgbdFrame> a, b(3);
+  for (std::size_t i = 0; i < 3; ++i) a.push_back(forward->read(i));
+  for (std::size_t i : {2, 0, 1}) b[i] = backward->read(i);
+  for (std::size_t i = 0; i < 3; ++i) {
+    SCOPED_TRACE(i);
+    EXPECT_EQ(cv::norm(a[i].depth, b[i].depth, cv::NORM_INF), 0.0);
+    EXPECT_EQ(cv::norm(a[i].color, b[i].color, cv::NORM_INF), 0.0);
+    EXPECT_TRUE(a[i].cameraToWorld->matrix() == b[i].cameraToWorld->matrix());
+  }
+  // Frames differ from each other (the camera moves) and with the seed (the noise).
+  EXPECT_GT(cv::norm(a[0].depth, a[1].depth, cv::NORM_INF), 0.0);
+  auto other = openSource("synth://table?frames=3&width=160&height=120&seed=12");
+  const cv::Mat otherDepth = other->read(1).depth;
+  EXPECT_GT(cv::norm(a[1].depth, otherDepth, cv::NORM_INF), 0.0);
+  // Ground truth does not depend on what was read last.
+  const auto& synthetic = dynamic_cast<const SyntheticSource&>(*backward);
+  const cv::Mat normals0 = synthetic.groundTruth(0).normals;
+  backward->read(2);
+  EXPECT_EQ(cv::norm(synthetic.groundTruth(0).normals, normals0, cv::NORM_INF), 0.0);
+}
+
+TEST(SyntheticSource, PosesFollowTheDocumentedArc) {
+  auto source = openSource("synth://table?frames=1&width=160&height=120");
+  const RigidTransform pose = *source->read(0).cameraToWorld;
+  EXPECT_LT((pose.translation() - kEye).norm(), 1e-12);  // metres
+  const Eigen::Matrix3d& r = pose.rotation();
+  EXPECT_LT((r.col(2) - (kTableCentre - kEye).normalized()).norm(), 1e-12);  // looks at the table
+  EXPECT_NEAR(r.col(0).y(), 0.0, 1e-12);                                     // image rows are level
+  EXPECT_GT(r.col(1).y(), 0.0);  // image down is world down (+Y)
+  EXPECT_NEAR(r.determinant(), 1.0, 1e-12);
+
+  SyntheticSourceOptions o;
+  o.frames = 5;
+  o.sweepDeg = 40.0;
+  const SyntheticSource arc(o);
+  for (std::size_t i = 0; i < 5; ++i) {
+    const double a = (static_cast<double>(i) / 4.0 - 0.5) * 40.0 * kPi / 180.0;
+    const Eigen::Vector3d eye(1.8 * std::sin(a), -1.5, -1.8 * std::cos(a));
+    EXPECT_LT((arc.pose(i).translation() - eye).norm(), 1e-12) << i;
+  }
+}
+
+TEST(SyntheticSource, ExactDepthAndNormalsOfTableTopFloorAndWall) {
+  auto source = openSource("synth://table?frames=1&noise=none&width=320&height=240");
+  const RgbdFrame f = source->read(0);
+  const SyntheticGroundTruth truth = dynamic_cast<const SyntheticSource&>(*source).groundTruth(0);
+  ASSERT_EQ(truth.normals.type(), CV_32FC3);
+  ASSERT_EQ(truth.planeLabels.type(), CV_16UC1);
+  const RigidTransform& pose = *f.cameraToWorld;
+  // Points of the table top clear of the objects on it, of the floor clear of the table and of
+  // the back wall above it (synthetic_source.hpp).
+  const ScenePlane floor{{0, -1, 0}, 0.0, {0.9, 0.0, 0.2}};
+  const ScenePlane wall{{0, 0, -1}, 1.2, {0.0, -1.2, 1.2}};
+  const ScenePlane probes[] = {kTableTop,
+                               {kTableTop.normal, kTableTopY, {-0.45, kTableTopY, -0.3}},
+                               {kTableTop.normal, kTableTopY, {0.0, kTableTopY, 0.3}},
+                               {kTableTop.normal, kTableTopY, {0.5, kTableTopY, 0.3}},
+                               floor,
+                               wall};
+  std::set<std::uint16_t> tableLabels, otherLabels;
+  for (const ScenePlane& plane : probes) {
+    const PlanePixel p = rayToPlane(f.depthIntrinsics, pose, plane);
+    SCOPED_TRACE(::testing::Message() << "pixel " << p.pixel);
+    ASSERT_TRUE(cv::Rect(0, 0, 320, 240).contains(p.pixel));
+    EXPECT_NEAR(f.depth.at<float>(p.pixel), p.depth, 1e-4);  // metres
+    EXPECT_NEAR(truth.depth.at<float>(p.pixel), p.depth, 1e-4);
+    // The plane normal in the camera frame.
+    const Eigen::Vector3d expected = pose.rotation().transpose() * plane.normal;
+    const cv::Vec3f n = truth.normals.at<cv::Vec3f>(p.pixel);
+    EXPECT_LT((Eigen::Vector3d(n[0], n[1], n[2]) - expected).norm(), 1e-5);
+    const std::uint16_t label = truth.planeLabels.at<std::uint16_t>(p.pixel);
+    EXPECT_GT(label, 0) << "a planar surface";
+    (plane.offset == kTableTopY ? tableLabels : otherLabels).insert(label);
+  }
+  EXPECT_EQ(tableLabels.size(), 1u) << "one label for the whole table top";
+  EXPECT_EQ(otherLabels.size(), 2u) << "floor and wall are two more planes";
+  for (std::uint16_t label : otherLabels) EXPECT_EQ(tableLabels.count(label), 0u);
+}
+
+TEST(SyntheticSource, KinectNoiseStaysNearTheExactDepth) {
+  auto source = openSource("synth://table?frames=1&width=320&height=240&seed=3");
+  const RgbdFrame f = source->read(0);
+  const cv::Mat exact = dynamic_cast<const SyntheticSource&>(*source).groundTruth(0).depth;
+  // On the table top at ~2.3 m one disparity step of 1/8 px is z^2 / (8 f b) = 3 cm (f = 292.5
+  // px, b = 7.5 cm); with the axial noise (~8 mm) a pixel stays within a few steps.
+  const PlanePixel p = rayToPlane(f.depthIntrinsics, *f.cameraToWorld, kTableTop);
+  double sum = 0.0;
+  int valid = 0, changed = 0;
+  for (int dv = -5; dv <= 5; ++dv) {
+    for (int du = -5; du <= 5; ++du) {
+      const cv::Point q = p.pixel + cv::Point(du, dv);
+      const float z = f.depth.at<float>(q);
+      if (!(z > 0)) continue;
+      ++valid;
+      sum += std::abs(z - exact.at<float>(q));
+      if (z != exact.at<float>(q)) ++changed;
+    }
+  }
+  ASSERT_GT(valid, 60);
+  EXPECT_LT(sum / valid, 0.03);  // metres
+  EXPECT_GT(changed, valid / 2);
+}
+
+TEST(SyntheticSource, BadSpecsNameTheKey) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"synth://table?seed=abc", "seed"},       {"synth://table?seed=-1", "seed"},
+      {"synth://table?frames=0", "frames"},     {"synth://table?frames=-3", "frames"},
+      {"synth://table?frames=3x", "frames"},    {"synth://table?frames=99999999999", "frames"},
+      {"synth://table?frames", "frames"},       {"synth://table?frames=", "frames"},
+      {"synth://table?width=8", "width"},       {"synth://table?height=99999", "height"},
+      {"synth://table?noise=kinect2", "noise"}, {"synth://table?colour=red", "colour"},
+      {"synth://table?seed=1&seed=2", "seed"},  {"synth://chair", "chair"},
+  };
+  for (const auto& [spec, key] : cases) {
+    SCOPED_TRACE(spec);
+    try {
+      openSource(spec);
+      ADD_FAILURE() << "no InputError";
+    } catch (const InputError& e) {
+      EXPECT_THAT(e.what(), ::testing::HasSubstr(key));
+      EXPECT_THAT(e.what(), ::testing::HasSubstr("expected"));
+    }
+  }
+  SyntheticSourceOptions o;
+  o.frames = 0;
+  EXPECT_THROW(SyntheticSource{o}, PreconditionError);
+  const SyntheticSource one(SyntheticSourceOptions{});
+  EXPECT_THROW(one.groundTruth(30), PreconditionError);
+}
+
+TEST(SyntheticSource, WrittenSequenceReadsBackAsSevenScenes) {
+  TempDir dir;
+  auto source = openSource("synth://table?frames=2&width=160&height=120&seed=5");
+  auto& synthetic = dynamic_cast<SyntheticSource&>(*source);
+  writeSyntheticSequence(synthetic, dir.path().string());
+  auto folder = openSource(dir.path().string());
+  EXPECT_EQ(folder->info().format, "7scenes");
+  EXPECT_EQ(*folder->info().frameCount, 2u);
+  EXPECT_DOUBLE_EQ(folder->info().color.fx, 146.25);
+  for (std::size_t i = 0; i < 2; ++i) {
+    const RgbdFrame written = folder->read(i), generated = source->read(i);
+    // Millimetre PNGs: half a millimetre of rounding.
+    EXPECT_LE(cv::norm(written.depth, generated.depth, cv::NORM_INF), 0.0005 + 1e-6);
+    EXPECT_EQ(cv::norm(written.color, generated.color, cv::NORM_INF), 0.0);
+    EXPECT_LT(
+        (written.cameraToWorld->matrix() - generated.cameraToWorld->matrix()).cwiseAbs().maxCoeff(),
+        1e-9);
+    const auto stored = readSyntheticGroundTruth(dir.path().string(), i);
+    ASSERT_TRUE(stored);
+    const SyntheticGroundTruth truth = synthetic.groundTruth(i);
+    EXPECT_EQ(cv::norm(stored->normals, truth.normals, cv::NORM_INF), 0.0);
+    EXPECT_EQ(cv::norm(stored->planeLabels, truth.planeLabels, cv::NORM_INF), 0.0);
+  }
+  EXPECT_FALSE(readSyntheticGroundTruth(dir.path().string(), 2));
 }
 
 }  // namespace

@@ -16,7 +16,7 @@ namespace geomr {
 /// What a source knows before any frame is decoded.
 struct SourceInfo {
   std::string format;    ///< "7scenes", "tum", "redwood", "tum-frame", "nyu-frame", "sun-frame",
-                         ///< "color-only", "oni", "openni2"
+                         ///< "color-only", "oni", "openni2", "synth"
   std::string location;  ///< the path or URI the source was opened from
   std::optional<std::size_t> frameCount;  ///< unknown for live sensors
   bool hasDepth = true;
@@ -81,6 +81,8 @@ class FrameSource {
 
 /// Opens a source named by one string, detecting its format:
 ///  - `openni2://` (first device) or `openni2://<uri>`: a live OpenNI2 sensor;
+///  - `synth://table[?seed=&frames=&noise=kinect1|none&width=&height=]`: the synthetic table
+///    scene (sources/synthetic_source.hpp);
 ///  - `file.oni`: an OpenNI2 recording (played as fast as it is read, no repeat);
 ///  - a folder with `rgb.txt` and `depth.txt`: TUM RGB-D (optional `groundtruth.txt`);
 ///  - a folder with `trajectory.log` or `color/` + `depth/`: Redwood / Open3D;

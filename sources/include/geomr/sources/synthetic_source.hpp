@@ -1,21 +1,29 @@
 #pragma once
-// Synthetic RGB-D test bed (docs/design.md sections 4 and 11, `geomr synth`): analytic scenes of
-// planes, boxes and spheres ray cast into a pinhole camera, with the Kinect v1 depth noise model of
-// Nguyen, Izadi and Lovell 2012, exact normals and plane labels.
+// Synthetic RGB-D source (docs/design.md sections 4 and 11, `synth://table`, `geomr synth`): a
+// room corner with a table, boxes and spheres, ray cast into a pinhole camera that orbits the
+// table, with the Kinect v1 depth noise model of Nguyen, Izadi and Lovell 2012. Its ground truth
+// (exact depth, normals, plane labels) comes from SyntheticSource's accessors; the poses are
+// those of the frames.
 //
-// Conventions: metres; world frame with up = -Y (docs/design.md section 1); cameras in the OpenCV
-// frame (x right, y down, z forward); poses camera-to-world.
+// The scene, world frame in metres with up = -Y (docs/design.md section 1): floor y = 0, back
+// wall z = 1.2, side wall x = -2, a 1.2 x 0.8 m table top at height 0.75 m (its top face is the
+// plane y = -0.75) centred on the x and z axes, two boxes and two spheres on it, and a sphere sunk
+// into the table top that forms a 4 cm bump at (0, -0.75, -0.05). Cameras are in the OpenCV frame
+// (x right, y down, z forward); poses are camera-to-world.
 
+#include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <memory>
+#include <optional>
 #include <string>
-#include <vector>
 
 #include <opencv2/core/mat.hpp>
 
 #include "geomr/core/camera.hpp"
 #include "geomr/core/rgbd_frame.hpp"
 #include "geomr/core/rigid_transform.hpp"
+#include "geomr/sources/frame_source.hpp"
 
 namespace geomr {
 
@@ -35,109 +43,89 @@ struct KinectNoiseModel {
   double grazingStartDeg = 70.0;
   double grazingEndDeg = 85.0;
   double edgeDropProbability = 0.5;
-  double minRange = 0.4, maxRange = 4.5;  ///< metres; outside, no depth
+  /// Metres; outside, no depth. Applies without noise (enabled = false) too.
+  double minRange = 0.4, maxRange = 4.5;
 
   /// sigma_z at depth z (metres).
   double axialSigma(double z) const { return axialBase + axialQuadratic * (z - 0.4) * (z - 0.4); }
 };
 
-/// Material of a primitive: an albedo in linear RGB [0, 1], with a checker of `checkerSize`
-/// metres (0: plain) that alternates between albedo and albedo * checkerContrast.
-struct SyntheticMaterial {
-  cv::Vec3f albedo{0.7f, 0.7f, 0.7f};
-  double checkerSize = 0.0;
-  float checkerContrast = 0.6f;
-};
-
-/// An analytic scene. Planar surfaces (infinite planes, box faces) carry plane labels 1, 2, ...
-/// in the order they are added (a box adds six); spheres are structure (label 0).
-class SyntheticScene {
- public:
-  /// Infinite plane dot(normal, p) + offset = 0 (world frame, normal unit). Returns its label.
-  int addPlane(const cv::Vec3d& normal, double offset, const SyntheticMaterial& material = {});
-  /// Box with centre and half extents (metres), rotated by `yawRadians` about the world up axis.
-  /// Returns the label of its first face (faces -X, +X, -Y, +Y, -Z, +Z in the box frame).
-  int addBox(const cv::Vec3d& centre, const cv::Vec3d& halfExtents, double yawRadians = 0.0,
-             const SyntheticMaterial& material = {});
-  void addSphere(const cv::Vec3d& centre, double radius, const SyntheticMaterial& material = {});
-
-  /// A room corner with a table, boxes and spheres on it (the default of `geomr synth`): floor
-  /// y = 0, walls z = 1.2 and x = -2, a 1.2 x 0.8 m table top at height 0.75 m (y = -0.75)
-  /// centred on the origin, two boxes and two spheres on the table and a sunken sphere that
-  /// forms a 4 cm bump on the table top.
-  static SyntheticScene tableScene();
-  /// The world point the table scene's cameras look at (the table top centre).
-  static cv::Vec3d tableTarget() { return {0.0, -0.75, 0.0}; }
-
-  int planeLabels() const { return mNextLabel - 1; }
-
-  /// One frame.
-  struct Frame {
-    RgbdFrame rgbd;       ///< colour CV_8UC3 RGB, noisy depth CV_32FC1 (0 = missing), pose
-    cv::Mat cleanDepth;   ///< CV_32FC1 metres, exact (0 where nothing is hit or out of range)
-    cv::Mat normals;      ///< CV_32FC3 exact unit normals, camera frame, towards the camera
-    cv::Mat planeLabels;  ///< CV_16UC1: planar surface label, 0 on structure or nothing
-  };
-
-  /// Ray casts the scene from `cameraToWorld` (intrinsics without distortion). The noise of
-  /// pixel rows is drawn from generators seeded by (seed, frameIndex, row): deterministic and
-  /// independent of the thread count.
-  Frame render(const CameraIntrinsics& k, const RigidTransform& cameraToWorld,
-               const KinectNoiseModel& noise, std::uint64_t seed, std::size_t frameIndex) const;
-
-  /// One analytic surface (world frame).
-  struct Primitive {
-    enum class Kind { Plane, Box, Sphere } kind = Kind::Plane;
-    cv::Vec3d normal{0, -1, 0};      ///< Plane
-    double offset = 0.0;             ///< Plane
-    cv::Vec3d centre{0, 0, 0};       ///< Box, Sphere
-    cv::Vec3d halfExtents{0, 0, 0};  ///< Box
-    double yaw = 0.0;                ///< Box, radians about the up axis
-    double radius = 0.0;             ///< Sphere
-    int label = 0;                   ///< first plane label (0 for spheres)
-    SyntheticMaterial material;
-  };
-  const std::vector<Primitive>& primitives() const { return mPrimitives; }
-
- private:
-  std::vector<Primitive> mPrimitives;
-  int mNextLabel = 1;
-};
-
-/// Camera-to-world pose at `eye` looking at `target`, with world up = -Y (image up).
-RigidTransform lookAt(const cv::Vec3d& eye, const cv::Vec3d& target);
-
-/// Options of writeSyntheticSequence() (`geomr synth`).
-struct SyntheticSequenceOptions {
+/// What SyntheticSource renders. The keys of `synth://table?...` set `seed`, `frames`, `width`,
+/// `height` and `noise.enabled`; the rest keep these defaults there.
+struct SyntheticSourceOptions {
   int frames = 30;
-  int width = 640, height = 480;
-  double focal = 585.0;  ///< pixels (Kinect v1, as 7-Scenes); principal point at the centre
-  std::uint64_t seed = 1;
+  int width = 640, height = 480;  ///< pixels, 16..4096
+  double focal = 585.0;    ///< pixels (Kinect v1, as 7-Scenes); principal point at the centre
+  std::uint64_t seed = 1;  ///< of the noise
   KinectNoiseModel noise;
-  /// Camera path: an arc around the table target at `distance` metres and `cameraHeight` metres
-  /// above the floor, sweeping `sweepDeg` degrees over the sequence (0 = static camera).
+  /// Camera path: an arc around the table top centre (0, -0.75, 0) at `distance` metres and
+  /// `cameraHeight` metres above the floor, in front of the back wall (cameras at negative z
+  /// looking towards +z), sweeping `sweepDeg` degrees symmetrically about the -Z axis over the
+  /// frames (0, or a single frame: a static camera at x = 0).
   double distance = 1.8;
   double cameraHeight = 1.5;
   double sweepDeg = 40.0;
 
-  void validate() const;  ///< throws PreconditionError
+  void validate() const;  ///< throws PreconditionError naming the field
 };
 
-/// Writes the table scene in the 7-Scenes layout: frame-XXXXXX.color.png, .depth.png (uint16
-/// mm), .pose.txt, camera-intrinsics.txt, plus normals_XXXXXX.exr (exact normals, CV_32FC3
-/// camera frame, the file's R, G, B = x, y, z) and planes_XXXXXX.png (uint16 plane labels, 0 =
-/// none), numbered like the frames.
-/// Every file is written atomically. Throws InputError when `folder` cannot be written.
-/// `onFrame`, when set, is called with the number of frames written so far (progress).
-void writeSyntheticSequence(const std::string& folder, const SyntheticSequenceOptions& options,
-                            const std::function<void(int)>& onFrame = {});
+/// Reads `synth://table[?key=value&...]` (keys `seed`, `frames`, `noise=kinect1|none`, `width`,
+/// `height`, each optional, each at most once). Setting `width` keeps the default field of view:
+/// the focal length becomes 585 * width / 640 pixels. Throws InputError naming the key and what
+/// was expected for an unknown scene or key, a malformed or out-of-range value.
+SyntheticSourceOptions parseSyntheticSpec(const std::string& spec);
 
-/// The exact normals and plane labels `geomr synth` wrote beside frame `index` of `folder`, if
-/// any: both empty when the files do not exist. Throws InputError for unreadable files.
+/// The exact surface under each pixel of one synthetic frame.
 struct SyntheticGroundTruth {
-  cv::Mat normals;      ///< CV_32FC3 camera frame
-  cv::Mat planeLabels;  ///< CV_16UC1
+  /// CV_32FC1 metres along the optical axis, exact; 0 where nothing is hit. Not stored by
+  /// writeSyntheticSequence(), so empty when read back by readSyntheticGroundTruth().
+  cv::Mat depth;
+  cv::Mat normals;      ///< CV_32FC3 exact unit normals, camera frame, towards the camera
+  cv::Mat planeLabels;  ///< CV_16UC1 planar surface label (1, 2, ...), 0 on structure or nothing
 };
-SyntheticGroundTruth readSyntheticGroundTruth(const std::string& folder, std::size_t index);
+
+/// The table scene as a frame source (format "synth"), deterministic per seed and random
+/// access: frame i depends only on the options and i. Colour CV_8UC3 RGB (Lambertian shading
+/// under one directional light, 8-bit sRGB); depth CV_32FC1 metres with the Kinect v1 noise (0 =
+/// missing); camera-to-world poses. As for every source, reading frames is not thread safe;
+/// pose() and groundTruth() are.
+class SyntheticSource final : public FrameSource {
+ public:
+  /// Throws PreconditionError when `options` are invalid.
+  explicit SyntheticSource(const SyntheticSourceOptions& options,
+                           std::string location = "synth://table");
+  ~SyntheticSource() override;
+
+  const SyntheticSourceOptions& options() const { return mOptions; }
+  /// Camera-to-world pose of frame `index`. Throws PreconditionError when out of range.
+  RigidTransform pose(std::size_t index) const;
+  /// Exact depth, normals and plane labels of frame `index`, in the camera of its frame (the
+  /// last frame read is cached, so this costs nothing after reading it). Throws
+  /// PreconditionError when `index` is out of range.
+  SyntheticGroundTruth groundTruth(std::size_t index) const;
+
+ protected:
+  std::optional<RgbdFrame> decode(std::size_t index) override;
+
+ private:
+  SyntheticSourceOptions mOptions;
+  struct Impl;  ///< the scene and the cache of the last rendered frame
+  std::unique_ptr<Impl> mImpl;
+};
+
+/// Writes every frame of `source` in the 7-Scenes layout: frame-XXXXXX.color.png, .depth.png
+/// (uint16 mm), .pose.txt, camera-intrinsics.txt, plus normals_XXXXXX.exr (exact normals,
+/// CV_32FC3 camera frame, the file's R, G, B = x, y, z) and planes_XXXXXX.png (uint16 plane labels,
+/// 0 = none), numbered like the frames (`geomr synth`). Every file is written atomically. Throws
+/// InputError when `folder` cannot be written. `onFrame`, when set, is called with the number of
+/// frames written so far (progress).
+void writeSyntheticSequence(SyntheticSource& source, const std::string& folder,
+                            const std::function<void(std::size_t)>& onFrame = {});
+
+/// The exact normals and plane labels writeSyntheticSequence() wrote beside frame `index` of
+/// `folder`, or nullopt when the files do not exist (depth stays empty). Throws InputError for
+/// unreadable files.
+std::optional<SyntheticGroundTruth> readSyntheticGroundTruth(const std::string& folder,
+                                                             std::size_t index);
 
 }  // namespace geomr
