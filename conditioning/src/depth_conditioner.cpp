@@ -1,20 +1,14 @@
 #include "geomr/conditioning/depth_conditioner.hpp"
 
-#include <chrono>
-
 #include <opencv2/core.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
+#include "geomr/core/stopwatch.hpp"
 
 namespace geomr {
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double msSince(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
 
 /// Registered sources need no warp: same camera, no distortion, identity extrinsics.
 bool isRegistered(const RgbdFrame& f) {
@@ -82,21 +76,15 @@ DepthConditioner::DepthConditioner(const DepthConditionerOptions& options) : mOp
 }
 
 ConditionedFrame DepthConditioner::process(const RgbdFrame& frame) {
-  const auto start = Clock::now();
+  Stopwatch total;
   if (!frame.hasDepth()) {
     throw InputError("depth conditioning: frame " + std::to_string(frame.index) + " has no depth");
   }
-  if (frame.color.empty() || frame.color.type() != CV_8UC3) {
-    throw InputError("depth conditioning: frame " + std::to_string(frame.index) +
-                     " needs a CV_8UC3 colour image");
-  }
   frame.colorIntrinsics.validate("frame " + std::to_string(frame.index) + " colour camera");
   frame.depthIntrinsics.validate("frame " + std::to_string(frame.index) + " depth camera");
-  if (frame.color.cols != frame.colorIntrinsics.width ||
-      frame.color.rows != frame.colorIntrinsics.height) {
-    throw InputError("depth conditioning: frame " + std::to_string(frame.index) +
-                     ": colour image size differs from its intrinsics");
-  }
+  const std::string who = "depth conditioning: frame " + std::to_string(frame.index);
+  const cv::Size colorSize(frame.colorIntrinsics.width, frame.colorIntrinsics.height);
+  requireImage(frame.color, CV_8UC3, colorSize, who, "the colour image (of its intrinsics' size)");
 
   ConditionedFrame out;
   out.index = frame.index;
@@ -104,16 +92,11 @@ ConditionedFrame DepthConditioner::process(const RgbdFrame& frame) {
   out.cameraToWorld = frame.cameraToWorld;
 
   // 1. Depth into the colour frame.
-  auto t = Clock::now();
+  Stopwatch stage;
   MappedDepth mapped;
   if (isRegistered(frame)) {
-    if (frame.depth.size() != frame.color.size()) {
-      throw InputError("depth conditioning: frame " + std::to_string(frame.index) + ": depth " +
-                       std::to_string(frame.depth.cols) + " x " + std::to_string(frame.depth.rows) +
-                       " and colour " + std::to_string(frame.color.cols) + " x " +
-                       std::to_string(frame.color.rows) +
-                       " differ but the source says they are registered");
-    }
+    requireImage(frame.depth, CV_32FC1, colorSize, who,
+                 "the depth of a registered frame (of the colour image's size)");
     mapped = registeredDepth(frame.depth);
   } else if (mOptions.mapToColor) {
     mapped = mapDepthToColor(frame.depth, frame.depthIntrinsics, frame.colorIntrinsics,
@@ -122,10 +105,9 @@ ConditionedFrame DepthConditioner::process(const RgbdFrame& frame) {
     throw InputError("depth conditioning: frame " + std::to_string(frame.index) +
                      ": depth is not registered to colour and mapping is off");
   }
-  out.timings.mapMs = msSince(t);
+  out.timings.mapMs = stage.lapMs();
 
   // 2. Crop to the common field of view (decided once per sequence).
-  t = Clock::now();
   const cv::Rect full(0, 0, frame.color.cols, frame.color.rows);
   if (!mOptions.crop) {
     out.crop = full;
@@ -144,22 +126,20 @@ ConditionedFrame DepthConditioner::process(const RgbdFrame& frame) {
   out.label = mapped.label(out.crop);
   out.color = frame.color(out.crop);
   out.intrinsics = frame.colorIntrinsics.cropped(out.crop);
-  out.timings.cropMs = msSince(t);
+  out.timings.cropMs = stage.lapMs();
 
   // 3. Fill small holes, guided by colour.
-  t = Clock::now();
   if (mOptions.fillHoles) fillDepthHoles(out.depth, out.label, out.color, mOptions.holes);
-  out.timings.fillMs = msSince(t);
+  out.timings.fillMs = stage.lapMs();
 
   // 4. Edge-preserving smoothing over measured and filled pixels.
-  t = Clock::now();
   if (mOptions.smooth) {
     const cv::Mat valid = (out.label == kDepthMeasured) | (out.label == kDepthFilled);
     const cv::Mat guide = mOptions.guide == FilterGuide::Color ? out.color : out.depth;
     out.depth = guidedFilter(out.depth, guide, mOptions.filter, valid);
   }
-  out.timings.filterMs = msSince(t);
-  out.timings.totalMs = msSince(start);
+  out.timings.filterMs = stage.lapMs();
+  out.timings.totalMs = total.elapsedMs();
   return out;
 }
 

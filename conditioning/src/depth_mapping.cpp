@@ -27,6 +27,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 
 namespace geomr {
 
@@ -181,24 +182,12 @@ struct Segment {
   int from, to;
 };
 
-std::string typeName(int type) { return cv::typeToString(type); }
-
 void checkInput(const cv::Mat& depth, const CameraIntrinsics& depthIntrinsics,
                 const CameraIntrinsics& colorIntrinsics, const RigidTransform& depthToColor) {
-  if (depth.empty()) throw InputError("depth mapping: the depth image is empty");
-  if (depth.type() != CV_32FC1) {
-    throw InputError("depth mapping: depth image type " + typeName(depth.type()) +
-                     " (expected CV_32FC1 metres)");
-  }
   depthIntrinsics.validate("depth mapping: depth camera");
   colorIntrinsics.validate("depth mapping: colour camera");
-  if (depth.cols != depthIntrinsics.width || depth.rows != depthIntrinsics.height) {
-    std::ostringstream s;
-    s << "depth mapping: depth image is " << depth.cols << " x " << depth.rows
-      << " but the depth intrinsics expect " << depthIntrinsics.width << " x "
-      << depthIntrinsics.height;
-    throw InputError(s.str());
-  }
+  requireImage(depth, CV_32FC1, cv::Size(depthIntrinsics.width, depthIntrinsics.height),
+               "depth mapping", "the depth (metres, of the depth intrinsics' size)");
   if (!depthToColor.rotation().allFinite() || !depthToColor.translation().allFinite()) {
     throw InputError("depth mapping: depthToColor has non-finite entries");
   }
@@ -644,11 +633,7 @@ cv::Rect commonFieldOfView(const cv::Mat& label, double minCoverage) {
     s << "commonFieldOfView: minCoverage = " << minCoverage << " (expected within [0, 1])";
     throw PreconditionError(s.str());
   }
-  if (label.empty() || label.type() != CV_8UC1) {
-    throw InputError("commonFieldOfView: label image type " +
-                     (label.empty() ? std::string("empty") : typeName(label.type())) +
-                     " (expected a non-empty CV_8UC1 DepthLabel image)");
-  }
+  requireImage(label, CV_8UC1, "commonFieldOfView", "the DepthLabel image");
   constexpr int kMinSide = 16;
   const int w = label.cols, h = label.rows;
   const cv::Mat inFov = (label != kDepthOutside) / 255;

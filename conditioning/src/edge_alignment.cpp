@@ -4,15 +4,15 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 
 namespace geomr {
 
 EdgeAlignment measureEdgeAlignment(const cv::Mat& depth, const cv::Mat& colorRgb,
                                    const DepthMappingOptions& o) {
-  if (depth.type() != CV_32FC1 || colorRgb.type() != CV_8UC3 || depth.size() != colorRgb.size()) {
-    throw InputError("edge alignment: needs CV_32FC1 depth and CV_8UC3 colour of one size");
-  }
+  requireImage(depth, CV_32FC1, "edge alignment", "the depth (metres)");
+  requireImage(colorRgb, CV_8UC3, depth.size(), "edge alignment",
+               "the colour (of the depth's size)");
   cv::Mat grey, edges, distance;
   cv::cvtColor(colorRgb, grey, cv::COLOR_RGB2GRAY);
   cv::GaussianBlur(grey, grey, cv::Size(5, 5), 1.0);

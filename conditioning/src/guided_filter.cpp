@@ -24,7 +24,8 @@
 // would also drift over hundreds of updates. The horizontal slide is a serial chain of additions;
 // four row segments advance in lockstep to hide its latency, each step adding all channels of a
 // pixel at once in SIMD registers. Like OpenCV's own kernels, the band kernel is also compiled
-// for AVX2 and picked at run time where the CPU has it.
+// for AVX2 and picked at run time where the CPU has it. The vector types, loads, transposes and
+// that dispatch are in guided_filter_simd.hpp; this file holds the filter.
 
 #include "geomr/conditioning/guided_filter.hpp"
 
@@ -42,255 +43,23 @@
 #include <opencv2/core.hpp>
 #include <opencv2/core/utility.hpp>
 
+#include "geomr/core/colour.hpp"
 #include "geomr/core/error.hpp"
-
-// The kernels are written as small inline pieces that must end up in one function (so that the
-// AVX2 build of a kernel is AVX2 code throughout, see callAvx2); GCC and Clang are told so.
-#if defined(__GNUC__)
-#define GEOMR_GF_INLINE inline __attribute__((always_inline))
-#define GEOMR_GF_LAMBDA_INLINE __attribute__((always_inline))
-#else
-#define GEOMR_GF_INLINE inline
-#define GEOMR_GF_LAMBDA_INLINE
-#endif
-#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
-#define GEOMR_GF_AVX2_DISPATCH 1
-#endif
+#include "geomr/core/image_contract.hpp"
+#include "guided_filter_simd.hpp"
 
 namespace geomr {
 namespace {
 
-constexpr float kMaxFloat = std::numeric_limits<float>::max();
+using namespace guided_filter_simd;
 
-std::string sizeText(const cv::Size& s) {
-  return std::to_string(s.width) + "x" + std::to_string(s.height);
-}
+constexpr float kMaxFloat = std::numeric_limits<float>::max();
 
 /// A double as the message of an error should show it (std::to_string prints 1e-9 as 0.000000).
 std::string numberText(double v) {
   char text[32];
   std::snprintf(text, sizeof text, "%g", v);
   return text;
-}
-
-/// Channel sums of one pixel as stored: D4 for (v, vp, vp^2, unused) or (d, a, b, unused), D6
-/// for a guided box's (v, vI, vp, vII) and (vIp, unused). Plain doubles in memory; arithmetic
-/// goes through the register forms below.
-struct D2 {
-  double v[2];
-};
-struct D4 {
-  double v[4];
-};
-struct D6 {
-  D4 a;
-  D2 b;
-};
-
-// Arithmetic on packed pixels, in register forms built on the vector types of GCC (12 and later)
-// and Clang. Which forms a kernel uses is its template parameter V. In the AVX2 build of a kernel
-// (V true) a pixel's four doubles are one AVX2 register, so one step of a sliding sum advances
-// all its channels at once, and the per-pixel loops run on four pixels at a time. The baseline
-// build (V false) uses two-double vectors and plain per-pixel code instead: GCC lowers 32-byte
-// vectors through memory without AVX, which made it three times slower. Loops on floats use float
-// vectors in both builds (VecF). Memory is only accessed through memcpy (unaligned loads and
-// stores), so the AVX2 code never assumes an alignment the allocations lack. Every form does the
-// same operations in the same order, so results do not depend on the form. Other compilers get
-// the plain structs as register forms.
-#if (defined(__clang__) || (defined(__GNUC__) && __GNUC__ >= 12)) && !defined(GEOMR_GF_NO_VECTOR)
-#define GEOMR_GF_VECTOR 1  // GEOMR_GF_NO_VECTOR builds the scalar forms only (to test them)
-// GCC and Clang note that passing 32-byte vectors by value differs between SSE2 and AVX code;
-// these helpers have internal linkage and are inlined, so no call crosses that boundary.
-#pragma GCC diagnostic ignored "-Wpsabi"
-typedef double V2d __attribute__((vector_size(16)));
-typedef double V4d __attribute__((vector_size(32)));
-typedef long long V4l __attribute__((vector_size(32)));
-typedef float V4f __attribute__((vector_size(16)));
-typedef int V4i __attribute__((vector_size(16)));
-typedef unsigned char V4b __attribute__((vector_size(4)));
-// Eight floats: one AVX2 register (the vector forms only run in the AVX2 build).
-typedef float V8f __attribute__((vector_size(32)));
-typedef int V8i __attribute__((vector_size(32)));
-typedef unsigned char V8b __attribute__((vector_size(8)));
-/// Float vectors of a build: eight lanes in the AVX2 build, four (one SSE2 register, which GCC
-/// handles well, unlike four doubles) in the baseline build. Loops on floats only use these in
-/// both builds.
-template <bool V>
-using VecF = std::conditional_t<V, V8f, V4f>;
-template <bool V>
-using VecI = std::conditional_t<V, V8i, V4i>;
-template <bool V>
-using VecB = std::conditional_t<V, V8b, V4b>;
-
-template <class V, class T>
-GEOMR_GF_INLINE V loadV(const T* p) {
-  V v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-template <class V, class T>
-GEOMR_GF_INLINE void storeV(T* p, const V& v) {
-  std::memcpy(p, &v, sizeof v);
-}
-/// mask ? a : b per lane (mask lanes all ones or zero); a blend instruction where there is one.
-GEOMR_GF_INLINE V4d selectV(const V4l& mask, const V4d& a, const V4d& b) { return mask ? a : b; }
-GEOMR_GF_INLINE V4f selectV(const V4i& mask, const V4f& a, const V4f& b) { return mask ? a : b; }
-GEOMR_GF_INLINE V8f selectV(const V8i& mask, const V8f& a, const V8f& b) { return mask ? a : b; }
-
-/// Four pixels' D4 (rows) to four channels of four pixels (columns), and back.
-GEOMR_GF_INLINE void transpose4(V4d& r0, V4d& r1, V4d& r2, V4d& r3) {
-  const V4d t0 = __builtin_shufflevector(r0, r1, 0, 4, 2, 6);
-  const V4d t1 = __builtin_shufflevector(r0, r1, 1, 5, 3, 7);
-  const V4d t2 = __builtin_shufflevector(r2, r3, 0, 4, 2, 6);
-  const V4d t3 = __builtin_shufflevector(r2, r3, 1, 5, 3, 7);
-  r0 = __builtin_shufflevector(t0, t2, 0, 1, 4, 5);
-  r1 = __builtin_shufflevector(t1, t3, 0, 1, 4, 5);
-  r2 = __builtin_shufflevector(t0, t2, 2, 3, 6, 7);
-  r3 = __builtin_shufflevector(t1, t3, 2, 3, 6, 7);
-}
-
-struct Reg4 {
-  V4d a;
-};
-struct Reg6 {
-  V4d a;
-  V2d b;
-};
-GEOMR_GF_INLINE Reg4 toReg(const D4& x) { return {loadV<V4d>(&x)}; }
-GEOMR_GF_INLINE Reg6 toReg(const D6& x) { return {loadV<V4d>(&x.a), loadV<V2d>(&x.b)}; }
-GEOMR_GF_INLINE void store(D4& x, const Reg4& r) { storeV(&x, r.a); }
-GEOMR_GF_INLINE void store(D6& x, const Reg6& r) {
-  storeV(&x.a, r.a);
-  storeV(&x.b, r.b);
-}
-GEOMR_GF_INLINE void add(Reg4& s, const D4& x) { s.a += loadV<V4d>(&x); }
-GEOMR_GF_INLINE void add(Reg6& s, const D6& x) {
-  s.a += loadV<V4d>(&x.a);
-  s.b += loadV<V2d>(&x.b);
-}
-GEOMR_GF_INLINE void step(Reg4& s, const D4& plus, const D4& minus) {
-  s.a += loadV<V4d>(&plus) - loadV<V4d>(&minus);
-}
-GEOMR_GF_INLINE void step(Reg6& s, const D6& plus, const D6& minus) {
-  s.a += loadV<V4d>(&plus.a) - loadV<V4d>(&minus.a);
-  s.b += loadV<V2d>(&plus.b) - loadV<V2d>(&minus.b);
-}
-GEOMR_GF_INLINE void step(Reg4& s, const Reg4& plus, const D4& minus) {
-  s.a += plus.a - loadV<V4d>(&minus);
-}
-GEOMR_GF_INLINE void step(Reg6& s, const Reg6& plus, const D6& minus) {
-  s.a += plus.a - loadV<V4d>(&minus.a);
-  s.b += plus.b - loadV<V2d>(&minus.b);
-}
-
-// The same in two-double vectors (one SSE2 register each), the register forms of the baseline
-// build.
-struct Reg4s {
-  V2d a0, a1;
-};
-struct Reg6s {
-  V2d a0, a1, b;
-};
-GEOMR_GF_INLINE Reg4s toReg2(const D4& x) { return {loadV<V2d>(x.v), loadV<V2d>(x.v + 2)}; }
-GEOMR_GF_INLINE Reg6s toReg2(const D6& x) {
-  return {loadV<V2d>(x.a.v), loadV<V2d>(x.a.v + 2), loadV<V2d>(x.b.v)};
-}
-GEOMR_GF_INLINE void store(D4& x, const Reg4s& r) {
-  storeV(x.v, r.a0);
-  storeV(x.v + 2, r.a1);
-}
-GEOMR_GF_INLINE void store(D6& x, const Reg6s& r) {
-  storeV(x.a.v, r.a0);
-  storeV(x.a.v + 2, r.a1);
-  storeV(x.b.v, r.b);
-}
-GEOMR_GF_INLINE void add(Reg4s& s, const D4& x) {
-  s.a0 += loadV<V2d>(x.v);
-  s.a1 += loadV<V2d>(x.v + 2);
-}
-GEOMR_GF_INLINE void add(Reg6s& s, const D6& x) {
-  s.a0 += loadV<V2d>(x.a.v);
-  s.a1 += loadV<V2d>(x.a.v + 2);
-  s.b += loadV<V2d>(x.b.v);
-}
-GEOMR_GF_INLINE void step(Reg4s& s, const D4& plus, const D4& minus) {
-  s.a0 += loadV<V2d>(plus.v) - loadV<V2d>(minus.v);
-  s.a1 += loadV<V2d>(plus.v + 2) - loadV<V2d>(minus.v + 2);
-}
-GEOMR_GF_INLINE void step(Reg6s& s, const D6& plus, const D6& minus) {
-  s.a0 += loadV<V2d>(plus.a.v) - loadV<V2d>(minus.a.v);
-  s.a1 += loadV<V2d>(plus.a.v + 2) - loadV<V2d>(minus.a.v + 2);
-  s.b += loadV<V2d>(plus.b.v) - loadV<V2d>(minus.b.v);
-}
-GEOMR_GF_INLINE void step(Reg4s& s, const Reg4s& plus, const D4& minus) {
-  s.a0 += plus.a0 - loadV<V2d>(minus.v);
-  s.a1 += plus.a1 - loadV<V2d>(minus.v + 2);
-}
-GEOMR_GF_INLINE void step(Reg6s& s, const Reg6s& plus, const D6& minus) {
-  s.a0 += plus.a0 - loadV<V2d>(minus.a.v);
-  s.a1 += plus.a1 - loadV<V2d>(minus.a.v + 2);
-  s.b += plus.b - loadV<V2d>(minus.b.v);
-}
-#endif
-
-#ifndef GEOMR_GF_VECTOR
-// Without vector types the structs are their own register forms.
-GEOMR_GF_INLINE void store(D4& x, const D4& r) { x = r; }
-GEOMR_GF_INLINE void store(D6& x, const D6& r) { x = r; }
-GEOMR_GF_INLINE void add(D4& s, const D4& x) {
-  for (int i = 0; i < 4; ++i) s.v[i] += x.v[i];
-}
-GEOMR_GF_INLINE void add(D6& s, const D6& x) {
-  add(s.a, x.a);
-  for (int i = 0; i < 2; ++i) s.b.v[i] += x.b.v[i];
-}
-/// s += plus - minus.
-GEOMR_GF_INLINE void step(D4& s, const D4& plus, const D4& minus) {
-  for (int i = 0; i < 4; ++i) s.v[i] += plus.v[i] - minus.v[i];
-}
-GEOMR_GF_INLINE void step(D6& s, const D6& plus, const D6& minus) {
-  step(s.a, plus.a, minus.a);
-  for (int i = 0; i < 2; ++i) s.b.v[i] += plus.b.v[i] - minus.b.v[i];
-}
-#endif
-
-/// The register form of T: four-double vectors when V, else two-double vectors (or T itself
-/// without vector types).
-template <class T, bool V>
-struct RegSelect {
-  using type = T;
-};
-#ifdef GEOMR_GF_VECTOR
-template <>
-struct RegSelect<D4, true> {
-  using type = Reg4;
-};
-template <>
-struct RegSelect<D6, true> {
-  using type = Reg6;
-};
-template <>
-struct RegSelect<D4, false> {
-  using type = Reg4s;
-};
-template <>
-struct RegSelect<D6, false> {
-  using type = Reg6s;
-};
-#endif
-template <class T, bool V>
-using RegOf = typename RegSelect<T, V>::type;
-template <bool V, class T>
-GEOMR_GF_INLINE RegOf<T, V> loadReg(const T& x) {
-#ifdef GEOMR_GF_VECTOR
-  if constexpr (V) {
-    return toReg(x);
-  } else {
-    return toReg2(x);
-  }
-#else
-  return x;
-#endif
 }
 
 // Bits of the per-pixel state kept with a and b.
@@ -835,35 +604,6 @@ GEOMR_GF_INLINE void filterBandBody(int W, int H, int r, double eps, int y0, int
   }
 }
 
-#if defined(GEOMR_GF_AVX2_DISPATCH) && defined(GEOMR_GF_VECTOR)
-#define GEOMR_GF_USE_AVX2 1
-bool hasAvx2() {
-  static const bool avx2 = cv::checkHardwareSupport(CV_CPU_AVX2);
-  return avx2;
-}
-
-/// fn(vector forms, args...) compiled for AVX2: flatten inlines fn and all it calls, so the whole
-/// kernel is AVX2 code.
-template <class Fn, class... Args>
-__attribute__((target("avx2"), flatten)) void callAvx2(Fn& fn, Args... args) {
-  fn(std::true_type{}, args...);
-}
-#endif
-
-/// Calls a kernel fn(std::bool_constant<V>, args...): its AVX2 build with the vector forms where
-/// the CPU has AVX2 (as OpenCV dispatches its own kernels), else its baseline build with the
-/// scalar forms.
-template <class Fn, class... Args>
-void callBest(Fn& fn, Args... args) {
-#ifdef GEOMR_GF_USE_AVX2
-  if (hasAvx2()) {
-    callAvx2(fn, args...);
-    return;
-  }
-#endif
-  fn(std::false_type{}, args...);
-}
-
 /// filterBandBody through callBest: the AVX2 or the baseline build of the band kernel.
 template <bool Self, class Load, class Emit>
 void filterBand(int W, int H, int r, double eps, int y0, int y1, Load& load, Emit& emit) {
@@ -961,22 +701,13 @@ GEOMR_GF_INLINE void blockSums(const float* in, int W, int s, float* out) {
     for (; 4 * (X + 4) <= W; X += 4) {
       V4f c0 = loadV<V4f>(in + 4 * X), c1 = loadV<V4f>(in + 4 * X + 4),
           c2 = loadV<V4f>(in + 4 * X + 8), c3 = loadV<V4f>(in + 4 * X + 12);
-      // Transpose so that c0..c3 hold the first..last value of blocks X..X+3.
-      const V4f t0 = __builtin_shufflevector(c0, c1, 0, 4, 1, 5);
-      const V4f t1 = __builtin_shufflevector(c0, c1, 2, 6, 3, 7);
-      const V4f t2 = __builtin_shufflevector(c2, c3, 0, 4, 1, 5);
-      const V4f t3 = __builtin_shufflevector(c2, c3, 2, 6, 3, 7);
-      c0 = __builtin_shufflevector(t0, t2, 0, 1, 4, 5);
-      c1 = __builtin_shufflevector(t0, t2, 2, 3, 6, 7);
-      c2 = __builtin_shufflevector(t1, t3, 0, 1, 4, 5);
-      c3 = __builtin_shufflevector(t1, t3, 2, 3, 6, 7);
+      transpose4(c0, c1, c2, c3);  // c0..c3: the first..last value of blocks X..X+3
       storeV(out + X, ((c0 + c1) + c2) + c3);
     }
   } else if (s == 2) {
     for (; 2 * (X + 4) <= W; X += 4) {
       const V4f c0 = loadV<V4f>(in + 2 * X), c1 = loadV<V4f>(in + 2 * X + 4);
-      storeV(out + X, __builtin_shufflevector(c0, c1, 0, 2, 4, 6) +
-                          __builtin_shufflevector(c0, c1, 1, 3, 5, 7));
+      storeV(out + X, evenLanes(c0, c1) + oddLanes(c0, c1));
     }
   }
 #endif
@@ -1170,19 +901,19 @@ cv::Mat runFilter(const FilterInput& in, const GuidedFilterOptions& options) {
 }
 
 /// The guide as CV_32FC1. Colour (CV_8UC3, RGB order as GeoMR's sources deliver it) becomes the
-/// Rec. 601 luma (0.299 R + 0.587 G + 0.114 B) / 255, grey CV_8UC1 becomes g / 255, both in
-/// [0, 1] and kept in float (no rounding back to 8 bits). A CV_32FC1 guide is used as it is.
-/// With `scratch` (one call of the free function) a converted guide lives in the thread's
-/// scratch memory, else (the GuidedFilter object outlives the caller's Mat) in its own copy.
+/// Rec. 601 luma (kLuma601: 0.299 R + 0.587 G + 0.114 B) / 255, as OpenCV's RGB2GRAY, grey CV_8UC1
+/// becomes g / 255, both in [0, 1] and kept in float (no rounding back to 8 bits). A CV_32FC1 guide
+/// is used as it is. With `scratch` (one call of the free function) a converted guide lives in the
+/// thread's scratch memory, else (the GuidedFilter object outlives the caller's Mat) in its own
+/// copy.
 cv::Mat floatGuide(const cv::Mat& guide, std::unique_ptr<ScratchArena>* scratch, const char* who) {
-  if (guide.empty()) throw PreconditionError(std::string(who) + ": the guide image is empty");
   const int type = guide.type();
-  if (type == CV_32FC1) return scratch ? guide : guide.clone();
-  if (type != CV_8UC1 && type != CV_8UC3) {
+  if (guide.empty() || (type != CV_32FC1 && type != CV_8UC1 && type != CV_8UC3)) {
     throw PreconditionError(std::string(who) +
                             ": the guide must be CV_32FC1, CV_8UC1 or CV_8UC3, got " +
-                            cv::typeToString(type));
+                            describeImage(guide));
   }
+  if (type == CV_32FC1) return scratch ? guide : guide.clone();
   cv::Mat out;
   if (scratch) {
     const std::size_t count = guide.total();
@@ -1195,7 +926,7 @@ cv::Mat floatGuide(const cv::Mat& guide, std::unique_ptr<ScratchArena>* scratch,
   if (type == CV_8UC1) {
     guide.convertTo(out, CV_32F, 1.0 / 255.0);
   } else {
-    constexpr float kR = 0.299f / 255.f, kG = 0.587f / 255.f, kB = 0.114f / 255.f;
+    constexpr float kR = kLuma601[0] / 255.f, kG = kLuma601[1] / 255.f, kB = kLuma601[2] / 255.f;
     const int W = guide.cols;
     forEachStripe(guide.rows, [&](auto vec, const cv::Range& range) GEOMR_GF_LAMBDA_INLINE {
       [[maybe_unused]] constexpr bool V = decltype(vec)::value;
@@ -1204,14 +935,9 @@ cv::Mat floatGuide(const cv::Mat& guide, std::unique_ptr<ScratchArena>* scratch,
         float* g = out.ptr<float>(y);
         int x = 0;
 #ifdef GEOMR_GF_VECTOR
-        typedef unsigned char V16b __attribute__((vector_size(16)));
         for (; V && 3 * x + 16 <= 3 * W; x += 4) {  // 16 bytes read for the 12 of four pixels
-          const V16b rgb = loadV<V16b>(c + 3 * x);
-          const V4f r = __builtin_convertvector(__builtin_shufflevector(rgb, rgb, 0, 3, 6, 9), V4f);
-          const V4f gr =
-              __builtin_convertvector(__builtin_shufflevector(rgb, rgb, 1, 4, 7, 10), V4f);
-          const V4f b =
-              __builtin_convertvector(__builtin_shufflevector(rgb, rgb, 2, 5, 8, 11), V4f);
+          V4f r, gr, b;
+          loadRgb4(c + 3 * x, r, gr, b);
           storeV(g + x, kR * r + kG * gr + kB * b);
         }
 #endif
@@ -1225,20 +951,8 @@ cv::Mat floatGuide(const cv::Mat& guide, std::unique_ptr<ScratchArena>* scratch,
 /// Checks the input (and mask) of a filter call against the guide size.
 void checkInput(const cv::Mat& input, const cv::Size& guideSize, const cv::Mat& validMask,
                 const char* who) {
-  if (input.empty()) throw PreconditionError(std::string(who) + ": the input image is empty");
-  if (input.type() != CV_32FC1) {
-    throw PreconditionError(std::string(who) + ": the input must be CV_32FC1, got " +
-                            cv::typeToString(input.type()));
-  }
-  if (input.size() != guideSize) {
-    throw PreconditionError(std::string(who) + ": the input size " + sizeText(input.size()) +
-                            " differs from the guide size " + sizeText(guideSize));
-  }
-  if (!validMask.empty() && (validMask.type() != CV_8UC1 || validMask.size() != input.size())) {
-    throw PreconditionError(std::string(who) + ": validMask must be CV_8UC1 of size " +
-                            sizeText(input.size()) + ", got " + cv::typeToString(validMask.type()) +
-                            " of size " + sizeText(validMask.size()));
-  }
+  requireImage(input, CV_32FC1, guideSize, who, "the input (of the guide's size)");
+  requireOptionalImage(validMask, CV_8UC1, input.size(), who, "validMask");
 }
 
 /// True when two CV_32FC1 images of the same size hold the same bits (the input is its own guide).

@@ -10,6 +10,7 @@
 
 #include "geomr/conditioning/depth_mapping.hpp"
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 
 namespace geomr {
 
@@ -115,20 +116,11 @@ float heaviestLayerDepth(const std::vector<Candidate>& c, float jumpBase, float 
 int fillDepthHoles(cv::Mat& depth, cv::Mat& label, const cv::Mat& colorRgb,
                    const HoleFillingOptions& options) {
   options.validate();
-  if (depth.empty() || depth.type() != CV_32FC1) {
-    throw InputError("hole filling: depth must be a non-empty CV_32FC1 image (metres)");
-  }
-  if (label.type() != CV_8UC1 || label.size() != depth.size()) {
-    throw InputError("hole filling: label must be CV_8UC1 of the depth's size");
-  }
+  requireImage(depth, CV_32FC1, "hole filling", "the depth (metres)");
+  requireImage(label, CV_8UC1, depth.size(), "hole filling", "the label (of the depth's size)");
+  requireOptionalImage(colorRgb, CV_8UC3, depth.size(), "hole filling",
+                       "the colour (of the depth's size: map depth to colour first)");
   const bool useColor = !colorRgb.empty();
-  if (useColor && (colorRgb.type() != CV_8UC3 || colorRgb.size() != depth.size())) {
-    throw InputError("hole filling: colour is " + std::to_string(colorRgb.cols) + " x " +
-                     std::to_string(colorRgb.rows) + " (" + std::to_string(colorRgb.channels()) +
-                     " channels), expected CV_8UC3 of the depth's size " +
-                     std::to_string(depth.cols) + " x " + std::to_string(depth.rows) +
-                     " (map depth to colour first)");
-  }
 
   // Holes are invalid pixels inside the field of view; non-finite depth counts as invalid. Only
   // hole pixels are visited (a frame is mostly valid), with scratch buffers kept per thread so

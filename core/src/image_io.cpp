@@ -80,9 +80,8 @@ cv::Mat readDepthImage16(const std::string& path) {
     throw InputError("depth image '" + path + "' cannot be decoded (unreadable or truncated)");
   }
   if (raw.type() != CV_16UC1) {
-    throw InputError("depth image '" + path + "' has " + std::to_string(raw.channels()) +
-                     " channel(s) of " + std::to_string(raw.elemSize1() * 8) +
-                     " bits; expected one 16-bit channel");
+    throw InputError("depth image '" + path + "' is " + cv::typeToString(raw.type()) +
+                     "; expected one 16-bit channel (CV_16UC1)");
   }
   return raw;
 }

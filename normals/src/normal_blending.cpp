@@ -9,6 +9,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
+#include "normal_detail.hpp"
 
 namespace geomr {
 
@@ -84,17 +86,9 @@ void NormalBlendingOptions::validate() const {
 cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
                      const NormalBlendingOptions& options) {
   options.validate();
-  if (normals.type() != CV_32FC3 || reference.type() != CV_32FC3) {
-    throw PreconditionError("blendNormals: normals and reference must be CV_32FC3, got " +
-                            cv::typeToString(normals.type()) + " and " +
-                            cv::typeToString(reference.type()));
-  }
-  if (normals.size() != reference.size()) {
-    throw PreconditionError("blendNormals: normals " + std::to_string(normals.cols) + " x " +
-                            std::to_string(normals.rows) + " and reference " +
-                            std::to_string(reference.cols) + " x " +
-                            std::to_string(reference.rows) + " differ in size");
-  }
+  requireImage(normals, CV_32FC3, "blendNormals", "the normals");
+  requireImage(reference, CV_32FC3, normals.size(), "blendNormals",
+               "the reference (of the normals' size)");
   cv::Mat out = normals.clone();
   if (options.mode == BlendMode::None) return out;
 
@@ -130,18 +124,19 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
 cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels,
                      const std::vector<Plane>& planes, const NormalBlendingOptions& options,
                      const cv::Mat& snap) {
-  if (!snap.empty() && (snap.type() != CV_8UC1 || snap.size() != labels.size())) {
-    throw PreconditionError("blendNormals: the snap mask must be CV_8UC1 of the labels' size");
-  }
+  requireOptionalImage(snap, CV_8UC1, labels.size(), "blendNormals",
+                       "the snap mask (of the labels' size)");
   options.validate();
-  if (labels.type() != CV_32SC1 || normals.type() != CV_32FC3 || labels.size() != normals.size()) {
-    throw PreconditionError("blendNormals: CV_32FC3 normals and CV_32SC1 labels of one size");
-  }
+  requireImage(normals, CV_32FC3, "blendNormals", "the normals");
+  requireImage(labels, CV_32SC1, normals.size(), "blendNormals",
+               "the labels (of the normals' size)");
   if (options.mode != BlendMode::AngleWeighted) {
     return blendNormals(normals, planeNormalImage(labels, planes), options);
   }
   std::vector<cv::Vec3f> table(planes.size() + 1, cv::Vec3f(0.0f, 0.0f, 0.0f));
-  for (std::size_t i = 0; i < planes.size(); ++i) table[i + 1] = cv::Vec3f(planes[i].normal);
+  for (std::size_t i = 0; i < planes.size(); ++i) {
+    table[i + 1] = detail::normalPixel(planes[i].normal);
+  }
   const int count = static_cast<int>(planes.size());
   cv::Mat out = normals.clone();
   if (!snap.empty()) {
@@ -163,8 +158,8 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels,
 }
 
 void ProxyMesh::validate() const {
-  for (const cv::Vec3f& p : vertices) {
-    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2])) {
+  for (const Eigen::Vector3f& p : vertices) {
+    if (!p.allFinite()) {
       throw InputError("proxy mesh: a vertex is not finite");
     }
   }
@@ -182,25 +177,22 @@ void ProxyMesh::validate() const {
 cv::Mat proxyMeshNormalImage(const ProxyMesh& mesh, const cv::Mat& depth, const CameraIntrinsics& k,
                              const RigidTransform& cameraToWorld, double maxDistance) {
   mesh.validate();
-  if (depth.type() != CV_32FC1 || depth.cols != k.width || depth.rows != k.height) {
-    throw PreconditionError("proxyMeshNormalImage: depth must be CV_32FC1 of the intrinsics' size");
-  }
+  requireImage(depth, CV_32FC1, cv::Size(k.width, k.height), "proxyMeshNormalImage",
+               "the depth (metres, of the intrinsics' size)");
   if (k.hasDistortion()) {
     throw PreconditionError("proxyMeshNormalImage: intrinsics with distortion are not supported");
   }
   const RigidTransform worldToCamera = cameraToWorld.inverse();
   std::vector<cv::Vec3f> cam(mesh.vertices.size());
   for (std::size_t i = 0; i < cam.size(); ++i) {
-    const Eigen::Vector3d p =
-        worldToCamera *
-        Eigen::Vector3d(mesh.vertices[i][0], mesh.vertices[i][1], mesh.vertices[i][2]);
+    const Eigen::Vector3d p = worldToCamera * mesh.vertices[i].cast<double>();
     cam[i] =
         cv::Vec3f(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
   }
   constexpr float kNear = 0.05f;  // metres; triangles reaching closer are skipped (no clipping)
   cv::Mat zbuffer(depth.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::infinity()));
   cv::Mat out(depth.size(), CV_32FC3, cv::Scalar(0, 0, 0));
-  for (const cv::Vec3i& t : mesh.triangles) {
+  for (const Eigen::Vector3i& t : mesh.triangles) {
     const cv::Vec3f &a = cam[t[0]], &b = cam[t[1]], &c = cam[t[2]];
     if (a[2] < kNear || b[2] < kNear || c[2] < kNear) continue;
     cv::Vec3f n = (b - a).cross(c - a);

@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 #include "normal_detail.hpp"
 
 namespace geomr {
@@ -17,17 +18,10 @@ namespace detail {
 
 void checkNormalInput(const cv::Mat& depth, const CameraIntrinsics& k, const char* who) {
   const std::string w(who);
-  if (depth.empty()) throw PreconditionError(w + ": the depth image is empty");
-  if (depth.type() != CV_32FC1) {
-    throw PreconditionError(w + ": the depth must be CV_32FC1 (metres), got " +
-                            cv::typeToString(depth.type()));
-  }
+  requireImage(depth, CV_32FC1, w, "the depth (metres)");
   k.validate(w + " intrinsics");
-  if (depth.cols != k.width || depth.rows != k.height) {
-    throw PreconditionError(w + ": the depth size " + std::to_string(depth.cols) + " x " +
-                            std::to_string(depth.rows) + " differs from the intrinsics' " +
-                            std::to_string(k.width) + " x " + std::to_string(k.height));
-  }
+  requireImage(depth, CV_32FC1, cv::Size(k.width, k.height), w,
+               "the depth (metres, of the intrinsics' size)");
   if (k.hasDistortion()) {
     throw PreconditionError(w +
                             ": intrinsics with distortion; undistort the depth first (e.g. "
@@ -311,9 +305,7 @@ cv::Mat estimateNormals(const cv::Mat& depth, const CameraIntrinsics& k,
 }
 
 cv::Mat depthEdgeMask(const cv::Mat& depth, const NormalEstimationOptions& options, int radius) {
-  if (depth.type() != CV_32FC1 || depth.empty()) {
-    throw PreconditionError("depthEdgeMask: the depth must be a non-empty CV_32FC1 image");
-  }
+  requireImage(depth, CV_32FC1, "depthEdgeMask", "the depth (metres)");
   options.validate();
   if (radius < 0) throw PreconditionError("depthEdgeMask: radius must be >= 0");
   cv::Mat edges(depth.size(), CV_8UC1, cv::Scalar(0));

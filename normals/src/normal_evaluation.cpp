@@ -1,7 +1,6 @@
 #include "geomr/normals/normal_evaluation.hpp"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -10,8 +9,11 @@
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
+#include "geomr/core/stopwatch.hpp"
 #include "geomr/normals/normal_baselines.hpp"
 #include "geomr/normals/plane_detection.hpp"
+#include "normal_detail.hpp"
 
 namespace geomr {
 
@@ -19,11 +21,6 @@ namespace {
 
 constexpr double kRadToDeg = 180.0 / 3.14159265358979323846;
 constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
-
-using Clock = std::chrono::steady_clock;
-double msSince(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
 
 inline bool isSet(const cv::Vec3f& n) { return n.dot(n) > 0.25f; }
 
@@ -93,13 +90,11 @@ std::vector<std::uint64_t> AngularErrorAccumulator::coarseHistogram(int bins) co
 }
 
 cv::Mat angularErrorMap(const cv::Mat& normals, const cv::Mat& reference, const cv::Mat& mask) {
-  if (normals.type() != CV_32FC3 || reference.type() != CV_32FC3 ||
-      normals.size() != reference.size()) {
-    throw PreconditionError("angularErrorMap: normals and reference must be CV_32FC3 of one size");
-  }
-  if (!mask.empty() && (mask.type() != CV_8UC1 || mask.size() != normals.size())) {
-    throw PreconditionError("angularErrorMap: mask must be CV_8UC1 of the normals' size");
-  }
+  requireImage(normals, CV_32FC3, "angularErrorMap", "the normals");
+  requireImage(reference, CV_32FC3, normals.size(), "angularErrorMap",
+               "the reference (of the normals' size)");
+  requireOptionalImage(mask, CV_8UC1, normals.size(), "angularErrorMap",
+                       "the mask (of the normals' size)");
   cv::Mat out(normals.size(), CV_32FC1, cv::Scalar(kNan));
   for (int v = 0; v < normals.rows; ++v) {
     const cv::Vec3f* n = normals.ptr<cv::Vec3f>(v);
@@ -168,53 +163,178 @@ NormalEvaluator::NormalEvaluator(const NormalEvaluationOptions& options)
   for (EvalMethod m : options.methods) mResults[m];
 }
 
+namespace {
+
+/// The reference normals and pixel categories of synthetic data: the ground truth, cropped as
+/// the conditioned frame; plane pixels are labelled ones, structure pixels the others, both
+/// where the ground truth and the conditioned depth are valid.
+cv::Mat groundTruthReference(const NormalGroundTruth& truth, const ConditionedFrame& c,
+                             FrameNormalEvaluation& out) {
+  cv::Mat reference = truth.normals(c.crop).clone();
+  const cv::Mat labels = truth.planeLabels(c.crop);
+  out.structureMask = cv::Mat(c.depth.size(), CV_8UC1, cv::Scalar(0));
+  for (int v = 0; v < reference.rows; ++v) {
+    const cv::Vec3f* r = reference.ptr<cv::Vec3f>(v);
+    const std::uint16_t* l = labels.ptr<std::uint16_t>(v);
+    const float* d = c.depth.ptr<float>(v);
+    for (int u = 0; u < reference.cols; ++u) {
+      if (!isSet(r[u]) || !(d[u] > 0.0f)) continue;
+      (l[u] > 0 ? out.planeMask : out.structureMask).at<std::uint8_t>(v, u) = 255;
+    }
+  }
+  return reference;
+}
+
+/// The reference normals of real data: a robust fit of each detected plane on its raw points
+/// (independent of every normal method); its labelled raw points within `band` metres of the fit
+/// are the plane pixels (255 in `planeMask`) and get the fit's normal.
+cv::Mat planeFitReference(const cv::Mat& rawDepth, const CameraIntrinsics& k,
+                          const PlaneDetection& planes, double band, cv::Mat& planeMask) {
+  std::vector<std::vector<Eigen::Vector3f>> points(planes.planes.size());
+  for (int v = 0; v < rawDepth.rows; ++v) {
+    const int* l = planes.labels.ptr<int>(v);
+    const float* d = rawDepth.ptr<float>(v);
+    for (int u = 0; u < rawDepth.cols; ++u) {
+      if (l[u] < 0 || !(d[u] > 0.0f)) continue;
+      points[l[u]].push_back(k.backproject(u, v, d[u]).cast<float>());
+    }
+  }
+  std::vector<Plane> fits(planes.planes.size());
+  for (std::size_t i = 0; i < fits.size(); ++i) {
+    std::vector<Eigen::Vector3f> sample;
+    const std::size_t stride = std::max<std::size_t>(1, points[i].size() / 20000);
+    for (std::size_t j = 0; j < points[i].size(); j += stride) sample.push_back(points[i][j]);
+    fits[i] = points[i].size() >= 3
+                  ? refinePlane(sample, fitPlaneLeastSquares(sample), RobustLoss::Huber, 0.01)
+                  : planes.planes[i];
+  }
+  cv::Mat reference(rawDepth.size(), CV_32FC3, cv::Scalar(0, 0, 0));
+  for (int v = 0; v < rawDepth.rows; ++v) {
+    const int* l = planes.labels.ptr<int>(v);
+    const float* d = rawDepth.ptr<float>(v);
+    cv::Vec3f* r = reference.ptr<cv::Vec3f>(v);
+    std::uint8_t* m = planeMask.ptr<std::uint8_t>(v);
+    for (int u = 0; u < rawDepth.cols; ++u) {
+      if (l[u] < 0 || !(d[u] > 0.0f)) continue;
+      const Plane& fit = fits[l[u]];
+      if (std::abs(fit.distance(k.backproject(u, v, d[u]))) > band) continue;
+      r[u] = detail::normalPixel(fit.normal);
+      m[u] = 255;
+    }
+  }
+  return reference;
+}
+
+/// Pixels of the current frame (depth, intrinsics k) that reproject into the previous frame's
+/// depth within the tolerance (metres per metre of depth, plus that share): pairs of
+/// (current, previous) row-major pixel indices.
+std::vector<std::pair<int, int>> temporalMatches(const cv::Mat& depth, const CameraIntrinsics& k,
+                                                 const RigidTransform& currentToPrevious,
+                                                 const cv::Mat& previousDepth, double tolerance) {
+  std::vector<std::pair<int, int>> matches;
+  for (int v = 0; v < depth.rows; ++v) {
+    const float* d = depth.ptr<float>(v);
+    for (int u = 0; u < depth.cols; ++u) {
+      if (!(d[u] > 0.0f)) continue;
+      const Eigen::Vector3d p = currentToPrevious * k.backproject(u, v, d[u]);
+      if (!(p.z() > 0.0)) continue;
+      const Eigen::Vector2d q = k.project(p);
+      const int pu = static_cast<int>(std::lround(q.x())),
+                pv = static_cast<int>(std::lround(q.y()));
+      if (pu < 0 || pv < 0 || pu >= k.width || pv >= k.height) continue;
+      const float dp = previousDepth.at<float>(pv, pu);
+      if (!(dp > 0.0f) || std::abs(dp - p.z()) > tolerance * (1.0 + p.z())) continue;
+      matches.emplace_back(v * k.width + u, pv * k.width + pu);
+    }
+  }
+  return matches;
+}
+
+}  // namespace
+
+/// The normals of every method on one frame, with the wall time of each (normal estimation, plus
+/// planes and blending where the method uses them), and the tracked planes.
+struct NormalEvaluator::Estimates {
+  std::map<EvalMethod, cv::Mat> normals;
+  std::map<EvalMethod, double> ms;
+  PlaneDetection planes;
+};
+
 FrameNormalEvaluation NormalEvaluator::addFrame(const RgbdFrame& frame,
                                                 const NormalGroundTruth* groundTruth) {
-  if (!frame.hasDepth()) {
-    throw InputError("frame " + std::to_string(frame.index) + " has no depth to evaluate");
-  }
-  if (mGroundTruth && *mGroundTruth != (groundTruth != nullptr)) {
-    throw InputError("frame " + std::to_string(frame.index) +
-                     ": ground truth is present for some frames only");
-  }
+  checkFrame(frame, groundTruth);
   mGroundTruth = groundTruth != nullptr;
   mPoses = frame.cameraToWorld.has_value() && mPoses.value_or(true);
 
   const ConditionedFrame c = mConditioner.process(frame);
   mConditioningMs += c.timings.totalMs;
+  const cv::Mat raw = rawDepth(frame, c.crop);
+  const Estimates estimates = estimate(c, raw);
+
+  FrameNormalEvaluation out;
+  out.index = c.index;
+  out.color = c.color;
+  out.planes = estimates.planes.planes.size();
+  out.planeMask = cv::Mat(c.depth.size(), CV_8UC1, cv::Scalar(0));
+  const cv::Mat reference = groundTruth ? groundTruthReference(*groundTruth, c, out)
+                                        : planeFitReference(raw, c.intrinsics, estimates.planes,
+                                                            mOptions.referenceBand, out.planeMask);
+  scoreAngles(estimates, reference, out);
+  scoreTemporalChange(c, estimates);
+  ++mFrames;
+  return out;
+}
+
+void NormalEvaluator::checkFrame(const RgbdFrame& frame,
+                                 const NormalGroundTruth* groundTruth) const {
+  const std::string who = "NormalEvaluator: frame " + std::to_string(frame.index);
+  if (!frame.hasDepth()) throw InputError(who + " has no depth to evaluate");
+  if (mGroundTruth && *mGroundTruth != (groundTruth != nullptr)) {
+    throw InputError(who + ": ground truth is present for some frames only");
+  }
+  if (groundTruth) {
+    const cv::Size full(frame.colorIntrinsics.width, frame.colorIntrinsics.height);
+    requireImage(groundTruth->normals, CV_32FC3, full, who,
+                 "the ground-truth normals (of the colour image's size)");
+    requireImage(groundTruth->planeLabels, CV_16UC1, full, who,
+                 "the ground-truth plane labels (of the colour image's size)");
+  }
+}
+
+cv::Mat NormalEvaluator::rawDepth(const RgbdFrame& frame, const cv::Rect& crop) {
   if (!mRawConditioner) {
     DepthConditionerOptions raw = mOptions.conditioning;
     raw.fillHoles = false;
     raw.smooth = false;
-    raw.cropRect = c.crop;
+    raw.cropRect = crop;
     mRawConditioner.emplace(raw);
   }
-  const cv::Mat rawDepth = mRawConditioner->process(frame).depth;
+  return mRawConditioner->process(frame).depth;
+}
+
+NormalEvaluator::Estimates NormalEvaluator::estimate(const ConditionedFrame& c,
+                                                     const cv::Mat& rawDepth) {
   const CameraIntrinsics& k = c.intrinsics;
   const auto wants = [&](EvalMethod m) { return mResults.count(m) > 0; };
-
-  // Normals of every method, timed.
-  std::map<EvalMethod, cv::Mat> normals;
-  std::map<EvalMethod, double> ms;
+  Estimates e;
   const PlaneBlendedNormals::Result blended = mBlended.process(c.depth, k, c.cameraToWorld);
-  const cv::Mat& gif = blended.depthNormals;
-  const PlaneDetection& planes = blended.planes;
-  normals[EvalMethod::Gif] = gif;
-  ms[EvalMethod::Gif] = blended.normalsMs;
-  normals[EvalMethod::Blended] = blended.normals;
-  ms[EvalMethod::Blended] = blended.normalsMs + blended.planesMs + blended.blendMs;
-  auto start = Clock::now();
+  e.planes = blended.planes;
+  e.normals[EvalMethod::Gif] = blended.depthNormals;
+  e.ms[EvalMethod::Gif] = blended.normalsMs;
+  e.normals[EvalMethod::Blended] = blended.normals;
+  e.ms[EvalMethod::Blended] = blended.normalsMs + blended.planesMs + blended.blendMs;
   if (wants(EvalMethod::Raw)) {
-    normals[EvalMethod::Raw] = estimateNormals(rawDepth, k, mOptions.normals);
-    ms[EvalMethod::Raw] = msSince(start);
+    const Stopwatch stopwatch;
+    e.normals[EvalMethod::Raw] = estimateNormals(rawDepth, k, mOptions.normals);
+    e.ms[EvalMethod::Raw] = stopwatch.elapsedMs();
   }
   if (wants(EvalMethod::BlendedRnm)) {
     NormalBlendingOptions rnm = mOptions.blending;
     rnm.mode = BlendMode::Rnm;
-    start = Clock::now();
-    const cv::Mat reference = planeNormalImage(planes.labels, planes.planes);
-    normals[EvalMethod::BlendedRnm] = blendNormals(gif, reference, rnm);
-    ms[EvalMethod::BlendedRnm] = blended.normalsMs + blended.planesMs + msSince(start);
+    const Stopwatch stopwatch;
+    const cv::Mat reference = planeNormalImage(e.planes.labels, e.planes.planes);
+    e.normals[EvalMethod::BlendedRnm] = blendNormals(blended.depthNormals, reference, rnm);
+    e.ms[EvalMethod::BlendedRnm] = blended.normalsMs + blended.planesMs + stopwatch.elapsedMs();
   }
   const cv::Mat& baselineDepth = mOptions.baselinesOnRawDepth ? rawDepth : c.depth;
   for (const auto& [method, baseline] :
@@ -223,129 +343,52 @@ FrameNormalEvaluation NormalEvaluator::addFrame(const RgbdFrame& frame,
         std::pair{EvalMethod::OpenCvFals, BaselineNormalMethod::OpenCvFals},
         std::pair{EvalMethod::OpenCvSri, BaselineNormalMethod::OpenCvSri}}) {
     if (!wants(method)) continue;
-    start = Clock::now();
-    normals[method] = estimateNormalsBaseline(baselineDepth, k, baseline, mOptions.baselineWindow);
-    ms[method] = msSince(start);
+    const Stopwatch stopwatch;
+    e.normals[method] =
+        estimateNormalsBaseline(baselineDepth, k, baseline, mOptions.baselineWindow);
+    e.ms[method] = stopwatch.elapsedMs();
   }
+  return e;
+}
 
-  // Reference normals and the pixel categories.
-  FrameNormalEvaluation out;
-  out.index = c.index;
-  out.color = c.color;
-  out.planes = planes.planes.size();
-  cv::Mat reference(c.depth.size(), CV_32FC3, cv::Scalar(0, 0, 0));
-  out.planeMask = cv::Mat(c.depth.size(), CV_8UC1, cv::Scalar(0));
-  if (groundTruth) {
-    const cv::Size full(frame.colorIntrinsics.width, frame.colorIntrinsics.height);
-    if (groundTruth->normals.type() != CV_32FC3 || groundTruth->planeLabels.type() != CV_16UC1 ||
-        groundTruth->normals.size() != full || groundTruth->planeLabels.size() != full) {
-      throw InputError("frame " + std::to_string(frame.index) +
-                       ": ground truth must be CV_32FC3 normals and CV_16UC1 labels of the colour "
-                       "image's size");
-    }
-    reference = groundTruth->normals(c.crop).clone();
-    const cv::Mat labels = groundTruth->planeLabels(c.crop);
-    out.structureMask = cv::Mat(c.depth.size(), CV_8UC1, cv::Scalar(0));
-    for (int v = 0; v < reference.rows; ++v) {
-      const cv::Vec3f* r = reference.ptr<cv::Vec3f>(v);
-      const std::uint16_t* l = labels.ptr<std::uint16_t>(v);
-      const float* d = c.depth.ptr<float>(v);
-      for (int u = 0; u < reference.cols; ++u) {
-        if (!isSet(r[u]) || !(d[u] > 0.0f)) continue;
-        (l[u] > 0 ? out.planeMask : out.structureMask).at<std::uint8_t>(v, u) = 255;
-      }
-    }
-  } else {
-    // Robust fit of each detected plane on its raw points; its band of raw points is the plane
-    // reference (independent of every normal method).
-    std::vector<std::vector<cv::Vec3f>> points(planes.planes.size());
-    for (int v = 0; v < rawDepth.rows; ++v) {
-      const int* l = planes.labels.ptr<int>(v);
-      const float* d = rawDepth.ptr<float>(v);
-      for (int u = 0; u < rawDepth.cols; ++u) {
-        if (l[u] < 0 || !(d[u] > 0.0f)) continue;
-        const Eigen::Vector3d p = k.backproject(u, v, d[u]);
-        points[l[u]].emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()),
-                                  static_cast<float>(p.z()));
-      }
-    }
-    std::vector<Plane> fits(planes.planes.size());
-    for (std::size_t i = 0; i < fits.size(); ++i) {
-      std::vector<cv::Vec3f> sample;
-      const std::size_t stride = std::max<std::size_t>(1, points[i].size() / 20000);
-      for (std::size_t j = 0; j < points[i].size(); j += stride) sample.push_back(points[i][j]);
-      fits[i] = points[i].size() >= 3
-                    ? refinePlane(sample, fitPlaneLeastSquares(sample), RobustLoss::Huber, 0.01)
-                    : planes.planes[i];
-    }
-    for (int v = 0; v < rawDepth.rows; ++v) {
-      const int* l = planes.labels.ptr<int>(v);
-      const float* d = rawDepth.ptr<float>(v);
-      cv::Vec3f* r = reference.ptr<cv::Vec3f>(v);
-      std::uint8_t* m = out.planeMask.ptr<std::uint8_t>(v);
-      for (int u = 0; u < rawDepth.cols; ++u) {
-        if (l[u] < 0 || !(d[u] > 0.0f)) continue;
-        const Eigen::Vector3d p = k.backproject(u, v, d[u]);
-        const Plane& fit = fits[l[u]];
-        if (std::abs(fit.distance(cv::Vec3d(p.x(), p.y(), p.z()))) > mOptions.referenceBand)
-          continue;
-        r[u] = cv::Vec3f(fit.normal);
-        m[u] = 255;
-      }
-    }
-  }
-
-  // Errors.
+void NormalEvaluator::scoreAngles(const Estimates& e, const cv::Mat& reference,
+                                  FrameNormalEvaluation& out) {
   for (auto& [method, result] : mResults) {
-    const cv::Mat& n = normals.at(method);
+    const cv::Mat& n = e.normals.at(method);
     cv::Mat error = angularErrorMap(n, reference, out.planeMask);
     for (int v = 0; v < error.rows; ++v) {
-      const float* e = error.ptr<float>(v);
-      for (int u = 0; u < error.cols; ++u) result.plane.add(e[u]);
+      const float* a = error.ptr<float>(v);
+      for (int u = 0; u < error.cols; ++u) result.plane.add(a[u]);
     }
     if (!out.structureMask.empty()) {
       const cv::Mat structure = angularErrorMap(n, reference, out.structureMask);
       for (int v = 0; v < structure.rows; ++v) {
-        const float* e = structure.ptr<float>(v);
+        const float* a = structure.ptr<float>(v);
         float* all = error.ptr<float>(v);
         for (int u = 0; u < structure.cols; ++u) {
-          result.structure.add(e[u]);
-          if (std::isfinite(e[u])) all[u] = e[u];
+          result.structure.add(a[u]);
+          if (std::isfinite(a[u])) all[u] = a[u];
         }
       }
     }
-    result.totalMs += ms.at(method);
+    result.totalMs += e.ms.at(method);
     out.errorDeg[method] = error;
   }
+}
 
-  // Temporal stability: pixels of this frame reprojected into the previous one (poses, or a
-  // static camera without them); the change of a method's normal in the world frame.
+void NormalEvaluator::scoreTemporalChange(const ConditionedFrame& c, const Estimates& e) {
+  const CameraIntrinsics& k = c.intrinsics;
   if (mPrevious && mPrevious->k == k) {
+    // Pixels of this frame reprojected into the previous one (poses, or a static camera without
+    // them); the change of a method's normal in the world frame.
     const bool posed = c.cameraToWorld && mPrevious->pose;
     const RigidTransform currentToPrevious =
         posed ? mPrevious->pose->inverse() * *c.cameraToWorld : RigidTransform::identity();
     const Eigen::Matrix3d& rot = currentToPrevious.rotation();
-    std::vector<std::pair<int, int>> matches;  // (current pixel, previous pixel)
-    for (int v = 0; v < c.depth.rows; ++v) {
-      const float* d = c.depth.ptr<float>(v);
-      for (int u = 0; u < c.depth.cols; ++u) {
-        if (!(d[u] > 0.0f)) continue;
-        const Eigen::Vector3d p = currentToPrevious * k.backproject(u, v, d[u]);
-        if (!(p.z() > 0.0)) continue;
-        const Eigen::Vector2d q = k.project(p);
-        const int pu = static_cast<int>(std::lround(q.x())),
-                  pv = static_cast<int>(std::lround(q.y()));
-        if (pu < 0 || pv < 0 || pu >= k.width || pv >= k.height) continue;
-        const float dp = mPrevious->depth.at<float>(pv, pu);
-        if (!(dp > 0.0f) ||
-            std::abs(dp - p.z()) > mOptions.temporalDepthTolerance * (1.0 + p.z())) {
-          continue;
-        }
-        matches.emplace_back(v * k.width + u, pv * k.width + pu);
-      }
-    }
+    const std::vector<std::pair<int, int>> matches = temporalMatches(
+        c.depth, k, currentToPrevious, mPrevious->depth, mOptions.temporalDepthTolerance);
     for (auto& [method, result] : mResults) {
-      const cv::Mat& now = normals.at(method);
+      const cv::Mat& now = e.normals.at(method);
       const cv::Mat& before = mPrevious->normals.at(method);
       for (const auto& [i, j] : matches) {
         const cv::Vec3f a = now.at<cv::Vec3f>(i / k.width, i % k.width);
@@ -358,22 +401,19 @@ FrameNormalEvaluation NormalEvaluator::addFrame(const RgbdFrame& frame,
   }
   Previous previous;
   previous.depth = c.depth;
-  for (const auto& [method, result] : mResults) previous.normals[method] = normals.at(method);
+  for (const auto& [method, result] : mResults) previous.normals[method] = e.normals.at(method);
   previous.pose = c.cameraToWorld;
   previous.k = k;
   mPrevious = std::move(previous);
-  ++mFrames;
-  return out;
 }
 
 // ---- pictures -----------------------------------------------------------------------------
 
 cv::Mat renderErrorHeatmap(const cv::Mat& errorDeg, const cv::Mat& colorRgb, double maxDeg,
                            const std::string& title) {
-  if (errorDeg.type() != CV_32FC1 || colorRgb.type() != CV_8UC3 ||
-      errorDeg.size() != colorRgb.size()) {
-    throw PreconditionError("renderErrorHeatmap: CV_32FC1 errors and CV_8UC3 colour of one size");
-  }
+  requireImage(errorDeg, CV_32FC1, "renderErrorHeatmap", "the error map (degrees)");
+  requireImage(colorRgb, CV_8UC3, errorDeg.size(), "renderErrorHeatmap",
+               "the colour (of the error map's size)");
   cv::Mat scaled(errorDeg.size(), CV_8UC1);
   for (int v = 0; v < errorDeg.rows; ++v) {
     const float* e = errorDeg.ptr<float>(v);

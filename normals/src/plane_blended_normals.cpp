@@ -1,18 +1,12 @@
 #include "geomr/normals/plane_blended_normals.hpp"
 
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <vector>
 
-namespace geomr {
+#include "geomr/core/stopwatch.hpp"
 
-namespace {
-using Clock = std::chrono::steady_clock;
-double msSince(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
-}  // namespace
+namespace geomr {
 
 PlaneBlendedNormals::PlaneBlendedNormals(const PlaneBlendedNormalsOptions& options)
     : mOptions(options), mTracker(options.planes) {
@@ -24,13 +18,11 @@ PlaneBlendedNormals::Result PlaneBlendedNormals::process(
     const cv::Mat& depth, const CameraIntrinsics& k,
     const std::optional<RigidTransform>& cameraToWorld) {
   Result r;
-  auto start = Clock::now();
+  Stopwatch stage;
   r.depthNormals = estimateNormals(depth, k, mOptions.normals);
-  r.normalsMs = msSince(start);
-  start = Clock::now();
+  r.normalsMs = stage.lapMs();
   r.planes = mTracker.update(depth, k, cameraToWorld);
-  r.planesMs = msSince(start);
-  start = Clock::now();
+  r.planesMs = stage.lapMs();
   const int edgeRadius = mOptions.blending.snapNearEdges >= 0
                              ? mOptions.blending.snapNearEdges
                              : mOptions.normals.radius + mOptions.normals.smoothing;
@@ -43,8 +35,8 @@ PlaneBlendedNormals::Result PlaneBlendedNormals::process(
     const float perZ2 = 0.5f * static_cast<float>(det.labelPerMetre2);
     std::vector<cv::Vec4f> coeffs;
     for (const Plane& p : r.planes.planes) {
-      coeffs.emplace_back(static_cast<float>(p.normal[0]), static_cast<float>(p.normal[1]),
-                          static_cast<float>(p.normal[2]), static_cast<float>(p.offset));
+      coeffs.emplace_back(static_cast<float>(p.normal.x()), static_cast<float>(p.normal.y()),
+                          static_cast<float>(p.normal.z()), static_cast<float>(p.offset));
     }
     std::vector<float> xs(depth.cols);
     for (int u = 0; u < depth.cols; ++u) xs[u] = static_cast<float>((u - k.cx) / k.fx);
@@ -68,7 +60,7 @@ PlaneBlendedNormals::Result PlaneBlendedNormals::process(
   }
   r.normals =
       blendNormals(r.depthNormals, r.planes.labels, r.planes.planes, mOptions.blending, snap);
-  r.blendMs = msSince(start);
+  r.blendMs = stage.lapMs();
   return r;
 }
 

@@ -1,7 +1,6 @@
 #include "geomr/normals/plane_detection.hpp"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -18,6 +17,8 @@
 #include <opencv2/core/utility.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
+#include "geomr/core/stopwatch.hpp"
 #include "normal_detail.hpp"
 
 namespace geomr {
@@ -26,11 +27,6 @@ namespace {
 
 constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
 constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
-
-double msSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-      .count();
-}
 
 /// Orients `plane` towards the camera: offset >= 0 (the camera centre on the normal's side).
 void orientTowardsCamera(Plane& plane) {
@@ -42,7 +38,7 @@ void orientTowardsCamera(Plane& plane) {
 
 /// Residual of one point: the signed point-to-plane distance.
 struct PointToPlane {
-  explicit PointToPlane(const cv::Vec3f& p) : x(p[0]), y(p[1]), z(p[2]) {}
+  explicit PointToPlane(const Eigen::Vector3f& p) : x(p.x()), y(p.y()), z(p.z()) {}
   template <typename T>
   bool operator()(const T* n, const T* d, T* residual) const {
     residual[0] = n[0] * T(x) + n[1] * T(y) + n[2] * T(z) + d[0];
@@ -54,15 +50,15 @@ struct PointToPlane {
 /// Moments of a point set, for least-squares plane fits without storing the points.
 struct Moments {
   double n = 0.0;
-  cv::Vec3d sum{0.0, 0.0, 0.0};
-  cv::Matx33d outer = cv::Matx33d::zeros();
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
 
-  void add(const cv::Vec3d& p, double weight = 1.0) {
+  void add(const Eigen::Vector3d& p, double weight = 1.0) {
     n += weight;
-    const double wx = weight * p[0], wy = weight * p[1], wz = weight * p[2];
-    sum[0] += wx, sum[1] += wy, sum[2] += wz;
-    outer(0, 0) += wx * p[0], outer(0, 1) += wx * p[1], outer(0, 2) += wx * p[2];
-    outer(1, 1) += wy * p[1], outer(1, 2) += wy * p[2], outer(2, 2) += wz * p[2];
+    const double wx = weight * p.x(), wy = weight * p.y(), wz = weight * p.z();
+    sum.x() += wx, sum.y() += wy, sum.z() += wz;
+    outer(0, 0) += wx * p.x(), outer(0, 1) += wx * p.y(), outer(0, 2) += wx * p.z();
+    outer(1, 1) += wy * p.y(), outer(1, 2) += wy * p.z(), outer(2, 2) += wz * p.z();
     outer(1, 0) = outer(0, 1), outer(2, 0) = outer(0, 2), outer(2, 1) = outer(1, 2);
   }
   Moments& operator+=(const Moments& o) {
@@ -76,22 +72,21 @@ struct Moments {
 /// PCA plane of the moments, oriented towards the camera; false when degenerate.
 bool planeFromMoments(const Moments& m, Plane& plane) {
   if (m.n < 3.0) return false;
-  const cv::Vec3d mean = m.sum * (1.0 / m.n);
+  const Eigen::Vector3d mean = m.sum * (1.0 / m.n);
   Eigen::Matrix3d cov;
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 3; ++c) cov(r, c) = m.outer(r, c) / m.n - mean[r] * mean[c];
   }
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
   if (eig.info() != Eigen::Success || !(eig.eigenvalues()(1) > 1e-12)) return false;
-  const Eigen::Vector3d n = eig.eigenvectors().col(0);
-  plane.normal = cv::Vec3d(n.x(), n.y(), n.z());
+  plane.normal = eig.eigenvectors().col(0);
   plane.offset = -plane.normal.dot(mean);
   plane.centroid = mean;
   orientTowardsCamera(plane);
   return true;
 }
 
-double angleDeg(const cv::Vec3d& a, const cv::Vec3d& b) {
+double angleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::acos(std::clamp(a.dot(b), -1.0, 1.0)) / kDegToRad;
 }
 
@@ -111,13 +106,11 @@ void checkRange(bool ok, const std::string& what) {
 }  // namespace
 
 Plane Plane::transformed(const RigidTransform& transform) const {
-  const Eigen::Vector3d n = transform.rotation() * Eigen::Vector3d(normal[0], normal[1], normal[2]);
-  const Eigen::Vector3d c = transform * Eigen::Vector3d(centroid[0], centroid[1], centroid[2]);
   Plane out = *this;
-  out.normal = cv::Vec3d(n.x(), n.y(), n.z());
+  out.normal = transform.rotation() * normal;
   // n_c . p_c + d_c = 0 with p_c = R^T (p_w - t): (R n_c) . p_w + d_c - (R n_c) . t = 0.
-  out.offset = offset - n.dot(transform.translation());
-  out.centroid = cv::Vec3d(c.x(), c.y(), c.z());
+  out.offset = offset - out.normal.dot(transform.translation());
+  out.centroid = transform * centroid;
   return out;
 }
 
@@ -142,9 +135,9 @@ void PlaneDetectionOptions::validate() const {
   checkRange(maxPlanes >= 1, "maxPlanes must be at least 1");
 }
 
-Plane fitPlaneLeastSquares(const std::vector<cv::Vec3f>& points) {
+Plane fitPlaneLeastSquares(const std::vector<Eigen::Vector3f>& points) {
   Moments m;
-  for (const cv::Vec3f& p : points) m.add(cv::Vec3d(p));
+  for (const Eigen::Vector3f& p : points) m.add(p.cast<double>());
   Plane plane;
   if (!planeFromMoments(m, plane)) {
     throw InputError("fitPlaneLeastSquares: " + std::to_string(points.size()) +
@@ -154,10 +147,10 @@ Plane fitPlaneLeastSquares(const std::vector<cv::Vec3f>& points) {
   return plane;
 }
 
-Plane refinePlane(const std::vector<cv::Vec3f>& points, const Plane& initial, RobustLoss loss,
+Plane refinePlane(const std::vector<Eigen::Vector3f>& points, const Plane& initial, RobustLoss loss,
                   double lossScale) {
   if (points.size() < 3) return initial;
-  double n[3] = {initial.normal[0], initial.normal[1], initial.normal[2]};
+  double n[3] = {initial.normal.x(), initial.normal.y(), initial.normal.z()};
   double d = initial.offset;
   ceres::Problem::Options problemOptions;
   problemOptions.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
@@ -165,7 +158,7 @@ Plane refinePlane(const std::vector<cv::Vec3f>& points, const Plane& initial, Ro
   std::unique_ptr<ceres::LossFunction> rho;
   if (loss == RobustLoss::Huber) rho = std::make_unique<ceres::HuberLoss>(lossScale);
   if (loss == RobustLoss::Cauchy) rho = std::make_unique<ceres::CauchyLoss>(lossScale);
-  for (const cv::Vec3f& p : points) {
+  for (const Eigen::Vector3f& p : points) {
     problem.AddResidualBlock(
         new ceres::AutoDiffCostFunction<PointToPlane, 1, 3, 1>(new PointToPlane(p)), rho.get(), n,
         &d);
@@ -180,10 +173,10 @@ Plane refinePlane(const std::vector<cv::Vec3f>& points, const Plane& initial, Ro
   ceres::Solve(options, &problem, &summary);
 
   Plane out = initial;
-  const cv::Vec3d normal(n[0], n[1], n[2]);
-  const double len = cv::norm(normal);
+  const Eigen::Vector3d normal(n[0], n[1], n[2]);
+  const double len = normal.norm();
   if (!summary.IsSolutionUsable() || !(len > 0.0) || !std::isfinite(d)) return initial;
-  out.normal = normal / len;
+  out.normal = normal * (1.0 / len);
   out.offset = d / len;
   orientTowardsCamera(out);
   return out;
@@ -199,9 +192,9 @@ cv::Mat labelPlanes(const cv::Mat& depth, const CameraIntrinsics& k, std::vector
   const int count = static_cast<int>(planes.size());
   std::vector<cv::Vec4f> coeffs(count);
   for (int i = 0; i < count; ++i) {
-    coeffs[i] =
-        cv::Vec4f(static_cast<float>(planes[i].normal[0]), static_cast<float>(planes[i].normal[1]),
-                  static_cast<float>(planes[i].normal[2]), static_cast<float>(planes[i].offset));
+    coeffs[i] = cv::Vec4f(
+        static_cast<float>(planes[i].normal.x()), static_cast<float>(planes[i].normal.y()),
+        static_cast<float>(planes[i].normal.z()), static_cast<float>(planes[i].offset));
   }
   const float base = static_cast<float>(options.labelBase);
   const float perZ2 = static_cast<float>(options.labelPerMetre2);
@@ -251,7 +244,7 @@ cv::Mat labelPlanes(const cv::Mat& depth, const CameraIntrinsics& k, std::vector
           // ignores most of what stands on the plane within the band (clutter, bumps).
           const float dist = best[u];
           const double weight = dist <= huber ? 1.0 : huber / dist;
-          moments[s][bestIndex].add(cv::Vec3d(xs[u], ys[u], zs[u]), weight);
+          moments[s][bestIndex].add(Eigen::Vector3d(xs[u], ys[u], zs[u]), weight);
           counts[s][bestIndex] += 1;
           sq[s][bestIndex] += static_cast<double>(dist) * dist;
         }
@@ -268,7 +261,8 @@ cv::Mat labelPlanes(const cv::Mat& depth, const CameraIntrinsics& k, std::vector
       pixels += counts[s][i];
     }
     planes[i].inliers = pixels;
-    planes[i].centroid = total.n > 0 ? total.sum * (1.0 / total.n) : cv::Vec3d(0, 0, 0);
+    planes[i].centroid =
+        total.n > 0 ? Eigen::Vector3d(total.sum * (1.0 / total.n)) : Eigen::Vector3d::Zero();
     planes[i].rmsDistance = pixels > 0 ? std::sqrt(sumSq / static_cast<double>(pixels)) : 0.0;
     if (refitted) {
       Plane fit = planes[i];
@@ -282,12 +276,10 @@ cv::Mat labelPlanes(const cv::Mat& depth, const CameraIntrinsics& k, std::vector
 }
 
 cv::Mat planeNormalImage(const cv::Mat& labels, const std::vector<Plane>& planes) {
-  if (labels.type() != CV_32SC1) {
-    throw PreconditionError("planeNormalImage: labels must be CV_32SC1, got " +
-                            cv::typeToString(labels.type()));
-  }
+  requireImage(labels, CV_32SC1, "planeNormalImage", "the labels");
   std::vector<cv::Vec3f> normals(planes.size());
-  for (std::size_t i = 0; i < planes.size(); ++i) normals[i] = cv::Vec3f(planes[i].normal);
+  for (std::size_t i = 0; i < planes.size(); ++i)
+    normals[i] = detail::normalPixel(planes[i].normal);
   cv::Mat out(labels.size(), CV_32FC3);
   const int count = static_cast<int>(planes.size());
   for (int v = 0; v < labels.rows; ++v) {
@@ -304,7 +296,7 @@ PlaneDetection detectPlanes(const cv::Mat& depth, const CameraIntrinsics& k,
                             const PlaneDetectionOptions& options) {
   detail::checkNormalInput(depth, k, "detectPlanes");
   options.validate();
-  const auto start = std::chrono::steady_clock::now();
+  Stopwatch stopwatch;
   const Rays rays(k);
 
   // Organised cloud of every downsample-th pixel: NaN where the depth is invalid.
@@ -363,7 +355,7 @@ PlaneDetection detectPlanes(const cv::Mat& depth, const CameraIntrinsics& k,
     Moments m;
     for (int index : region.indices) {
       const pcl::PointXYZ& p = (*cloud)[index];
-      m.add(cv::Vec3d(p.x, p.y, p.z));
+      m.add(Eigen::Vector3d(p.x, p.y, p.z));
     }
     Region r;
     if (!planeFromMoments(m, r.plane)) continue;
@@ -393,12 +385,12 @@ PlaneDetection detectPlanes(const cv::Mat& depth, const CameraIntrinsics& k,
   for (Region& r : merged) {
     // Least squares over the merged region, then the robust refinement on a strided sample.
     Moments m;
-    std::vector<cv::Vec3f> sample;
+    std::vector<Eigen::Vector3f> sample;
     const std::size_t stride = std::max<std::size_t>(
         1, r.indices.size() / static_cast<std::size_t>(options.refineSamples));
     for (std::size_t i = 0; i < r.indices.size(); ++i) {
       const pcl::PointXYZ& p = (*cloud)[r.indices[i]];
-      m.add(cv::Vec3d(p.x, p.y, p.z));
+      m.add(Eigen::Vector3d(p.x, p.y, p.z));
       if (i % stride == 0) sample.emplace_back(p.x, p.y, p.z);
     }
     Plane plane;
@@ -407,9 +399,8 @@ PlaneDetection detectPlanes(const cv::Mat& depth, const CameraIntrinsics& k,
     plane.inliers = r.indices.size() * static_cast<std::size_t>(step * step);
     out.planes.push_back(plane);
   }
-  out.detectMs = msSince(start);
+  out.detectMs = stopwatch.lapMs();
 
-  const auto labelStart = std::chrono::steady_clock::now();
   out.labels = labelPlanes(depth, k, out.planes, options);
   // Planes that lost their pixels to a nearer plane are dropped; the rest keep size order.
   std::vector<Plane> kept;
@@ -435,7 +426,7 @@ PlaneDetection detectPlanes(const cv::Mat& depth, const CameraIntrinsics& k,
     if (l >= 0) l = rank[l];
   });
   for (std::size_t i = 0; i < out.planes.size(); ++i) out.planes[i].id = static_cast<int>(i);
-  out.labelMs = msSince(labelStart);
+  out.labelMs = stopwatch.elapsedMs();
   return out;
 }
 

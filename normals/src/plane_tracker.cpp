@@ -1,24 +1,19 @@
 #include "geomr/normals/plane_tracker.hpp"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <string>
 
 #include <opencv2/core.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/stopwatch.hpp"
 
 namespace geomr {
 
 namespace {
 
 constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
-
-double msSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-      .count();
-}
 
 }  // namespace
 
@@ -78,9 +73,10 @@ void PlaneTracker::fuse(PlaneTrack& track, const Plane& observation) const {
   const double w = static_cast<double>(std::max<std::size_t>(observation.inliers, 1));
   Plane& p = track.plane;
   const double total = track.weight + w;
-  cv::Vec3d n = p.normal * track.weight + observation.normal * w;
-  n *= 1.0 / cv::norm(n);
-  const cv::Vec3d centroid = (p.centroid * track.weight + observation.centroid * w) * (1.0 / total);
+  Eigen::Vector3d n = p.normal * track.weight + observation.normal * w;
+  n *= 1.0 / n.norm();
+  const Eigen::Vector3d centroid =
+      (p.centroid * track.weight + observation.centroid * w) * (1.0 / total);
   p.normal = n;
   p.offset = -n.dot(centroid);
   p.centroid = centroid;
@@ -112,7 +108,7 @@ PlaneDetection PlaneTracker::update(const cv::Mat& depth, const CameraIntrinsics
 
   // Every live track, predicted into this frame, labels its pixels; the least-squares planes of
   // those pixels are the observations of the frames between detections.
-  const auto labelStart = std::chrono::steady_clock::now();
+  const Stopwatch labelling;
   std::vector<Plane> predicted;
   predicted.reserve(mTracks.size());
   for (const PlaneTrack& track : mTracks) predicted.push_back(track.plane.transformed(toCamera));
@@ -166,7 +162,7 @@ PlaneDetection PlaneTracker::update(const cv::Mat& depth, const CameraIntrinsics
     mTracks.resize(maxTracks);
   }
   out.detectMs = detectMs;
-  out.labelMs = msSince(labelStart);
+  out.labelMs = labelling.elapsedMs();
   ++mFrame;
   return out;
 }

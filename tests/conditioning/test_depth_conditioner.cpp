@@ -75,7 +75,10 @@ TEST(DepthConditioner, BadFrames) {
   EXPECT_THROW(conditioner.process(noDepth), InputError);
   RgbdFrame mismatched = frame;
   cv::resize(frame.depth, mismatched.depth, cv::Size(320, 240), 0, 0, cv::INTER_NEAREST);
-  EXPECT_THROW(conditioner.process(mismatched), InputError);
+  EXPECT_THROW(conditioner.process(mismatched), PreconditionError);  // depth off its intrinsics
+  RgbdFrame grey = frame;
+  grey.color = cv::Mat(frame.color.size(), CV_8UC1, cv::Scalar(128));
+  EXPECT_THROW(conditioner.process(grey), PreconditionError);  // colour not CV_8UC3
   RgbdFrame badFocal = frame;
   badFocal.colorIntrinsics.fx = std::nan("");
   EXPECT_THROW(conditioner.process(badFocal), InputError);

@@ -623,21 +623,23 @@ TEST(DepthMappingFieldOfView, ThrowsWithoutAQualifyingRectangle) {
   label(cv::Rect(313, 233, 15, 15)).setTo(kDepthMeasured);  // 15 x 15 in view: below 16 x 16
   EXPECT_THROW(commonFieldOfView(label, 1.0), InputError);
   EXPECT_THROW(commonFieldOfView(cv::Mat(8, 8, CV_8UC1, cv::Scalar(kDepthMeasured))), InputError);
-  EXPECT_THROW(commonFieldOfView(cv::Mat()), InputError);
-  EXPECT_THROW(commonFieldOfView(cv::Mat(480, 640, CV_32FC1, cv::Scalar(0))), InputError);
+  // Not a DepthLabel image: a wrong in-memory argument.
+  EXPECT_THROW(commonFieldOfView(cv::Mat()), PreconditionError);
+  EXPECT_THROW(commonFieldOfView(cv::Mat(480, 640, CV_32FC1, cv::Scalar(0))), PreconditionError);
   EXPECT_THROW(commonFieldOfView(label, 1.5), PreconditionError);
   EXPECT_THROW(commonFieldOfView(label, std::nan("")), PreconditionError);
 }
 
 // ---- Bad input ----------------------------------------------------------------------------------
 
+/// The message of the PreconditionError `f` throws (a wrong in-memory image, core/error.hpp).
 std::string messageOf(const std::function<void()>& f) {
   try {
     f();
-  } catch (const InputError& e) {
+  } catch (const PreconditionError& e) {
     return e.what();
   }
-  return "(no InputError)";
+  return "(no PreconditionError)";
 }
 
 TEST(DepthMappingBadInput, WrongTypeOrSizeNamesExpectedAndGot) {
@@ -650,9 +652,9 @@ TEST(DepthMappingBadInput, WrongTypeOrSizeNamesExpectedAndGot) {
       messageOf([&] { mapDepthToColor(cv::Mat(240, 320, CV_32FC1, cv::Scalar(1)), k, k, {}); });
   EXPECT_NE(size.find("320 x 240"), std::string::npos) << size;
   EXPECT_NE(size.find("640 x 480"), std::string::npos) << size;
-  EXPECT_THROW(mapDepthToColor(cv::Mat(), k, k, {}), InputError);
+  EXPECT_THROW(mapDepthToColor(cv::Mat(), k, k, {}), PreconditionError);
   EXPECT_THROW(mapDepthToColor(cv::Mat(480, 640, CV_32FC3, cv::Scalar(1, 1, 1)), k, k, {}),
-               InputError);
+               PreconditionError);
 }
 
 TEST(DepthMappingBadInput, InvalidIntrinsicsOrOptions) {

@@ -584,7 +584,9 @@ TEST(GuidedFilterPreconditions, BadImagesThrow) {
     filter.filter(cv::Mat(40, 64, CV_32FC1, cv::Scalar(1.f)));
     FAIL() << "no throw";
   } catch (const PreconditionError& e) {
-    EXPECT_NE(std::string(e.what()).find("64x40"), std::string::npos) << e.what();
+    // core/image_contract.hpp's message: expected and got, "W x H".
+    EXPECT_NE(std::string(e.what()).find("of 64 x 48, got CV_32FC1 64 x 40"), std::string::npos)
+        << e.what();
   }
 }
 

@@ -169,9 +169,9 @@ TEST(HoleFilling, LargeHolesAndOutsidePixelsStayInvalid) {
 TEST(HoleFilling, BadInput) {
   cv::Mat depth(10, 10, CV_32FC1, cv::Scalar(1.0f)), label = labelsOf(depth);
   cv::Mat wrongColor(5, 5, CV_8UC3);
-  EXPECT_THROW(fillDepthHoles(depth, label, wrongColor), InputError);
+  EXPECT_THROW(fillDepthHoles(depth, label, wrongColor), PreconditionError);
   cv::Mat intDepth(10, 10, CV_16UC1);
-  EXPECT_THROW(fillDepthHoles(intDepth, label, cv::Mat()), InputError);
+  EXPECT_THROW(fillDepthHoles(intDepth, label, cv::Mat()), PreconditionError);
   HoleFillingOptions bad;
   bad.radius = 0;
   EXPECT_THROW(fillDepthHoles(depth, label, cv::Mat(), bad), PreconditionError);

@@ -11,7 +11,7 @@
 #include "geomr/normals/normal_estimation.hpp"
 #include "geomr/normals/plane_detection.hpp"
 #include "geomr/normals/plane_tracker.hpp"
-#include "geomr/sources/synthetic_scene.hpp"
+#include "geomr/sources/synthetic_source.hpp"
 
 namespace geomr {
 namespace {
@@ -21,29 +21,42 @@ constexpr double kPi = 3.14159265358979323846;
 double angleDeg(const cv::Vec3d& a, const cv::Vec3d& b) {
   return std::atan2(cv::norm(a.cross(b)), a.dot(b)) * 180.0 / kPi;
 }
+double angleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::atan2(a.cross(b).norm(), a.dot(b)) * 180.0 / kPi;
+}
 
 CameraIntrinsics camera(int w = 320, int h = 240) {
   return CameraIntrinsics::fromFocal(w, h, 585.0 * w / 640, 585.0 * w / 640, w / 2.0, h / 2.0);
 }
 
-/// World up (-Y) and the table top of SyntheticScene::tableScene() in a camera frame.
+/// World up (-Y) and the table top of synth://table (the plane y = -0.75) in a camera frame.
 Plane tableTopInCamera(const RigidTransform& cameraToWorld) {
   Plane world;
-  world.normal = cv::Vec3d(0, -1, 0);
+  world.normal = Eigen::Vector3d(0, -1, 0);
   world.offset = -0.75;  // y = -0.75: dot((0,-1,0), p) - 0.75 = 0
-  world.centroid = cv::Vec3d(0, -0.75, 0);
+  world.centroid = Eigen::Vector3d(0, -0.75, 0);
   return world.transformed(cameraToWorld.inverse());
 }
 
-/// A frame of the synthetic table scene seen from 1.8 m, 1.5 m high.
-SyntheticScene::Frame tableFrame(bool noise, std::uint64_t seed = 1, double yawDeg = 0.0,
-                                 const CameraIntrinsics& k = camera()) {
-  const double a = yawDeg * kPi / 180.0;
-  const RigidTransform pose =
-      lookAt({1.8 * std::sin(a), -1.5, -1.8 * std::cos(a)}, SyntheticScene::tableTarget());
-  KinectNoiseModel model;
-  model.enabled = noise;
-  return SyntheticScene::tableScene().render(k, pose, model, seed, 0);
+/// The synthetic table scene at 320 x 240 seen from 1.8 m, 1.5 m high: `frames` views 10 degrees
+/// apart on an arc around the table (one frame: straight on).
+SyntheticSource tableSource(bool noise, std::uint64_t seed = 1, int frames = 1) {
+  const CameraIntrinsics k = camera();
+  SyntheticSourceOptions o;
+  o.frames = frames;
+  o.width = k.width;
+  o.height = k.height;
+  o.focal = k.fx;
+  o.seed = seed;
+  o.noise.enabled = noise;
+  o.distance = 1.8;
+  o.cameraHeight = 1.5;
+  o.sweepDeg = 10.0 * (frames - 1);
+  return SyntheticSource(o);
+}
+
+RgbdFrame tableFrame(bool noise, std::uint64_t seed = 1) {
+  return tableSource(noise, seed).read(0);
 }
 
 PlaneDetectionOptions smallImageOptions() {
@@ -69,15 +82,15 @@ TEST(PlaneFit, HuberRefinementIgnoresOutliersThatTiltLeastSquares) {
   std::mt19937 rng(7);
   std::normal_distribution<float> noise(0.0f, 0.002f);
   std::uniform_real_distribution<float> uni(-0.5f, 0.5f), off(0.05f, 0.3f);
-  std::vector<cv::Vec3f> points;
+  std::vector<Eigen::Vector3f> points;
   for (int i = 0; i < 2000; ++i) {
     const float x = uni(rng), y = uni(rng);
     float z = 2.0f - 0.3f * x + noise(rng);
     if (i % 4 == 0) z -= off(rng) * (x > 0 ? 1.0f : 0.2f);
     points.emplace_back(x, y, z);
   }
-  cv::Vec3d truth(-0.3, 0.0, -1.0);  // n . p + d = 0 with d = 2 / |n|, towards the camera
-  truth *= 1.0 / cv::norm(truth);
+  // n . p + d = 0 with d = 2 / |n|, towards the camera.
+  const Eigen::Vector3d truth = Eigen::Vector3d(-0.3, 0.0, -1.0).normalized();
   const double truthOffset = 2.0 / std::sqrt(1.09);
 
   const Plane ls = fitPlaneLeastSquares(points);
@@ -98,14 +111,14 @@ TEST(PlaneFit, TooFewPointsAreRefused) {
 }
 
 TEST(PlaneDetection, FindsFloorAndTableOfAnExactScene) {
-  const SyntheticScene::Frame f = tableFrame(false);
-  const PlaneDetection d = detectPlanes(f.rgbd.depth, f.rgbd.depthIntrinsics, smallImageOptions());
+  const RgbdFrame f = tableFrame(false);
+  const PlaneDetection d = detectPlanes(f.depth, f.depthIntrinsics, smallImageOptions());
   ASSERT_GE(d.planes.size(), 2u);
-  const Plane table = tableTopInCamera(*f.rgbd.cameraToWorld);
+  const Plane table = tableTopInCamera(*f.cameraToWorld);
   Plane floor;
-  floor.normal = cv::Vec3d(0, -1, 0);
+  floor.normal = Eigen::Vector3d(0, -1, 0);
   floor.offset = 0.0;
-  floor = floor.transformed(f.rgbd.cameraToWorld->inverse());
+  floor = floor.transformed(f.cameraToWorld->inverse());
   for (const Plane& truth : {table, floor}) {
     const auto [found, angle] = closest(d.planes, truth);
     ASSERT_NE(found, nullptr);
@@ -113,24 +126,23 @@ TEST(PlaneDetection, FindsFloorAndTableOfAnExactScene) {
     EXPECT_NEAR(found->offset, truth.offset, 0.002);
   }
   // Labels: every labelled pixel lies within the band of its plane.
-  const CameraIntrinsics& k = f.rgbd.depthIntrinsics;
+  const CameraIntrinsics& k = f.depthIntrinsics;
   const PlaneDetectionOptions o = smallImageOptions();
   for (int v = 0; v < k.height; v += 3) {
     for (int u = 0; u < k.width; u += 3) {
       const int l = d.labels.at<int>(v, u);
       if (l < 0) continue;
-      const float z = f.rgbd.depth.at<float>(v, u);
+      const float z = f.depth.at<float>(v, u);
       const Eigen::Vector3d p = k.backproject(u, v, z);
-      EXPECT_LT(std::abs(d.planes[l].distance({p.x(), p.y(), p.z()})),
-                o.labelBase + o.labelPerMetre2 * z * z);
+      EXPECT_LT(std::abs(d.planes[l].distance(p)), o.labelBase + o.labelPerMetre2 * z * z);
     }
   }
 }
 
 TEST(PlaneDetection, KinectNoiseTableWithinHalfDegree) {
-  const SyntheticScene::Frame f = tableFrame(true);
-  const PlaneDetection d = detectPlanes(f.rgbd.depth, f.rgbd.depthIntrinsics, smallImageOptions());
-  const auto [found, angle] = closest(d.planes, tableTopInCamera(*f.rgbd.cameraToWorld));
+  const RgbdFrame f = tableFrame(true);
+  const PlaneDetection d = detectPlanes(f.depth, f.depthIntrinsics, smallImageOptions());
+  const auto [found, angle] = closest(d.planes, tableTopInCamera(*f.cameraToWorld));
   ASSERT_NE(found, nullptr);
   EXPECT_LT(angle, 0.5);
   std::cout << "[planes] noisy table top normal error " << angle << " deg, " << d.planes.size()
@@ -154,11 +166,11 @@ TEST(PlaneTracker, StaticSequenceKeepsIdAndNormalWithinPointTwoDegrees) {
   o.detectEvery = 3;
   PlaneTracker tracker(o);
   int tableId = -1;
-  cv::Vec3d first;
-  const Plane truth = tableTopInCamera(*tableFrame(false).rgbd.cameraToWorld);
+  Eigen::Vector3d first;
+  const Plane truth = tableTopInCamera(*tableFrame(false).cameraToWorld);
   for (int i = 0; i < 10; ++i) {
-    const SyntheticScene::Frame f = tableFrame(true, 100 + i);  // same pose, new noise
-    const PlaneDetection d = tracker.update(f.rgbd.depth, f.rgbd.depthIntrinsics);
+    const RgbdFrame f = tableFrame(true, 100 + i);  // same pose, new noise
+    const PlaneDetection d = tracker.update(f.depth, f.depthIntrinsics);
     const auto [found, angle] = closest(d.planes, truth);
     ASSERT_NE(found, nullptr) << "frame " << i;
     if (i == 0) {
@@ -177,18 +189,18 @@ TEST(PlaneTracker, PosesCarryAPlaneIntoFramesWithoutDetection) {
   o.detectEvery = 1000;  // detect on the first frame only
   PlaneTracker tracker(o);
   int tableId = -1;
+  SyntheticSource orbit = tableSource(true, 1, 5);  // the camera orbits 40 deg
   for (int i = 0; i < 5; ++i) {
-    const SyntheticScene::Frame f = tableFrame(true, 1, 10.0 * i);  // the camera orbits 40 deg
-    const PlaneDetection d =
-        tracker.update(f.rgbd.depth, f.rgbd.depthIntrinsics, f.rgbd.cameraToWorld);
-    const auto [found, angle] = closest(d.planes, tableTopInCamera(*f.rgbd.cameraToWorld));
+    const RgbdFrame f = orbit.read(i);
+    const PlaneDetection d = tracker.update(f.depth, f.depthIntrinsics, f.cameraToWorld);
+    const auto [found, angle] = closest(d.planes, tableTopInCamera(*f.cameraToWorld));
     ASSERT_NE(found, nullptr) << "frame " << i;
     if (i == 0) tableId = found->id;
     EXPECT_EQ(found->id, tableId);
     EXPECT_LT(angle, 0.5) << "frame " << i;
     EXPECT_GT(found->inliers, 5000u) << "the carried plane labels its pixels";
   }
-  EXPECT_THROW(tracker.update(tableFrame(true).rgbd.depth, camera()), PreconditionError);
+  EXPECT_THROW(tracker.update(tableFrame(true).depth, camera()), PreconditionError);
 }
 
 TEST(NormalBlending, AngleWeightedSnapsAgreeingNormalsAndKeepsSideFaces) {

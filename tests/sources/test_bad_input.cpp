@@ -108,7 +108,7 @@ TEST(BadInput, DepthOfWrongTypeAndSize) {
   auto source = openSource(dir.path().string());
   const std::string typeMsg = messageOf<FrameError>([&] { source->read(1); });
   EXPECT_THAT(typeMsg, HasSubstr(eightBit));
-  EXPECT_THAT(typeMsg, HasSubstr("expected one 16-bit channel"));
+  EXPECT_THAT(typeMsg, HasSubstr("is CV_8UC1; expected one 16-bit channel (CV_16UC1)"));
   const std::string sizeMsg = messageOf<FrameError>([&] { source->read(2); });
   EXPECT_THAT(sizeMsg, HasSubstr(small));
   EXPECT_THAT(sizeMsg, HasSubstr("320 x 240, expected 640 x 480"));

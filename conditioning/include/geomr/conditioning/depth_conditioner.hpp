@@ -71,8 +71,10 @@ class DepthConditioner {
  public:
   explicit DepthConditioner(const DepthConditionerOptions& options = {});
 
-  /// Throws InputError for a frame without depth, with mismatched colour and depth sizes where no
-  /// mapping is done, or with invalid intrinsics.
+  /// Throws InputError for a frame without depth, with invalid intrinsics, or not registered while
+  /// mapping is off; PreconditionError for images out of RgbdFrame's layout (colour CV_8UC3 of
+  /// the colour intrinsics' size; depth CV_32FC1 of the depth intrinsics' size, which is the
+  /// colour's for a registered frame).
   ConditionedFrame process(const RgbdFrame& frame);
 
   const DepthConditionerOptions& options() const { return mOptions; }

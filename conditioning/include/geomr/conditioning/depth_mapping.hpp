@@ -50,8 +50,8 @@ struct MappedDepth {
 /// call with a distorted camera is slower.
 ///
 /// `depth`: CV_32FC1 metres (0 invalid) of the size of `depthIntrinsics`. Throws InputError when
-/// the depth is empty or of the wrong type or size, the intrinsics are invalid or depthToColor
-/// is not finite; PreconditionError for invalid options.
+/// the intrinsics are invalid or depthToColor is not finite; PreconditionError when the depth is
+/// empty or of the wrong type or size, and for invalid options.
 MappedDepth mapDepthToColor(const cv::Mat& depth, const CameraIntrinsics& depthIntrinsics,
                             const CameraIntrinsics& colorIntrinsics,
                             const RigidTransform& depthToColor,
@@ -60,9 +60,9 @@ MappedDepth mapDepthToColor(const cv::Mat& depth, const CameraIntrinsics& depthI
 /// The largest rectangle symmetric about the image centre (its own margin horizontally and
 /// vertically) inside which at least `minCoverage` of the pixels lie in the depth camera's field
 /// of view (label != kDepthOutside): the common valid field of view of colour and depth to crop
-/// to (docs/design.md section 3 step 2). Throws InputError when `label` is not CV_8UC1 or no
-/// rectangle of at least 16 x 16 pixels qualifies; PreconditionError when minCoverage is outside
-/// [0, 1].
+/// to (docs/design.md section 3 step 2). Throws InputError when no rectangle of at least 16 x 16
+/// pixels qualifies; PreconditionError when `label` is not a non-empty CV_8UC1 image or
+/// minCoverage is outside [0, 1].
 cv::Rect commonFieldOfView(const cv::Mat& label, double minCoverage = 0.98);
 
 }  // namespace geomr

@@ -19,7 +19,8 @@ struct EdgeAlignment {
 /// the mapping's edge threshold, or with an invalid 4-neighbour and a farther pixel within 3 px
 /// (mapping leaves a shadow gap between the two sides). Pixels within 8 px of the border are
 /// ignored. `depth`: CV_32FC1 metres (0 invalid); `colorRgb`: CV_8UC3 of the same size. Throws
-/// InputError on other types or sizes; meanDistancePx is infinite when there is no depth edge.
+/// PreconditionError on other types or sizes; meanDistancePx is infinite when there is no depth
+/// edge.
 EdgeAlignment measureEdgeAlignment(const cv::Mat& depth, const cv::Mat& colorRgb,
                                    const DepthMappingOptions& thresholds = {});
 

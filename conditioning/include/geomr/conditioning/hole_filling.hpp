@@ -34,7 +34,8 @@ struct HoleFillingOptions {
 ///
 /// `depth`: CV_32FC1 metres, 0 invalid; `label`: CV_8UC1 DepthLabel (pixels labelled
 /// kDepthOutside are never filled); `colorRgb`: CV_8UC3 of the same size (empty: depth-only
-/// weights). Filled pixels get label kDepthFilled. Returns the number of pixels filled.
+/// weights). Filled pixels get label kDepthFilled. Returns the number of pixels filled. Throws
+/// PreconditionError for images of other types or sizes and for invalid options.
 int fillDepthHoles(cv::Mat& depth, cv::Mat& label, const cv::Mat& colorRgb,
                    const HoleFillingOptions& options = {});
 

@@ -8,6 +8,7 @@
 
 #include <vector>
 
+#include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
 #include "geomr/core/camera.hpp"
@@ -57,8 +58,8 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels,
 
 /// A triangle mesh approximating real geometry (e.g. a low-polygon proxy of a table).
 struct ProxyMesh {
-  std::vector<cv::Vec3f> vertices;   ///< metres, in the frame `cameraToWorld` maps into
-  std::vector<cv::Vec3i> triangles;  ///< vertex indices
+  std::vector<Eigen::Vector3f> vertices;   ///< metres, in the frame `cameraToWorld` maps into
+  std::vector<Eigen::Vector3i> triangles;  ///< vertex indices
 
   void validate() const;  ///< throws InputError for out-of-range indices or non-finite vertices
 };

@@ -117,7 +117,9 @@ class NormalEvaluator {
 
   /// Evaluates one frame. With `groundTruth` both categories are scored against it; without,
   /// plane pixels are scored against robust plane fits of the raw depth. Throws InputError for a
-  /// frame without depth or ground truth of the wrong size or type.
+  /// frame without depth or when ground truth comes with some frames only; PreconditionError for
+  /// ground truth of the wrong type or size (CV_32FC3 normals, CV_16UC1 labels, both of the
+  /// colour intrinsics' size).
   FrameNormalEvaluation addFrame(const RgbdFrame& frame,
                                  const NormalGroundTruth* groundTruth = nullptr);
 
@@ -135,6 +137,20 @@ class NormalEvaluator {
     std::optional<RigidTransform> pose;
     CameraIntrinsics k;
   };
+  struct Estimates;  ///< every method's normals of one frame, timed (normal_evaluation.cpp)
+
+  // The stages of addFrame(), in order.
+  /// Throws as addFrame() documents.
+  void checkFrame(const RgbdFrame& frame, const NormalGroundTruth* groundTruth) const;
+  /// The mapped depth without hole filling or smoothing, cropped as the conditioned frame.
+  cv::Mat rawDepth(const RgbdFrame& frame, const cv::Rect& crop);
+  /// Normals of every method (gif, planes and blended always, for the references).
+  Estimates estimate(const ConditionedFrame& c, const cv::Mat& rawDepth);
+  /// Angular errors against `reference` on the plane and structure pixels of `out`, into the
+  /// statistics and `out.errorDeg`.
+  void scoreAngles(const Estimates& e, const cv::Mat& reference, FrameNormalEvaluation& out);
+  /// Temporal change of each method's normals against the previous frame; keeps this frame.
+  void scoreTemporalChange(const ConditionedFrame& c, const Estimates& e);
 
   NormalEvaluationOptions mOptions;
   DepthConditioner mConditioner;

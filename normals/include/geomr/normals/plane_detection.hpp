@@ -12,6 +12,7 @@
 #include <optional>
 #include <vector>
 
+#include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
 #include "geomr/core/camera.hpp"
@@ -21,15 +22,15 @@ namespace geomr {
 
 /// An infinite plane with the statistics of the pixels that support it.
 struct Plane {
-  cv::Vec3d normal{0.0, 0.0, -1.0};   ///< unit, towards the camera (camera frame)
-  double offset = 0.0;                ///< metres; dot(normal, p) + offset = 0 on the plane
-  int id = -1;                        ///< stable across frames when tracked (PlaneTracker)
-  std::size_t inliers = 0;            ///< labelled pixels
-  cv::Vec3d centroid{0.0, 0.0, 0.0};  ///< metres, camera frame, mean of the inlier points
-  double rmsDistance = 0.0;           ///< metres, RMS point-to-plane distance of the inliers
+  Eigen::Vector3d normal{0.0, 0.0, -1.0};   ///< unit, towards the camera (camera frame)
+  double offset = 0.0;                      ///< metres; dot(normal, p) + offset = 0 on the plane
+  int id = -1;                              ///< stable across frames when tracked (PlaneTracker)
+  std::size_t inliers = 0;                  ///< labelled pixels
+  Eigen::Vector3d centroid{0.0, 0.0, 0.0};  ///< metres, camera frame, mean of the inlier points
+  double rmsDistance = 0.0;                 ///< metres, RMS point-to-plane distance of the inliers
 
   /// Signed distance of `p` (metres, camera frame) from the plane, positive on the camera side.
-  double distance(const cv::Vec3d& p) const { return normal.dot(p) + offset; }
+  double distance(const Eigen::Vector3d& p) const { return normal.dot(p) + offset; }
   /// The same plane in another frame: `transform` maps this plane's frame to the other one
   /// (e.g. camera-to-world). `centroid` moves along; the normal keeps its orientation.
   Plane transformed(const RigidTransform& transform) const;
@@ -94,12 +95,12 @@ PlaneDetection detectPlanes(const cv::Mat& depth, const CameraIntrinsics& k,
 /// Fits a plane to `points` (metres) by robust non-linear least squares on the point-to-plane
 /// distance (Ceres, the normal on the unit sphere manifold), starting from `initial`. The normal
 /// keeps the orientation of `initial`. Returns `initial` unchanged for fewer than 3 points.
-Plane refinePlane(const std::vector<cv::Vec3f>& points, const Plane& initial, RobustLoss loss,
+Plane refinePlane(const std::vector<Eigen::Vector3f>& points, const Plane& initial, RobustLoss loss,
                   double lossScale);
 
 /// Total least-squares plane of `points` (PCA), oriented towards the camera. Throws InputError
 /// for fewer than 3 points or collinear points.
-Plane fitPlaneLeastSquares(const std::vector<cv::Vec3f>& points);
+Plane fitPlaneLeastSquares(const std::vector<Eigen::Vector3f>& points);
 
 /// Labels each valid pixel of `depth` with the nearest plane within the options' distance band;
 /// updates the planes' inlier counts, centroids and RMS distances. Returns CV_32SC1 labels.
