@@ -43,7 +43,7 @@ const geomr::RgbdFrame& frame() {
 }
 
 const cv::Mat& hdr() {
-  static const cv::Mat h = geomr::inverseToneMap(frame().color);
+  static const cv::Mat h = geomr::srgb8ToRadiance(frame().color);
   return h;
 }
 
@@ -90,7 +90,7 @@ void setGlCounters(benchmark::State& state, double wall, double upload, double c
 
 void BM_InverseToneMap(benchmark::State& state) {
   cv::setNumThreads(static_cast<int>(state.range(0)));
-  for (auto _ : state) benchmark::DoNotOptimize(geomr::inverseToneMap(frame().color));
+  for (auto _ : state) benchmark::DoNotOptimize(geomr::srgb8ToRadiance(frame().color));
 }
 BENCHMARK(BM_InverseToneMap)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 

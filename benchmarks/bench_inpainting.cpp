@@ -15,7 +15,7 @@
 
 namespace {
 
-using namespace geomr::environment;
+using namespace geomr;
 const std::string kModel = std::string(GEOMR_DATA_DIR) + "/models/inpainting.onnx";
 
 /// A smooth HDR test panorama and a mask with about 40 % holes (ellipses and the ceiling).

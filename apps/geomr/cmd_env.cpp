@@ -64,11 +64,11 @@ cv::Mat coveragePicture(const Cubemap& coverage, int width) {
 }
 
 void writeOutputs(const fs::path& dir, const std::string& suffix, const EnvironmentEstimator& est,
-                  int width, const ToneCurve& display, bool exr) {
+                  int width, const ReinhardCurve& display, bool exr) {
   const cv::Mat pano = cubemapToEquirect(est.environment(), width);
   // writeImageAtomic turns RGB into OpenCV's BGR, so the EXR's R, G, B channels are R, G, B.
   if (exr) writeImageAtomic((dir / ("panorama" + suffix + ".exr")).string(), pano, true);
-  writeImageAtomic((dir / ("panorama" + suffix + ".png")).string(), toneMap(pano, display));
+  writeImageAtomic((dir / ("panorama" + suffix + ".png")).string(), radianceToSrgb8(pano, display));
   writeImageAtomic((dir / ("coverage" + suffix + ".png")).string(),
                    coveragePicture(est.coverage(), width), false);
 }
@@ -79,10 +79,10 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
   const bool lutOnly =
       o.method == EnvironmentMethod::SingleImage || o.method == EnvironmentMethod::Lut;
   o.faceSize = a.size > 0 ? a.size : (lutOnly ? 512 : 256);
-  o.camera = ToneCurve{a.exposure, a.white};
+  o.camera = ReinhardCurve{a.exposure, a.white};
   o.centreFraction = a.centreFraction;
   o.lutCacheDir = a.lutCache;
-  o.stitching.probePosition = cv::Vec3d(a.probe[0], a.probe[1], a.probe[2]);
+  o.stitching.probePosition = Eigen::Vector3d(a.probe[0], a.probe[1], a.probe[2]);
   o.inpaintModel =
       a.model.empty() ? (fs::path(bundledDataDir()) / "models/inpainting.onnx").string() : a.model;
   o.nnEvery = a.nnEvery;
@@ -256,7 +256,7 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
   for (const std::string& file : files) {
     const cv::Mat pano = readPanorama(file);
     const std::string name = fs::path(file).stem().string();
-    const ToneCurve curve{autoExposure(pano), 8.0f};  // camera and display share one exposure
+    const ReinhardCurve curve{autoExposure(pano), 8.0f};  // camera and display: one exposure
     cv::Mat truth;
     cv::resize(pano, truth, cv::Size(pw, pw / 2), 0, 0, cv::INTER_AREA);
     for (CameraPath path : paths) {
@@ -272,7 +272,7 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
         const cv::Mat image = renderCameraView(pano, k, pose, curve, a.roomRadius);
         for (auto& e : ests) e->add(image, k, pose);
       }
-      std::vector<cv::Mat> tiles{toneMap(truth, curve)};
+      std::vector<cv::Mat> tiles{radianceToSrgb8(truth, curve)};
       label(tiles[0], "truth");
       json entry = {{"panorama", name}, {"path", toString(path)}, {"methods", json::object()}};
       for (std::size_t i = 0; i < ests.size(); ++i) {
@@ -285,7 +285,7 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
             {"coverage", c.coverage}, {"psnr", c.psnr},
             {"ssim", c.ssim},         {"psnr_all", all.psnr},
             {"ssim_all", all.ssim},   {"ms_per_frame", ests[i]->meanMillisecondsPerFrame()}};
-        tiles.push_back(toneMap(est, curve));
+        tiles.push_back(radianceToSrgb8(est, curve));
         char text[96];
         std::snprintf(text, sizeof text, "%s %.1f dB", toString(methods[i]), c.psnr);
         label(tiles.back(), text);

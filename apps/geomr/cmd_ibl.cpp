@@ -1,7 +1,6 @@
 // geomr ibl dfg --size N --out FILE.exr
 // geomr ibl prefilter PANORAMA --out DIR [--format faces|panorama] (like Filament's cmgen)
 
-#include <chrono>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -12,6 +11,7 @@
 #include "commands.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_io.hpp"
+#include "geomr/core/stopwatch.hpp"
 #include "geomr/environment/evaluation.hpp"
 #include "geomr/environment/tone_mapping.hpp"
 #include "geomr/gl/gl_context.hpp"
@@ -23,11 +23,6 @@ namespace geomr::cli {
 
 namespace {
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
-
-double msSince(Clock::time_point t) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
-}
 
 struct DfgArgs {
   int size = 128;
@@ -59,9 +54,9 @@ void requireExr(const std::string& path) {
 void runDfg(const DfgArgs& a, const GlobalArgs& global) {
   requireExr(a.out);
   if (a.size < 1 || a.samples < 1) throw InputError("--size and --samples must be >= 1");
-  const auto start = Clock::now();
+  const Stopwatch stopwatch;
   const cv::Mat dfg = computeDfg(a.size, a.samples);
-  const double ms = msSince(start);
+  const double ms = stopwatch.elapsedMs();
   // writeImageAtomic converts RGB to OpenCV's BGR: the file's R, G, B hold A, B, diffuse.
   writeImageAtomic(a.out, dfg, true);
   if (!global.quiet) std::cerr << "ibl dfg: " << a.size << " x " << a.size << ", " << ms << " ms\n";
@@ -100,12 +95,12 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
   }
   const fs::path out(a.out);
   fs::create_directories(out);
-  auto t0 = Clock::now();
+  Stopwatch stopwatch;
   // The environment at the specular base size (or finer), supersampled when the panorama is finer.
   const int envSize = a.size;
   const int supersample = std::max(1, pano.rows / envSize);
   const Cubemap env = equirectToCubemap(pano, envSize, std::min(supersample, 4));
-  const double convertMs = msSince(t0);
+  const double convertMs = stopwatch.lapMs();
   std::unique_ptr<GlContext> context;
   std::unique_ptr<GlPrefilter> gl;
   if (a.backend == "gl") {
@@ -117,11 +112,10 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
     }
     gl = std::make_unique<GlPrefilter>(*context);
   }
-  t0 = Clock::now();
+  stopwatch.restart();
   const std::vector<Cubemap> specular =
       gl ? gl->prefilterSpecular(env, o.specular) : prefilterSpecular(env, o.specular);
-  const double specularMs = msSince(t0);
-  t0 = Clock::now();
+  const double specularMs = stopwatch.lapMs();
   const SphericalHarmonics sh = projectSphericalHarmonics(env);
   Cubemap irradiance;
   if (a.diffuse == "sh2") {
@@ -131,7 +125,7 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
         gl ? gl->irradianceImportanceSampled(env, o.irradianceSize, a.diffuseSamples)
            : irradianceImportanceSampled(buildMipChain(env), o.irradianceSize, a.diffuseSamples);
   }
-  const double diffuseMs = msSince(t0);
+  const double diffuseMs = stopwatch.lapMs();
 
   const bool faces = a.format == "faces";
   nlohmann::json j;
@@ -160,11 +154,13 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
   if (context) j["gl_renderer"] = context->renderer();
 
   // A picture to look at: every mip and the irradiance as panoramas, one exposure.
-  const ToneCurve display{autoExposure(pano), 8.0f};
+  const ReinhardCurve display{autoExposure(pano), 8.0f};
   const int w = 512;
   std::vector<cv::Mat> rows;
-  for (const Cubemap& c : specular) rows.push_back(toneMap(cubemapToEquirect(c, w), display));
-  rows.push_back(toneMap(cubemapToEquirect(irradiance, w), display));
+  for (const Cubemap& c : specular) {
+    rows.push_back(radianceToSrgb8(cubemapToEquirect(c, w), display));
+  }
+  rows.push_back(radianceToSrgb8(cubemapToEquirect(irradiance, w), display));
   cv::Mat preview;
   cv::vconcat(rows, preview);
   writeImageAtomic((out / "preview.png").string(), preview);

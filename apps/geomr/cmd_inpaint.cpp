@@ -1,6 +1,5 @@
 // geomr inpaint PANORAMA --mask MASK --out FILE [--method nn|pullpush] [--model FILE]
 
-#include <chrono>
 #include <filesystem>
 #include <iostream>
 #include <map>
@@ -13,6 +12,7 @@
 #include "cli_common.hpp"
 #include "commands.hpp"
 #include "geomr/core/error.hpp"
+#include "geomr/core/stopwatch.hpp"
 #include "geomr/environment/inpainting.hpp"
 #include "geomr/lighting/cubemap.hpp"
 
@@ -20,7 +20,11 @@ namespace geomr::cli {
 
 namespace {
 namespace fs = std::filesystem;
-using environment::InpaintMethod;
+
+enum class InpaintMethod {
+  Network,   ///< pull-push plus the trained network's correction of it (Inpainter)
+  PullPush,  ///< the non-learned baseline (completePullPush)
+};
 
 struct InpaintArgs {
   std::string panorama;
@@ -52,20 +56,26 @@ void runInpaint(const InpaintArgs& args, const GlobalArgs& global) {
                      std::to_string(mask.rows) + " but panorama '" + args.panorama + "' is " +
                      std::to_string(panorama.cols) + "x" + std::to_string(panorama.rows));
   }
-  const auto start = std::chrono::steady_clock::now();
+  if (panorama.rows < 4) {
+    throw InputError("panorama '" + args.panorama + "' is " + std::to_string(panorama.cols) + "x" +
+                     std::to_string(panorama.rows) + "; inpainting needs at least 8x4");
+  }
+  if (args.method == InpaintMethod::PullPush && cv::countNonZero(mask) == 0) {
+    throw InputError("mask '" + args.mask + "' marks no pixel as known; pull-push needs one");
+  }
+  const Stopwatch stopwatch;
   cv::Mat result;
   if (args.method == InpaintMethod::PullPush) {
-    result = environment::completePullPush(panorama, mask);
+    result = completePullPush(panorama, mask);
   } else {
-    environment::Inpainter inpainter(args.model.empty() ? defaultModel() : args.model);
+    Inpainter inpainter(args.model.empty() ? defaultModel() : args.model);
     result = inpainter.complete(panorama, mask);
   }
-  const double ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  const double ms = stopwatch.elapsedMs();
   if (const fs::path parent = fs::path(args.out).parent_path(); !parent.empty()) {
     fs::create_directories(parent);
   }
-  environment::writePanorama(args.out, result);
+  writePanorama(args.out, result);
   if (!global.quiet) {
     const double holes = 100.0 * (1.0 - cv::countNonZero(mask) / static_cast<double>(mask.total()));
     std::cerr << "inpaint: " << (args.method == InpaintMethod::PullPush ? "pull-push" : "network")

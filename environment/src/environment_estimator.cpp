@@ -1,25 +1,16 @@
 #include "geomr/environment/environment_estimator.hpp"
 
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/stopwatch.hpp"
 #include "geomr/environment/gl_environment.hpp"
 #include "geomr/environment/inpainting.hpp"
 
 namespace geomr {
 
 namespace {
-
-/// R^T of a camera-to-world rotation: maps world directions into the camera frame.
-cv::Matx33f worldToCamera(const RigidTransform& pose) {
-  const Eigen::Matrix3d& r = pose.rotation();
-  cv::Matx33f m;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) m(i, j) = static_cast<float>(r(j, i));
-  return m;
-}
 
 bool stitches(EnvironmentMethod m) {
   return m == EnvironmentMethod::Stitch || m == EnvironmentMethod::StitchLut ||
@@ -92,7 +83,7 @@ EnvironmentEstimator::EnvironmentEstimator(const EnvironmentOptions& options, Gl
     }
   }
   if (mOptions.method == EnvironmentMethod::StitchNn) {
-    mInpainter = std::make_unique<environment::Inpainter>(mOptions.inpaintModel);
+    mInpainter = std::make_unique<Inpainter>(mOptions.inpaintModel);
   }
 }
 
@@ -114,13 +105,13 @@ const LookupTexture& EnvironmentEstimator::lutFor(cv::Size imageSize) {
 
 void EnvironmentEstimator::add(const cv::Mat& color, const CameraIntrinsics& k,
                                const std::optional<RigidTransform>& pose) {
-  const auto start = std::chrono::steady_clock::now();
+  const Stopwatch stopwatch;
   const EnvironmentMethod m = mOptions.method;
   if (!pose && stitches(m)) {
     throw InputError(std::string("environment method '") + toString(m) +
                      "' needs camera poses; this frame has none");
   }
-  const cv::Mat hdr = inverseToneMap(color, mOptions.camera);
+  const cv::Mat hdr = srgb8ToRadiance(color, mOptions.camera);
   if (m == EnvironmentMethod::SingleImage || m == EnvironmentMethod::Lut ||
       m == EnvironmentMethod::StitchLut) {
     Cubemap camera;
@@ -145,8 +136,7 @@ void EnvironmentEstimator::add(const cv::Mat& color, const CameraIntrinsics& k,
     addGpuTime(mGlStitcher->lastTiming());
   }
   ++mFrames;
-  mTotalMs +=
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  mTotalMs += stopwatch.elapsedMs();
 }
 
 void EnvironmentEstimator::add(const RgbdFrame& frame) {
@@ -166,7 +156,10 @@ Cubemap EnvironmentEstimator::environment() const {
     // premultiplied + (1 - alpha) * completion = alpha * stitched + (1 - alpha) * completion.
     return compositeStitched(stitchedColor(), stitchedCoverage(), mCompletion);
   }
-  const Cubemap world = mLatestPose ? rotateCubemap(mLatest, worldToCamera(*mLatestPose)) : mLatest;
+  // R^T of the camera-to-world rotation maps world directions into the camera frame.
+  const Cubemap world =
+      mLatestPose ? rotateCubemap(mLatest, mLatestPose->rotation().transpose().cast<float>())
+                  : mLatest;
   return mOptions.method == EnvironmentMethod::StitchLut
              ? compositeStitched(stitchedColor(), stitchedCoverage(), world)
              : world;
@@ -222,7 +215,7 @@ double EnvironmentEstimator::meanMillisecondsPerFrame() const {
 
 void EnvironmentEstimator::addGpuTime(const GlTiming& t) {
   mGlDrawWallMs += t.drawWallMs;
-  if (std::isnan(t.drawGpuMs)) return;  // an invalid query result (gl_ibl.hpp)
+  if (std::isnan(t.drawGpuMs)) return;  // an invalid query result (gl_timing.hpp)
   mGpuMs += t.drawGpuMs;
   ++mGpuTimed;
 }

@@ -7,7 +7,9 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/colour.hpp"
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 #include "geomr/lighting/cubemap.hpp"
 
 namespace geomr {
@@ -75,9 +77,8 @@ std::vector<RigidTransform> makeCameraPath(CameraPath path, int frames, std::uin
 }
 
 cv::Mat renderCameraView(const cv::Mat& pano, const CameraIntrinsics& k, const RigidTransform& pose,
-                         const ToneCurve& camera, double radius, int supersample) {
-  if (pano.empty() || pano.type() != CV_32FC3)
-    throw PreconditionError("renderCameraView: expected CV_32FC3");
+                         const ReinhardCurve& camera, double radius, int supersample) {
+  requireImage(pano, CV_32FC3, "renderCameraView", "the panorama");
   if (supersample < 1) throw PreconditionError("renderCameraView: supersample < 1");
   const Eigen::Matrix3d& r = pose.rotation();
   const Eigen::Vector3d& c = pose.translation();
@@ -101,16 +102,14 @@ cv::Mat renderCameraView(const cv::Mat& pano, const CameraIntrinsics& k, const R
               d = c + (-b + std::sqrt(b * b - q)) * d;
             }
             double x, y;
-            equirectCoords(cv::Vec3f(static_cast<float>(d[0]), static_cast<float>(d[1]),
-                                     static_cast<float>(d[2])),
-                           pano.cols, pano.rows, x, y);
+            equirectCoords(d.cast<float>(), pano.cols, pano.rows, x, y);
             sum += sampleEquirect(pano, x, y);
           }
         }
         sum *= 1.0f / (supersample * supersample);
         cv::Vec3b& px = out.at<cv::Vec3b>(v, u);
         for (int ch = 0; ch < 3; ++ch) {
-          px[ch] = cv::saturate_cast<uchar>(255.0f * linearToSrgb(camera.forward(sum[ch])));
+          px[ch] = cv::saturate_cast<uchar>(255.0f * linearToSrgb(camera.toDisplay(sum[ch])));
         }
       }
     }
@@ -124,8 +123,7 @@ float autoExposure(const cv::Mat& pano) {
     const double w = std::cos(kPi / 2.0 - kPi * (v + 0.5) / pano.rows);
     const cv::Vec3f* row = pano.ptr<cv::Vec3f>(v);
     for (int u = 0; u < pano.cols; ++u) {
-      const double lum = 0.2126 * row[u][0] + 0.7152 * row[u][1] + 0.0722 * row[u][2];
-      sumLog += w * std::log(std::max(lum, 1e-6));
+      sumLog += w * std::log(std::max(static_cast<double>(luminance709(row[u])), 1e-6));
       sumW += w;
     }
   }
@@ -133,13 +131,13 @@ float autoExposure(const cv::Mat& pano) {
 }
 
 PanoramaComparison comparePanoramas(const cv::Mat& estimate, const cv::Mat& truth,
-                                    const cv::Mat& coverage, const ToneCurve& display,
+                                    const cv::Mat& coverage, const ReinhardCurve& display,
                                     float minCoverage) {
-  if (estimate.size() != truth.size() || estimate.type() != CV_32FC3 || truth.type() != CV_32FC3 ||
-      (!coverage.empty() && (coverage.size() != truth.size() || coverage.type() != CV_32FC1))) {
-    throw PreconditionError("comparePanoramas: images of different sizes or types");
-  }
-  const cv::Mat a = toneMapFloat(estimate, display), b = toneMapFloat(truth, display);
+  requireImage(truth, CV_32FC3, "comparePanoramas", "the true panorama");
+  requireImage(estimate, CV_32FC3, truth.size(), "comparePanoramas", "the estimate");
+  requireOptionalImage(coverage, CV_32FC1, truth.size(), "comparePanoramas", "the coverage");
+  const cv::Mat a = radianceToSrgbFloat(estimate, display);
+  const cv::Mat b = radianceToSrgbFloat(truth, display);
   // SSIM map (Wang et al. 2004), constants for a dynamic range of 1.
   const double c1 = 0.01 * 0.01, c2 = 0.03 * 0.03;
   auto blur = [](const cv::Mat& m) {

@@ -10,19 +10,27 @@
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/colour.hpp"
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 #include "geomr/core/image_io.hpp"
 #include "geomr/environment/pull_push.hpp"
 
-namespace geomr::environment {
+namespace geomr {
 
 namespace {
 
-constexpr float kLumR = 0.2126f, kLumG = 0.7152f, kLumB = 0.0722f;
 constexpr float kFallbackGeoMean = 0.18f;
 
-std::string sizeText(const cv::Mat& m) {
-  return std::to_string(m.cols) + "x" + std::to_string(m.rows);
+/// The inputs of Inpainter::complete and completePullPush (`who`).
+void requirePanoramaAndMask(const cv::Mat& panorama, const cv::Mat& knownMask, const char* who) {
+  requireImage(panorama, CV_32FC3, who, "the panorama (linear RGB)");
+  if (panorama.cols != 2 * panorama.rows || panorama.rows < 4) {
+    throw PreconditionError(std::string(who) + ": the panorama is " + describeImage(panorama) +
+                            ": an equirectangular panorama must be twice as wide as high (W = 2H, "
+                            "H >= 4)");
+  }
+  requireImage(knownMask, CV_8UC1, panorama.size(), who, "the known mask (255 = known)");
 }
 
 cv::Mat knownAsFloat(const cv::Mat& known) {
@@ -89,7 +97,7 @@ float ToneMapping::exposureScale(const cv::Mat& panorama, const cv::Mat& known) 
     const unsigned char* k = known.ptr<unsigned char>(y);
     for (int x = 0; x < panorama.cols; ++x) {
       if (!k[x]) continue;
-      const float l = kLumR * p[x][0] + kLumG * p[x][1] + kLumB * p[x][2];
+      const float l = luminance709(p[x]);
       if (!std::isfinite(l)) continue;
       sumLog += std::log(std::max(l, kLuminanceFloor));
       ++n;
@@ -128,7 +136,7 @@ cv::Mat ToneMapping::fromTone(const cv::Mat& t, float scale) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Checks and options
+// Options and the network input
 
 void InpaintOptions::validate() const {
   if (!(knownShareThreshold > 0.f && knownShareThreshold <= 1.f)) {
@@ -137,26 +145,23 @@ void InpaintOptions::validate() const {
   }
 }
 
-void checkPanoramaAndMask(const cv::Mat& panorama, const cv::Mat& knownMask) {
-  if (panorama.empty()) throw InputError("panorama is empty");
-  if (panorama.type() != CV_32FC3) {
-    throw InputError("panorama must be CV_32FC3 linear RGB, got OpenCV type " +
-                     std::to_string(panorama.type()));
+cv::Mat packNetworkInput(const cv::Mat& tone, const cv::Mat& known) {
+  const cv::Size net(kNetworkWidth, kNetworkHeight);
+  requireImage(tone, CV_32FC3, net, "packNetworkInput", "the tone image");
+  requireImage(known, CV_8UC1, net, "packNetworkInput", "the known mask");
+  const int shape[] = {1, 4, kNetworkHeight, kNetworkWidth};
+  cv::Mat blob(4, shape, CV_32F);
+  const int plane = kNetworkWidth * kNetworkHeight;
+  float* b = blob.ptr<float>();
+  for (int y = 0; y < kNetworkHeight; ++y) {
+    for (int x = 0; x < kNetworkWidth; ++x) {
+      const int i = y * kNetworkWidth + x;
+      const cv::Vec3f t = tone.at<cv::Vec3f>(y, x);
+      for (int c = 0; c < 3; ++c) b[c * plane + i] = 2.f * t[c] - 1.f;
+      b[3 * plane + i] = known.at<unsigned char>(y, x) ? 1.f : 0.f;
+    }
   }
-  if (panorama.cols != 2 * panorama.rows || panorama.rows < 4) {
-    throw InputError("panorama is " + sizeText(panorama) +
-                     ": an equirectangular panorama must be twice as wide as high (W = 2H, "
-                     "H >= 4)");
-  }
-  if (knownMask.empty()) throw InputError("mask is empty");
-  if (knownMask.type() != CV_8UC1) {
-    throw InputError("mask must be single-channel 8-bit (255 = known), got OpenCV type " +
-                     std::to_string(knownMask.type()));
-  }
-  if (knownMask.size() != panorama.size()) {
-    throw InputError("mask is " + sizeText(knownMask) + " but the panorama is " +
-                     sizeText(panorama) + ": they must be the same size");
-  }
+  return blob;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -221,7 +226,7 @@ cv::Mat Inpainter::forward(const cv::Mat& input) {
 }
 
 cv::Mat Inpainter::complete(const cv::Mat& panorama, const cv::Mat& knownMask) {
-  checkPanoramaAndMask(panorama, knownMask);
+  requirePanoramaAndMask(panorama, knownMask, "Inpainter::complete");
   const int knownCount = cv::countNonZero(knownMask);
   if (knownCount == static_cast<int>(knownMask.total())) return panorama.clone();
   const InpaintOptions& o = mImpl->options;
@@ -245,21 +250,9 @@ cv::Mat Inpainter::complete(const cv::Mat& panorama, const cv::Mat& knownMask) {
                                ? pullPushFill(tone, knownMask)
                                : cv::Mat(panorama.size(), CV_32FC3, cv::Scalar::all(grey));
 
-  // Network input blob: 2t - 1 of the pull-push fill (known pixels are their own value), then
-  // the mask.
-  const int shape[] = {1, 4, kNetworkHeight, kNetworkWidth};
-  cv::Mat blob(4, shape, CV_32F);
+  // The network sees the pull-push fill (known pixels are their own value) and the mask.
+  const cv::Mat out = forward(packNetworkInput(baseSmall, knownSmall));
   const int plane = kNetworkWidth * kNetworkHeight;
-  float* b = blob.ptr<float>();
-  for (int y = 0; y < kNetworkHeight; ++y) {
-    for (int x = 0; x < kNetworkWidth; ++x) {
-      const int i = y * kNetworkWidth + x;
-      const cv::Vec3f t = baseSmall.at<cv::Vec3f>(y, x);
-      for (int c = 0; c < 3; ++c) b[c * plane + i] = 2.f * t[c] - 1.f;
-      b[3 * plane + i] = knownSmall.at<unsigned char>(y, x) ? 1.f : 0.f;
-    }
-  }
-  const cv::Mat out = forward(blob);
   // The network's correction of the pull-push fill, in tone units, upsampled onto the full
   // resolution fill: at full resolution the fill meets the known pixels exactly, so no seam.
   cv::Mat correction(kNetworkHeight, kNetworkWidth, CV_32FC3);
@@ -284,11 +277,12 @@ cv::Mat Inpainter::complete(const cv::Mat& panorama, const cv::Mat& knownMask) {
 // Pull-push baseline and helpers
 
 cv::Mat completePullPush(const cv::Mat& panorama, const cv::Mat& knownMask) {
-  checkPanoramaAndMask(panorama, knownMask);
+  requirePanoramaAndMask(panorama, knownMask, "completePullPush");
   const int knownCount = cv::countNonZero(knownMask);
   if (knownCount == static_cast<int>(knownMask.total())) return panorama.clone();
   if (knownCount == 0) {
-    throw InputError("pull-push needs at least one known pixel; the mask is all holes");
+    throw PreconditionError(
+        "completePullPush: pull-push needs at least one known pixel; the mask is all holes");
   }
   const float scale = ToneMapping::exposureScale(panorama, knownMask);
   const cv::Mat filled = pullPushFill(ToneMapping::toTone(panorama, scale), knownMask);
@@ -297,17 +291,8 @@ cv::Mat completePullPush(const cv::Mat& panorama, const cv::Mat& knownMask) {
   return result;
 }
 
-cv::Mat inpaintPanorama(const cv::Mat& panorama, const cv::Mat& knownMask, InpaintMethod method,
-                        const std::string& modelPath) {
-  if (method == InpaintMethod::PullPush) return completePullPush(panorama, knownMask);
-  Inpainter inpainter(modelPath);
-  return inpainter.complete(panorama, knownMask);
-}
-
 void writePanorama(const std::string& path, const cv::Mat& panorama) {
-  if (panorama.type() != CV_32FC3) {
-    throw PreconditionError("writePanorama: panorama must be CV_32FC3 linear RGB");
-  }
+  requireImage(panorama, CV_32FC3, "writePanorama", "the panorama (linear RGB)");
   std::string ext = std::filesystem::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(),
                  [](unsigned char c) { return std::tolower(c); });
@@ -327,12 +312,10 @@ void writePanorama(const std::string& path, const cv::Mat& panorama) {
     unsigned char* q = out.ptr<unsigned char>(y);
     for (int i = 0; i < 3 * panorama.cols; ++i) {
       float v = std::isfinite(p[i]) ? std::max(0.f, p[i] * exposure) : 0.f;
-      v = v / (1.f + v);
-      v = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.f / 2.4f) - 0.055f;
-      q[i] = cv::saturate_cast<unsigned char>(v * 255.f + 0.5f);
+      q[i] = cv::saturate_cast<unsigned char>(linearToSrgb(v / (1.f + v)) * 255.f + 0.5f);
     }
   }
   writeImageAtomic(path, out, true);
 }
 
-}  // namespace geomr::environment
+}  // namespace geomr

@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 
 namespace geomr {
 
@@ -168,11 +169,7 @@ LookupTexture LookupTexture::loadOrBuild(cv::Size imageSize, const SingleImageOp
 }
 
 void LookupTexture::apply(const cv::Mat& image, Cubemap& out) const {
-  if (image.size() != mImageSize || image.type() != CV_32FC3) {
-    throw PreconditionError("LookupTexture::apply: expected a CV_32FC3 image of " +
-                            std::to_string(mImageSize.width) + " x " +
-                            std::to_string(mImageSize.height));
-  }
+  requireImage(image, CV_32FC3, mImageSize, "LookupTexture::apply", "the image");
   const cv::Mat src = image.isContinuous() ? image : image.clone();
   const int n = faceSize();
   if (out.empty() || out.size() != n || out.type() != CV_32FC3) out = Cubemap::create(n);

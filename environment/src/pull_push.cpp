@@ -8,8 +8,9 @@
 #include <opencv2/core.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 
-namespace geomr::environment {
+namespace geomr {
 
 namespace {
 
@@ -100,18 +101,15 @@ void push(Level& fine, const Level& coarse, int channels, bool wrap) {
 }  // namespace
 
 cv::Mat pullPushFill(const cv::Mat& image, const cv::Mat& weights, const PullPushOptions& options) {
-  if (image.empty()) throw PreconditionError("pullPushFill: empty image");
-  if (image.depth() != CV_32F || image.channels() > 4) {
-    throw PreconditionError("pullPushFill: image must be CV_32FC1..4, got type " +
-                            std::to_string(image.type()));
+  if (image.empty() || image.depth() != CV_32F || image.channels() > 4) {
+    throw PreconditionError("pullPushFill: the image must be CV_32FC1..4, got " +
+                            describeImage(image));
   }
-  if (weights.size() != image.size()) {
-    throw PreconditionError("pullPushFill: weights are " + std::to_string(weights.cols) + "x" +
-                            std::to_string(weights.rows) + ", image is " +
-                            std::to_string(image.cols) + "x" + std::to_string(image.rows));
-  }
-  if (weights.type() != CV_32FC1 && weights.type() != CV_8UC1) {
-    throw PreconditionError("pullPushFill: weights must be CV_32FC1 or CV_8UC1");
+  if ((weights.type() != CV_32FC1 && weights.type() != CV_8UC1) || weights.size() != image.size()) {
+    throw PreconditionError(
+        "pullPushFill: the weights must be CV_32FC1 or CV_8UC1 of the image's "
+        "size (" +
+        describeImage(image) + "), got " + describeImage(weights));
   }
   const int channels = image.channels();
   std::vector<Level> levels(1);
@@ -161,4 +159,4 @@ cv::Mat pullPushFill(const cv::Mat& image, const cv::Mat& weights, const PullPus
   return out;
 }
 
-}  // namespace geomr::environment
+}  // namespace geomr

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 
 namespace geomr {
 
@@ -127,7 +128,8 @@ std::vector<SingleImageRegion> singleImageRegions(cv::Size image, const SingleIm
 
 Cubemap estimateSingleImage(const cv::Mat& image, const SingleImageOptions& o) {
   if (image.empty() || (image.type() != CV_32FC3 && image.type() != CV_8UC3)) {
-    throw PreconditionError("estimateSingleImage: expected a CV_32FC3 or CV_8UC3 image");
+    throw PreconditionError("estimateSingleImage: the image must be CV_32FC3 or CV_8UC3, got " +
+                            describeImage(image));
   }
   const std::vector<SingleImageRegion> regions = singleImageRegions(image.size(), o);
   cv::Mat flipped;

@@ -4,10 +4,12 @@
 #include <cmath>
 #include <string>
 
+#include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 
 namespace geomr {
 
@@ -40,14 +42,11 @@ void StitchingOptions::validate() const {
 
 namespace {
 
-cv::Vec4d row(const cv::Matx44d& m, int i) { return {m(i, 0), m(i, 1), m(i, 2), m(i, 3)}; }
-
-cv::Vec3d normalOf(const cv::Vec4d& p) { return {p[0], p[1], p[2]}; }
-
 /// The point on three planes (n_i . x + d_i = 0): x = -(d1 n2 x n3 + d2 n3 x n1 + d3 n1 x n2) /
 /// (n1 . (n2 x n3)).
-cv::Vec3d intersect(const cv::Vec4d& a, const cv::Vec4d& b, const cv::Vec4d& c) {
-  const cv::Vec3d na = normalOf(a), nb = normalOf(b), nc = normalOf(c);
+Eigen::Vector3d intersect(const Eigen::Vector4d& a, const Eigen::Vector4d& b,
+                          const Eigen::Vector4d& c) {
+  const Eigen::Vector3d na = a.head<3>(), nb = b.head<3>(), nc = c.head<3>();
   const double det = na.dot(nb.cross(nc));
   return -(a[3] * nb.cross(nc) + b[3] * nc.cross(na) + c[3] * na.cross(nb)) / det;
 }
@@ -60,31 +59,28 @@ StitchingGeometry stitchingGeometry(const CameraIntrinsics& k, const RigidTransf
     throw PreconditionError("stitchingGeometry: intrinsics need a positive size and focal length");
   }
   StitchingGeometry g;
-  const Eigen::Matrix3d& r = pose.rotation();
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) g.worldToCamera(i, j) = r(j, i);
-  const Eigen::Vector3d& t = pose.translation();
-  const cv::Vec3d& pr = o.probePosition;
-  g.probeToCamera = cv::Vec3d(t[0] - pr[0], t[1] - pr[1], t[2] - pr[2]);
+  g.worldToCamera = pose.rotation().transpose();
+  g.probeToCamera = pose.translation() - o.probePosition;
   // P: camera frame (OpenCV axes) -> clip space; x_ndc = 2 (u + 0.5) / W - 1 for pixel u, the
   // same for y; z_ndc = -1 at `near`, 1 at the far plane.
   const double w = k.width, h = k.height, f = o.farPlane, n = 1e-3 * o.farPlane;
-  const cv::Matx44d proj(2 * k.fx / w, 0, 2 * (k.cx + 0.5) / w - 1, 0,   //
-                         0, 2 * k.fy / h, 2 * (k.cy + 0.5) / h - 1, 0,   //
-                         0, 0, (f + n) / (f - n), -2 * f * n / (f - n),  //
-                         0, 0, 1, 0);
+  Eigen::Matrix4d proj;
+  proj << 2 * k.fx / w, 0, 2 * (k.cx + 0.5) / w - 1, 0,  //
+      0, 2 * k.fy / h, 2 * (k.cy + 0.5) / h - 1, 0,      //
+      0, 0, (f + n) / (f - n), -2 * f * n / (f - n),     //
+      0, 0, 1, 0;
   // V: probe-relative world -> camera frame, p = R^T (q - probeToCamera).
-  const cv::Vec3d tv = -(g.worldToCamera * g.probeToCamera);
-  const cv::Matx44d view(g.worldToCamera(0, 0), g.worldToCamera(0, 1), g.worldToCamera(0, 2), tv[0],
-                         g.worldToCamera(1, 0), g.worldToCamera(1, 1), g.worldToCamera(1, 2), tv[1],
-                         g.worldToCamera(2, 0), g.worldToCamera(2, 1), g.worldToCamera(2, 2), tv[2],
-                         0, 0, 0, 1);
+  Eigen::Matrix4d view = Eigen::Matrix4d::Identity();
+  view.topLeftCorner<3, 3>() = g.worldToCamera;
+  view.topRightCorner<3, 1>() = -(g.worldToCamera * g.probeToCamera);
   g.viewProjection = proj * view;
-  const cv::Matx44d& m = g.viewProjection;
-  const cv::Vec4d left = row(m, 3) + row(m, 0), right = row(m, 3) - row(m, 0);
-  const cv::Vec4d top = row(m, 3) + row(m, 1), bottom = row(m, 3) - row(m, 1);
-  const cv::Vec4d far = row(m, 3) - row(m, 2);
-  g.farPlane = far / cv::norm(normalOf(far));
+  const Eigen::Matrix4d& m = g.viewProjection;
+  const Eigen::Vector4d left = (m.row(3) + m.row(0)).transpose();
+  const Eigen::Vector4d right = (m.row(3) - m.row(0)).transpose();
+  const Eigen::Vector4d top = (m.row(3) + m.row(1)).transpose();
+  const Eigen::Vector4d bottom = (m.row(3) - m.row(1)).transpose();
+  const Eigen::Vector4d far = (m.row(3) - m.row(2)).transpose();
+  g.farPlane = far / far.head<3>().norm();
   g.corners = {intersect(far, left, top), intersect(far, right, top), intersect(far, left, bottom),
                intersect(far, right, bottom)};
   return g;
@@ -102,10 +98,7 @@ void Stitcher::reset() {
 }
 
 void Stitcher::add(const cv::Mat& input, const CameraIntrinsics& k0, const RigidTransform& pose) {
-  if (input.empty() || input.cols != k0.width || input.rows != k0.height ||
-      input.type() != CV_32FC3) {
-    throw PreconditionError("Stitcher::add: expected a CV_32FC3 image of the intrinsics' size");
-  }
+  requireImage(input, CV_32FC3, cv::Size(k0.width, k0.height), "Stitcher::add", "the image");
   cv::Mat image = input;
   CameraIntrinsics k = k0;
   const int n = mOptions.faceSize;
@@ -119,10 +112,9 @@ void Stitcher::add(const cv::Mat& input, const CameraIntrinsics& k0, const Rigid
   }
 
   const StitchingGeometry g = stitchingGeometry(k, pose, mOptions);
-  const cv::Matx33f rt(g.worldToCamera);
-  const cv::Vec3f forward(static_cast<float>(-g.farPlane[0]), static_cast<float>(-g.farPlane[1]),
-                          static_cast<float>(-g.farPlane[2]));
-  const cv::Vec3f probeToCamera(g.probeToCamera);
+  const Eigen::Matrix3f rt = g.worldToCamera.cast<float>();
+  const Eigen::Vector3f forward = -g.farPlane.head<3>().cast<float>();
+  const Eigen::Vector3f probeToCamera = g.probeToCamera.cast<float>();
   const float planeOffset = static_cast<float>(g.farPlane[3]);  // forward . q = planeOffset
   const float fx = static_cast<float>(k.fx), fy = static_cast<float>(k.fy);
   const float cx = static_cast<float>(k.cx), cy = static_cast<float>(k.cy);
@@ -135,12 +127,12 @@ void Stitcher::add(const cv::Mat& input, const CameraIntrinsics& k0, const Rigid
       cv::Vec3f* color = mColor.faces[f].ptr<cv::Vec3f>(y);
       float* alpha = mAlpha.faces[f].ptr<float>(y);
       for (int x = 0; x < n; ++x) {
-        const cv::Vec3f d = cubeFaceDirection(f, (x + 0.5f) / n, (y + 0.5f) / n);
+        const Eigen::Vector3f d = cubeFaceDirection(f, (x + 0.5f) / n, (y + 0.5f) / n);
         const float denom = forward.dot(d);
         if (denom <= 1e-6f) continue;
         const float s = planeOffset / denom;
         if (s <= 0.0f) continue;
-        const cv::Vec3f pc = rt * (s * d - probeToCamera);  // the far-plane point, camera frame
+        const Eigen::Vector3f pc = rt * (s * d - probeToCamera);  // far-plane point, camera frame
         const float u = fx * pc[0] / pc[2] + cx, v = fy * pc[1] / pc[2] + cy;
         const float vx = 2.0f * (u + 0.5f) / w - 1.0f, vy = 2.0f * (v + 0.5f) / h - 1.0f;
         const float a = std::clamp(std::min(1.0f - (vx * vx + vy * vy), 1.0f) * bias, 0.0f, 1.0f);

@@ -7,31 +7,32 @@
 #include <opencv2/core.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 
 namespace geomr {
 
-void ToneCurve::validate() const {
+void ReinhardCurve::validate() const {
   if (!(std::isfinite(exposure) && exposure > 0.0f && std::isfinite(white) && white > 0.0f)) {
-    throw PreconditionError("ToneCurve: exposure " + std::to_string(exposure) + " and white " +
+    throw PreconditionError("ReinhardCurve: exposure " + std::to_string(exposure) + " and white " +
                             std::to_string(white) + " must be finite and > 0");
   }
 }
 
-float ToneCurve::forward(float radiance) const {
+float ReinhardCurve::toDisplay(float radiance) const {
   const float x = std::clamp(exposure * radiance, 0.0f, white);
   return x * (1.0f + 1.0f / white) / (1.0f + x);
 }
 
-float ToneCurve::inverse(float display) const {
+float ReinhardCurve::toRadiance(float display) const {
   const float c = std::clamp(display, 0.0f, 1.0f);
   return c / (1.0f + 1.0f / white - c) / exposure;
 }
 
-cv::Mat inverseToneMap(const cv::Mat& rgb8, const ToneCurve& curve) {
+cv::Mat srgb8ToRadiance(const cv::Mat& rgb8, const ReinhardCurve& curve) {
   curve.validate();
-  if (rgb8.type() != CV_8UC3) throw PreconditionError("inverseToneMap: expected CV_8UC3");
+  requireImage(rgb8, CV_8UC3, "srgb8ToRadiance", "the camera image");
   float table[256];
-  for (int i = 0; i < 256; ++i) table[i] = curve.inverse(srgbToLinear(i / 255.0f));
+  for (int i = 0; i < 256; ++i) table[i] = curve.toRadiance(srgbToLinear(i / 255.0f));
   cv::Mat out(rgb8.size(), CV_32FC3);
   cv::parallel_for_(cv::Range(0, rgb8.rows), [&](const cv::Range& r) {
     for (int y = r.start; y < r.end; ++y) {
@@ -43,9 +44,14 @@ cv::Mat inverseToneMap(const cv::Mat& rgb8, const ToneCurve& curve) {
   return out;
 }
 
-cv::Mat toneMapFloat(const cv::Mat& linear, const ToneCurve& curve) {
+cv::Mat radianceToSrgbFloat(const cv::Mat& linear, const ReinhardCurve& curve) {
   curve.validate();
-  if (linear.depth() != CV_32F) throw PreconditionError("toneMapFloat: expected CV_32F");
+  if (linear.empty() || linear.depth() != CV_32F) {
+    throw PreconditionError(
+        "radianceToSrgbFloat: the radiance must be CV_32F (any channel count), "
+        "got " +
+        describeImage(linear));
+  }
   cv::Mat out(linear.size(), linear.type());
   const int n = linear.cols * linear.channels();
   cv::parallel_for_(cv::Range(0, linear.rows), [&](const cv::Range& r) {
@@ -53,16 +59,16 @@ cv::Mat toneMapFloat(const cv::Mat& linear, const ToneCurve& curve) {
       const float* src = linear.ptr<float>(y);
       float* dst = out.ptr<float>(y);
       for (int i = 0; i < n; ++i) {
-        dst[i] = linearToSrgb(curve.forward(std::isfinite(src[i]) ? src[i] : 0.0f));
+        dst[i] = linearToSrgb(curve.toDisplay(std::isfinite(src[i]) ? src[i] : 0.0f));
       }
     }
   });
   return out;
 }
 
-cv::Mat toneMap(const cv::Mat& linear, const ToneCurve& curve) {
+cv::Mat radianceToSrgb8(const cv::Mat& linear, const ReinhardCurve& curve) {
   cv::Mat out;
-  toneMapFloat(linear, curve).convertTo(out, CV_8U, 255.0);
+  radianceToSrgbFloat(linear, curve).convertTo(out, CV_8U, 255.0);
   return out;
 }
 

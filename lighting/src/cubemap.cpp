@@ -2,11 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/colour.hpp"
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 
 namespace geomr {
 
@@ -53,7 +58,7 @@ void Cubemap::validate(const char* what) const {
   }
 }
 
-cv::Vec3f cubeFaceDirection(int face, float s, float t) {
+Eigen::Vector3f cubeFaceDirection(int face, float s, float t) {
   const float sc = 2.0f * s - 1.0f, tc = 2.0f * t - 1.0f;
   switch (face) {
     case kPosX:
@@ -71,11 +76,11 @@ cv::Vec3f cubeFaceDirection(int face, float s, float t) {
   }
 }
 
-cv::Vec3f cubeTexelDirection(int face, int x, int y, int size) {
-  return cv::normalize(cubeFaceDirection(face, (x + 0.5f) / size, (y + 0.5f) / size));
+Eigen::Vector3f cubeTexelDirection(int face, int x, int y, int size) {
+  return cubeFaceDirection(face, (x + 0.5f) / size, (y + 0.5f) / size).normalized();
 }
 
-void cubeFaceCoords(const cv::Vec3f& d, int& face, float& s, float& t) {
+void cubeFaceCoords(const Eigen::Vector3f& d, int& face, float& s, float& t) {
   const float ax = std::abs(d[0]), ay = std::abs(d[1]), az = std::abs(d[2]);
   float sc, tc, ma;
   if (ax >= ay && ax >= az) {
@@ -104,7 +109,7 @@ double cubeTexelSolidAngle(int x, int y, int size) {
   return areaElement(x0, y0) - areaElement(x0, y1) - areaElement(x1, y0) + areaElement(x1, y1);
 }
 
-void cubeNearestTexel(const cv::Vec3f& d, int size, int& face, int& x, int& y) {
+void cubeNearestTexel(const Eigen::Vector3f& d, int size, int& face, int& x, int& y) {
   float s, t;
   cubeFaceCoords(d, face, s, t);
   x = std::clamp(static_cast<int>(s * size), 0, size - 1);
@@ -136,7 +141,7 @@ void sampleFaceClamped(const Cubemap& cube, int face, float fx, float fy, float*
 
 /// Channel count as a template parameter: the loops unroll (the prefilter's inner loop).
 template <int C>
-void sampleCubemapT(const Cubemap& cube, const cv::Vec3f& d, float* out) {
+void sampleCubemapT(const Cubemap& cube, const Eigen::Vector3f& d, float* out) {
   const int n = cube.size();
   constexpr int channels = C;
   int face;
@@ -172,7 +177,7 @@ void sampleCubemapT(const Cubemap& cube, const cv::Vec3f& d, float* out) {
 
 }  // namespace
 
-void sampleCubemap(const Cubemap& cube, const cv::Vec3f& d, float* out) {
+void sampleCubemap(const Cubemap& cube, const Eigen::Vector3f& d, float* out) {
   switch (cube.faces[0].channels()) {
     case 1:
       return sampleCubemapT<1>(cube, d, out);
@@ -185,13 +190,13 @@ void sampleCubemap(const Cubemap& cube, const cv::Vec3f& d, float* out) {
   }
 }
 
-cv::Vec3f sampleCubemap(const Cubemap& cube, const cv::Vec3f& d) {
+cv::Vec3f sampleCubemap(const Cubemap& cube, const Eigen::Vector3f& d) {
   cv::Vec3f v;
   sampleCubemapT<3>(cube, d, v.val);
   return v;
 }
 
-cv::Vec3f equirectDirection(double u, double v, int width, int height) {
+Eigen::Vector3f equirectDirection(double u, double v, int width, int height) {
   const double phi = 2.0 * kPi * (u + 0.5) / width - kPi;
   const double theta = kPi / 2.0 - kPi * (v + 0.5) / height;
   const double c = std::cos(theta);
@@ -199,10 +204,10 @@ cv::Vec3f equirectDirection(double u, double v, int width, int height) {
           static_cast<float>(c * std::cos(phi))};
 }
 
-void equirectCoords(const cv::Vec3f& d, int width, int height, double& u, double& v) {
-  const double len = std::sqrt(double(d[0]) * d[0] + double(d[1]) * d[1] + double(d[2]) * d[2]);
-  const double theta = std::asin(std::clamp(-d[1] / len, -1.0, 1.0));
-  const double phi = std::atan2(double(d[0]), double(d[2]));
+void equirectCoords(const Eigen::Vector3f& d, int width, int height, double& u, double& v) {
+  const Eigen::Vector3d e = d.cast<double>();
+  const double theta = std::asin(std::clamp(-e.y() / e.norm(), -1.0, 1.0));
+  const double phi = std::atan2(e.x(), e.z());
   u = (phi + kPi) * width / (2.0 * kPi) - 0.5;
   v = (kPi / 2.0 - theta) * height / kPi - 0.5;
 }
@@ -228,8 +233,10 @@ cv::Vec3f sampleEquirect(const cv::Mat& pano, double u, double v) {
 }
 
 Cubemap equirectToCubemap(const cv::Mat& pano, int size, int supersample) {
-  if (pano.empty() || pano.type() != CV_32FC3 || pano.cols != 2 * pano.rows) {
-    throw PreconditionError("equirectToCubemap: expected a CV_32FC3 panorama of 2H x H");
+  requireImage(pano, CV_32FC3, "equirectToCubemap", "the panorama");
+  if (pano.cols != 2 * pano.rows) {
+    throw PreconditionError("equirectToCubemap: the panorama is " + describeImage(pano) +
+                            ", not 2H x H");
   }
   if (supersample < 1) throw PreconditionError("equirectToCubemap: supersample < 1");
   Cubemap cube = Cubemap::create(size);
@@ -272,7 +279,7 @@ cv::Mat cubemapToEquirect(const Cubemap& cube, int width) {
   return pano;
 }
 
-Cubemap rotateCubemap(const Cubemap& cube, const cv::Matx33f& sourceFromResult) {
+Cubemap rotateCubemap(const Cubemap& cube, const Eigen::Matrix3f& sourceFromResult) {
   cube.validate("rotateCubemap");
   const int n = cube.size();
   Cubemap out = Cubemap::create(n, cube.type());
@@ -281,22 +288,13 @@ Cubemap rotateCubemap(const Cubemap& cube, const cv::Matx33f& sourceFromResult) 
       const int f = row / n, y = row % n;
       float* dst = out.faces[f].ptr<float>(y);
       for (int x = 0; x < n; ++x) {
-        const cv::Vec3f d = cubeFaceDirection(f, (x + 0.5f) / n, (y + 0.5f) / n);
+        const Eigen::Vector3f d = cubeFaceDirection(f, (x + 0.5f) / n, (y + 0.5f) / n);
         sampleCubemap(cube, sourceFromResult * d, dst + x * cube.faces[0].channels());
       }
     }
   });
   return out;
 }
-
-}  // namespace geomr
-
-#include <cstdlib>
-#include <filesystem>
-
-#include <opencv2/imgcodecs.hpp>
-
-namespace geomr {
 
 cv::Mat readPanorama(const std::string& path) {
   if (!std::filesystem::is_regular_file(path)) {
@@ -320,9 +318,7 @@ cv::Mat readPanorama(const std::string& path) {
     // 8- and 16-bit pictures are sRGB-encoded display images: decode to linear (IEC 61966-2-1).
     bgr.convertTo(rgb, CV_32F, bgr.depth() == CV_8U ? 1.0 / 255.0 : 1.0 / 65535.0);
     cv::Mat channels = rgb.reshape(1);
-    channels.forEach<float>([](float& c, const int*) {
-      c = c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f);
-    });
+    channels.forEach<float>([](float& c, const int*) { c = srgbToLinear(c); });
   } else {
     bgr.convertTo(rgb, CV_32F);
   }

@@ -2,11 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
+#include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 
 namespace geomr {
 
@@ -17,7 +20,7 @@ constexpr float kPi = 3.14159265358979323846f;
 bool isPowerOfTwo(int n) { return n > 0 && (n & (n - 1)) == 0; }
 
 /// Trilinear fetch of a mip chain at fractional level `lod` (clamped to the chain).
-cv::Vec3f sampleMips(const std::vector<Cubemap>& mips, const cv::Vec3f& d, float lod) {
+cv::Vec3f sampleMips(const std::vector<Cubemap>& mips, const Eigen::Vector3f& d, float lod) {
   lod = std::clamp(lod, 0.0f, static_cast<float>(mips.size() - 1));
   const int l0 = static_cast<int>(lod);
   const float f = lod - l0;
@@ -70,7 +73,7 @@ float burleyDiffuseFactor(float NoV, float NoL, float LoH, float r) {
   return l * v;
 }
 
-cv::Vec2f hammersley(std::uint32_t i, std::uint32_t n) {
+Eigen::Vector2f hammersley(std::uint32_t i, std::uint32_t n) {
   std::uint32_t bits = i;
   bits = (bits << 16u) | (bits >> 16u);
   bits = ((bits & 0x55555555u) << 1u) | ((bits & 0xAAAAAAAAu) >> 1u);
@@ -80,7 +83,7 @@ cv::Vec2f hammersley(std::uint32_t i, std::uint32_t n) {
   return {static_cast<float>(i) / n, static_cast<float>(bits * 2.3283064365386963e-10)};
 }
 
-cv::Vec3f importanceSampleGgx(const cv::Vec2f& u, float alpha) {
+Eigen::Vector3f importanceSampleGgx(const Eigen::Vector2f& u, float alpha) {
   const float a2 = alpha * alpha;
   const float phi = 2.0f * kPi * u[0];
   const float cosTheta = std::sqrt((1.0f - u[1]) / (1.0f + (a2 - 1.0f) * u[1]));
@@ -93,19 +96,21 @@ float smithG1Ggx(float NoV, float alpha) {
   return 2.0f * NoV / (NoV + std::sqrt(a2 + (1.0f - a2) * NoV * NoV));
 }
 
-cv::Vec3f sampleVisibleNormalGgx(const cv::Vec3f& v, const cv::Vec2f& u, float alpha) {
+Eigen::Vector3f sampleVisibleNormalGgx(const Eigen::Vector3f& v, const Eigen::Vector2f& u,
+                                       float alpha) {
   // Heitz 2018, "Sampling the GGX distribution of visible normals", listing 1 (isotropic).
-  const cv::Vec3f vh = cv::normalize(cv::Vec3f(alpha * v[0], alpha * v[1], v[2]));
+  const Eigen::Vector3f vh = Eigen::Vector3f(alpha * v[0], alpha * v[1], v[2]).normalized();
   const float lensq = vh[0] * vh[0] + vh[1] * vh[1];
-  const cv::Vec3f t1 =
-      lensq > 0.0f ? cv::Vec3f(-vh[1], vh[0], 0.0f) / std::sqrt(lensq) : cv::Vec3f(1, 0, 0);
-  const cv::Vec3f t2 = vh.cross(t1);
+  Eigen::Vector3f t1 = Eigen::Vector3f::UnitX();
+  if (lensq > 0.0f) t1 = Eigen::Vector3f(-vh[1], vh[0], 0.0f) / std::sqrt(lensq);
+  const Eigen::Vector3f t2 = vh.cross(t1);
   const float r = std::sqrt(u[0]), phi = 2.0f * kPi * u[1];
   const float p1 = r * std::cos(phi);
   const float s = 0.5f * (1.0f + vh[2]);
   const float p2 = (1.0f - s) * std::sqrt(std::max(0.0f, 1.0f - p1 * p1)) + s * r * std::sin(phi);
-  const cv::Vec3f nh = p1 * t1 + p2 * t2 + std::sqrt(std::max(0.0f, 1.0f - p1 * p1 - p2 * p2)) * vh;
-  return cv::normalize(cv::Vec3f(alpha * nh[0], alpha * nh[1], std::max(0.0f, nh[2])));
+  const Eigen::Vector3f nh =
+      p1 * t1 + p2 * t2 + std::sqrt(std::max(0.0f, 1.0f - p1 * p1 - p2 * p2)) * vh;
+  return Eigen::Vector3f(alpha * nh[0], alpha * nh[1], std::max(0.0f, nh[2])).normalized();
 }
 
 cv::Mat computeDfg(int size, int samples) {
@@ -117,15 +122,15 @@ cv::Mat computeDfg(int size, int samples) {
       const float alpha = r * r;
       for (int i = 0; i < size; ++i) {
         const float NoV = (i + 0.5f) / size;
-        const cv::Vec3f v(std::sqrt(1.0f - NoV * NoV), 0.0f, NoV);
+        const Eigen::Vector3f v(std::sqrt(1.0f - NoV * NoV), 0.0f, NoV);
         double a = 0.0, b = 0.0, d = 0.0;
         for (int k = 0; k < samples; ++k) {
-          const cv::Vec2f u = hammersley(k, samples);
+          const Eigen::Vector2f u = hammersley(k, samples);
           // Specular: visible normals (Heitz 2018), pdf(l) = G1(v) D (v.h) / (4 (n.v) (v.h)), so
           // f (n.l) / pdf = F G2 / G1(v): bounded weights, also at grazing n.v.
-          const cv::Vec3f h = sampleVisibleNormalGgx(v, u, alpha);
+          const Eigen::Vector3f h = sampleVisibleNormalGgx(v, u, alpha);
           const float VoH = v.dot(h);
-          const cv::Vec3f l = 2.0f * VoH * h - v;
+          const Eigen::Vector3f l = 2.0f * VoH * h - v;
           const float NoL = l[2];
           if (NoL > 0.0f && VoH > 0.0f) {
             const float g2 = visibilitySmithGgxCorrelated(NoV, NoL, alpha) * 4.0f * NoL * NoV;
@@ -136,8 +141,9 @@ cv::Mat computeDfg(int size, int samples) {
           }
           // Diffuse: cosine sampling, pdf = n.l / pi, so (factor / pi) (n.l) / pdf = factor.
           const float sinT = std::sqrt(u[0]), phi = 2.0f * kPi * u[1];
-          const cv::Vec3f ld(sinT * std::cos(phi), sinT * std::sin(phi), std::sqrt(1.0f - u[0]));
-          const cv::Vec3f hd = cv::normalize(ld + v);
+          const Eigen::Vector3f ld(sinT * std::cos(phi), sinT * std::sin(phi),
+                                   std::sqrt(1.0f - u[0]));
+          const Eigen::Vector3f hd = (ld + v).normalized();
           d += burleyDiffuseFactor(NoV, ld[2], ld.dot(hd), r);
         }
         dfg.at<cv::Vec3f>(j, i) =
@@ -171,9 +177,10 @@ void SpecularOptions::validate() const {
   if (samples < 1) throw PreconditionError("SpecularOptions: samples < 1");
 }
 
-void filterTangentFrame(const cv::Vec3f& n, cv::Vec3f& t, cv::Vec3f& b) {
-  const cv::Vec3f up = std::abs(n[2]) < 0.999f ? cv::Vec3f(0, 0, 1) : cv::Vec3f(1, 0, 0);
-  t = cv::normalize(up.cross(n));
+void filterTangentFrame(const Eigen::Vector3f& n, Eigen::Vector3f& t, Eigen::Vector3f& b) {
+  const Eigen::Vector3f up =
+      std::abs(n[2]) < 0.999f ? Eigen::Vector3f::UnitZ() : Eigen::Vector3f::UnitX();
+  t = up.cross(n).normalized();
   b = n.cross(t);
 }
 
@@ -192,12 +199,12 @@ Cubemap filterWithSamples(const std::vector<Cubemap>& mips, const std::vector<Fi
       const int f = row / size, y = row % size;
       cv::Vec3f* dst = out.faces[f].ptr<cv::Vec3f>(y);
       for (int x = 0; x < size; ++x) {
-        const cv::Vec3f n = cubeTexelDirection(f, x, y, size);
-        cv::Vec3f t, b;
+        const Eigen::Vector3f n = cubeTexelDirection(f, x, y, size);
+        Eigen::Vector3f t, b;
         filterTangentFrame(n, t, b);
         cv::Vec3f sum(0, 0, 0);
         for (const FilterSample& s : set) {
-          const cv::Vec3f& l = s.direction;
+          const Eigen::Vector3f& l = s.direction;
           sum += sampleMips(mips, t * l[0] + b * l[1] + n * l[2], s.lod) * s.weight;
         }
         dst[x] = sum / total;
@@ -215,8 +222,8 @@ std::vector<FilterSample> ggxFilterSamples(float alpha, int samples, int sourceS
   const float w0 = static_cast<float>(sourceSize);
   const float omegaP = 4.0f * kPi / (6.0f * w0 * w0);
   for (int k = 0; k < samples; ++k) {
-    const cv::Vec3f h = importanceSampleGgx(hammersley(k, samples), alpha);
-    const cv::Vec3f l(2.0f * h[2] * h[0], 2.0f * h[2] * h[1], 2.0f * h[2] * h[2] - 1.0f);
+    const Eigen::Vector3f h = importanceSampleGgx(hammersley(k, samples), alpha);
+    const Eigen::Vector3f l(2.0f * h[2] * h[0], 2.0f * h[2] * h[1], 2.0f * h[2] * h[2] - 1.0f);
     if (l[2] <= 0.0f) continue;
     const float pdf = distributionGgx(h[2], alpha) / 4.0f;  // D (n.h) / (4 v.h), n.h = v.h
     const float omegaS = 1.0f / (samples * pdf);
@@ -230,9 +237,9 @@ std::vector<FilterSample> cosineFilterSamples(int samples, int sourceSize, float
   const float w0 = static_cast<float>(sourceSize);
   const float omegaP = 4.0f * kPi / (6.0f * w0 * w0);
   for (int k = 0; k < samples; ++k) {
-    const cv::Vec2f u = hammersley(k, samples);
+    const Eigen::Vector2f u = hammersley(k, samples);
     const float sinT = std::sqrt(u[0]), phi = 2.0f * kPi * u[1];
-    const cv::Vec3f l(sinT * std::cos(phi), sinT * std::sin(phi), std::sqrt(1.0f - u[0]));
+    const Eigen::Vector3f l(sinT * std::cos(phi), sinT * std::sin(phi), std::sqrt(1.0f - u[0]));
     const float pdf = std::max(l[2], 1e-4f) / kPi;  // cosine distribution
     set.push_back(
         {l, 1.0f, std::max(0.0f, 0.5f * std::log2(1.0f / (samples * pdf) / omegaP) + lodBias)});
@@ -280,7 +287,7 @@ std::vector<Cubemap> prefilterSpecular(const Cubemap& environment, const Specula
   return levels;
 }
 
-std::array<float, 9> SphericalHarmonics::basis(const cv::Vec3f& d) {
+std::array<float, 9> SphericalHarmonics::basis(const Eigen::Vector3f& d) {
   const float x = d[0], y = d[1], z = d[2];
   return {0.282095f,
           0.488603f * y,
@@ -293,7 +300,7 @@ std::array<float, 9> SphericalHarmonics::basis(const cv::Vec3f& d) {
           0.546274f * (x * x - y * y)};
 }
 
-cv::Vec3f SphericalHarmonics::irradiance(const cv::Vec3f& n) const {
+cv::Vec3f SphericalHarmonics::irradiance(const Eigen::Vector3f& n) const {
   // A_l / pi: 1, 2/3, 1/4 (Ramamoorthi and Hanrahan 2001).
   static const float kBand[9] = {1.0f,  2.0f / 3, 2.0f / 3, 2.0f / 3, 0.25f,
                                  0.25f, 0.25f,    0.25f,    0.25f};
@@ -354,8 +361,7 @@ Cubemap irradianceImportanceSampled(const std::vector<Cubemap>& mips, int size, 
 void refilterEnvironment(PrefilteredEnvironment& probe, const Cubemap& environment,
                          const PrefilterOptions& o) {
   environment.validate("refilterEnvironment");
-  if (environment.type() != CV_32FC3)
-    throw PreconditionError("refilterEnvironment: expected CV_32FC3");
+  requireImage(environment.faces[0], CV_32FC3, "refilterEnvironment", "the environment's faces");
   probe.specular = prefilterSpecular(environment, o.specular);
   if (o.diffuse == DiffuseMethod::ImportanceSampled) {
     probe.irradiance =
@@ -372,13 +378,15 @@ PrefilteredEnvironment prefilterEnvironment(const Cubemap& environment, const Pr
   return probe;
 }
 
-cv::Vec3f sampleSpecular(const PrefilteredEnvironment& probe, const cv::Vec3f& r, float roughness) {
+cv::Vec3f sampleSpecular(const PrefilteredEnvironment& probe, const Eigen::Vector3f& r,
+                         float roughness) {
   if (probe.specular.empty()) throw PreconditionError("sampleSpecular: probe has no specular mips");
   const float lod = std::clamp(roughness, 0.0f, 1.0f) * (probe.specular.size() - 1);
   return sampleMips(probe.specular, r, lod);
 }
 
-cv::Vec3f parallaxCorrect(const cv::Vec3f& p, const cv::Vec3f& r, const BoxProxy& box) {
+Eigen::Vector3f parallaxCorrect(const Eigen::Vector3f& p, const Eigen::Vector3f& r,
+                                const BoxProxy& box) {
   // Distance along r to the wall the ray leaves through: the nearest of the far slab planes.
   float t = std::numeric_limits<float>::infinity();
   for (int i = 0; i < 3; ++i) {
@@ -386,7 +394,7 @@ cv::Vec3f parallaxCorrect(const cv::Vec3f& p, const cv::Vec3f& r, const BoxProxy
     if (r[i] < 0.0f) t = std::min(t, (box.min[i] - p[i]) / r[i]);
   }
   if (!std::isfinite(t)) throw PreconditionError("parallaxCorrect: zero reflection vector");
-  return cv::normalize(p + t * r - box.probePosition);
+  return (p + t * r - box.probePosition).normalized();
 }
 
 }  // namespace geomr

@@ -9,7 +9,9 @@
 
 #include <ceres/ceres.h>
 
+#include "geomr/core/colour.hpp"
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 #include "geomr/lighting/tone_mapping.hpp"
 
 namespace geomr {
@@ -53,12 +55,9 @@ std::optional<LightEstimate> estimateMainLight(const cv::Mat& color, const cv::M
                                                const LightEstimationOptions& o,
                                                const std::optional<Eigen::Vector3f>& start) {
   o.validate();
-  if (color.type() != CV_8UC3 || depth.type() != CV_32FC1 || normals.type() != CV_32FC3 ||
-      color.size() != depth.size() || normals.size() != depth.size()) {
-    throw PreconditionError(
-        "estimateMainLight: colour CV_8UC3, depth CV_32FC1 and normals "
-        "CV_32FC3 of one size expected");
-  }
+  requireImage(depth, CV_32FC1, "estimateMainLight", "the depth");
+  requireImage(color, CV_8UC3, depth.size(), "estimateMainLight", "the colour image");
+  requireImage(normals, CV_32FC3, depth.size(), "estimateMainLight", "the normals");
   struct Sample {
     Eigen::Vector3d n;
     double i;
@@ -70,12 +69,11 @@ std::optional<LightEstimate> estimateMainLight(const cv::Mat& color, const cv::M
       const cv::Vec3f n = normals.at<cv::Vec3f>(y, x);
       if (n.dot(n) < 0.5f) continue;
       const cv::Vec3b c = color.at<cv::Vec3b>(y, x);
-      double lum = 0.0;
-      const double w[3] = {0.2126, 0.7152, 0.0722};
+      cv::Vec3f radiance;
       for (int ch = 0; ch < 3; ++ch) {
-        lum += w[ch] * inverseToneMap(srgbToLinear(c[ch] / 255.0f), o.toneMapKnee) / o.exposure;
+        radiance[ch] = inverseToneMap(srgbToLinear(c[ch] / 255.0f), o.toneMapKnee) / o.exposure;
       }
-      samples.push_back({Eigen::Vector3d(n[0], n[1], n[2]), lum});
+      samples.push_back({Eigen::Vector3d(n[0], n[1], n[2]), luminance709(radiance)});
     }
   }
   if (static_cast<int>(samples.size()) < o.minSamples) return std::nullopt;

@@ -1,7 +1,6 @@
 // Environment estimation (docs/design.md section 9): tone curve, single image vs LUT, LUT cache,
 // stitching against a real panorama, orientation through the estimator and `geomr env`.
 
-#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -37,7 +36,7 @@ cv::Mat bundledPanorama() {
 }
 
 /// A dark panorama with a bright red disk of `radius` radians around direction m.
-cv::Mat markerPanorama(int w, const cv::Vec3f& m, double radius = 0.08) {
+cv::Mat markerPanorama(int w, const Eigen::Vector3f& m, double radius = 0.08) {
   cv::Mat pano(w / 2, w, CV_32FC3, cv::Scalar(0.05, 0.05, 0.05));
   for (int v = 0; v < pano.rows; ++v)
     for (int u = 0; u < w; ++u)
@@ -50,7 +49,8 @@ cv::Mat markerPanorama(int w, const cv::Vec3f& m, double radius = 0.08) {
 /// half the peak and red > 4 blue (the marker is flat-topped, so the first maximum would sit at its
 /// edge), only in the hemisphere around `forward` (the single-image methods mirror the marker
 /// onto the back). The marker must not straddle the u wrap-around.
-cv::Point2d markerCentroid(const cv::Mat& pano, const cv::Vec3f& forward = {0, 0, 0}) {
+cv::Point2d markerCentroid(const cv::Mat& pano,
+                           const Eigen::Vector3f& forward = Eigen::Vector3f::Zero()) {
   cv::Mat red;
   cv::extractChannel(pano, red, 0);
   double peak;
@@ -70,28 +70,28 @@ cv::Point2d markerCentroid(const cv::Mat& pano, const cv::Vec3f& forward = {0, 0
 }
 
 /// Yaw and pitch (yawPitchRotation) of a camera whose optical axis is the unit direction d.
-void aimAt(const cv::Vec3f& d, double& yaw, double& pitch) {
+void aimAt(const Eigen::Vector3f& d, double& yaw, double& pitch) {
   pitch = std::asin(-d[1]);
   yaw = std::atan2(d[0], d[2]);
 }
 
-TEST(ToneCurve, InverseUndoesForward) {
-  const ToneCurve c{1.0f, 8.0f};
-  EXPECT_NEAR(c.forward(8.0f), 1.0f, 1e-6);
-  EXPECT_NEAR(c.inverse(1.0f), 8.0f, 1e-5);
-  EXPECT_NEAR(c.forward(0.0f), 0.0f, 1e-7);
+TEST(ReinhardCurve, ToRadianceUndoesToDisplay) {
+  const ReinhardCurve c{1.0f, 8.0f};
+  EXPECT_NEAR(c.toDisplay(8.0f), 1.0f, 1e-6);
+  EXPECT_NEAR(c.toRadiance(1.0f), 8.0f, 1e-5);
+  EXPECT_NEAR(c.toDisplay(0.0f), 0.0f, 1e-7);
   for (float l : {0.001f, 0.1f, 0.5f, 1.0f, 3.0f, 7.9f})
-    EXPECT_NEAR(c.inverse(c.forward(l)), l, 1e-4 * (1 + l));
-  const ToneCurve e{4.0f, 8.0f};
-  EXPECT_NEAR(e.inverse(e.forward(0.7f)), 0.7f, 1e-5);
+    EXPECT_NEAR(c.toRadiance(c.toDisplay(l)), l, 1e-4 * (1 + l));
+  const ReinhardCurve e{4.0f, 8.0f};
+  EXPECT_NEAR(e.toRadiance(e.toDisplay(0.7f)), 0.7f, 1e-5);
   for (int i = 0; i < 256; ++i) {
     const float s = i / 255.0f;
     EXPECT_NEAR(linearToSrgb(srgbToLinear(s)), s, 1e-5);
   }
-  // An 8-bit picture survives inverse tone mapping and tone mapping unchanged.
+  // An 8-bit picture survives the way to radiance and back unchanged.
   cv::Mat ramp(1, 256, CV_8UC3);
   for (int i = 0; i < 256; ++i) ramp.at<cv::Vec3b>(0, i) = cv::Vec3b(i, 255 - i, i / 2);
-  EXPECT_EQ(cv::norm(toneMap(inverseToneMap(ramp, c), c), ramp, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(radianceToSrgb8(srgb8ToRadiance(ramp, c), c), ramp, cv::NORM_INF), 0.0);
 }
 
 TEST(SingleImage, RegionsFollowTheGeometry) {
@@ -107,7 +107,7 @@ TEST(SingleImage, RegionsFollowTheGeometry) {
     EXPECT_GE(lo, 0.0);
     EXPECT_LE(hi, 1.0);
   }
-  auto st = [&](const cv::Vec3f& d) {
+  auto st = [&](const Eigen::Vector3f& d) {
     int face, x, y;
     cubeNearestTexel(d, 64, face, x, y);
     return lut.coordinates().faces[face].at<cv::Vec2f>(y, x);
@@ -123,8 +123,8 @@ TEST(SingleImage, RegionsFollowTheGeometry) {
   EXPECT_NEAR(st({1, 0, 0.01f})[1], 0.5, 0.02);
   EXPECT_NEAR(st({0, -1, 0.01f})[1], 0.0, 0.02);
   // The back is the mirrored front: (x, y, -z) samples where (x, y, z) does.
-  for (const cv::Vec3f& d :
-       {cv::Vec3f(0.3f, 0.2f, 1), cv::Vec3f(1, 0.5f, 0.4f), cv::Vec3f(-0.2f, -1, 0.5f)}) {
+  for (const Eigen::Vector3f& d : {Eigen::Vector3f(0.3f, 0.2f, 1), Eigen::Vector3f(1, 0.5f, 0.4f),
+                                   Eigen::Vector3f(-0.2f, -1, 0.5f)}) {
     const cv::Vec2f f = st(d), k = st({d[0], d[1], -d[2]});
     EXPECT_NEAR(f[0], k[0], 0.02);
     EXPECT_NEAR(f[1], k[1], 0.02);
@@ -140,16 +140,16 @@ TEST(SingleImage, RegionsFollowTheGeometry) {
 TEST(SingleImage, LutGivesTheSameCubemap) {
   const cv::Mat color =
       readColorImage(test::dataPath("rgbd/7scenes-redkitchen/frame-000000.color.jpg"));
-  const ToneCurve curve;
-  const cv::Mat hdr = inverseToneMap(color, curve);
+  const ReinhardCurve curve;
+  const cv::Mat hdr = srgb8ToRadiance(color, curve);
   SingleImageOptions o;
   o.faceSize = 256;
   const Cubemap single = estimateSingleImage(hdr, o);
   const Cubemap lut = LookupTexture::build(color.size(), o).apply(hdr);
   double worst = 0;
   for (int f = 0; f < 6; ++f) {
-    worst = std::max(worst, cv::norm(toneMapFloat(single.faces[f], curve),
-                                     toneMapFloat(lut.faces[f], curve), cv::NORM_INF));
+    worst = std::max(worst, cv::norm(radianceToSrgbFloat(single.faces[f], curve),
+                                     radianceToSrgbFloat(lut.faces[f], curve), cv::NORM_INF));
   }
   EXPECT_LE(worst, 1.0 / 255.0);
   RecordProperty("max_difference_tone_mapped", std::to_string(worst));
@@ -184,13 +184,13 @@ TEST(LookupTexture, CachedInAFileKeyedByItsParameters) {
 
 TEST(Stitching, RotationOnlyReproducesThePanorama) {
   const cv::Mat pano = bundledPanorama();
-  const ToneCurve camera{autoExposure(pano), 8.0f};
+  const ReinhardCurve camera{autoExposure(pano), 8.0f};
   const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(160, 120, 60.0 * kPi / 180.0);
   StitchingOptions so;
   so.faceSize = 128;
   Stitcher stitcher(so);
   for (const RigidTransform& pose : makeCameraPath(CameraPath::Rotation, 40)) {
-    stitcher.add(inverseToneMap(renderCameraView(pano, k, pose, camera), camera), k, pose);
+    stitcher.add(srgb8ToRadiance(renderCameraView(pano, k, pose, camera), camera), k, pose);
   }
   cv::Mat truth;
   cv::resize(pano, truth, cv::Size(256, 128), 0, 0, cv::INTER_AREA);
@@ -227,9 +227,9 @@ TEST(Stitching, AlphaFollowsTheBias) {
 
 TEST(Orientation, MarkerThroughEveryMethodLandsAtItsDirection) {
   const int w = 256;
-  const cv::Vec3f m = equirectDirection(80, 40, w, w / 2);  // left of forward, above the horizon
+  const Eigen::Vector3f m = equirectDirection(80, 40, w, w / 2);  // left of forward, above horizon
   const cv::Mat pano = markerPanorama(w, m);
-  const ToneCurve curve;
+  const ReinhardCurve curve;
   const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(160, 120, 60.0 * kPi / 180.0);
   double yaw, pitch;
   aimAt(m, yaw, pitch);
@@ -241,14 +241,14 @@ TEST(Orientation, MarkerThroughEveryMethodLandsAtItsDirection) {
   // is not: the centre rectangle [1 - f, f]^2 of the image spans the whole front face, so image
   // point (xn, yn) lands at camera-frame direction ((xn - 0.5), (yn - 0.5), f - 0.5), rotated by
   // the pose.
-  const Eigen::Vector3d mc = pose.rotation().transpose() * Eigen::Vector3d(m[0], m[1], m[2]);
+  const Eigen::Vector3d mc = pose.rotation().transpose() * m.cast<double>();
   const double xn = (k.fx * mc[0] / mc[2] + k.cx + 0.5) / k.width;
   const double yn = (k.fy * mc[1] / mc[2] + k.cy + 0.5) / k.height;
   SingleImageOptions so;
   so.faceSize = 64;
   const double f = so.resolveCentreFraction({k.width, k.height});
   const Eigen::Vector3d sc = pose.rotation() * Eigen::Vector3d(xn - 0.5, yn - 0.5, f - 0.5);
-  const cv::Vec3f singleAt = cv::normalize(cv::Vec3f(float(sc[0]), float(sc[1]), float(sc[2])));
+  const Eigen::Vector3f singleAt = sc.cast<float>().normalized();
   ASSERT_GT(std::acos(singleAt.dot(m)), 0.1);  // the two predictions differ
 
   for (EnvironmentMethod method : {EnvironmentMethod::SingleImage, EnvironmentMethod::Lut,
@@ -261,15 +261,14 @@ TEST(Orientation, MarkerThroughEveryMethodLandsAtItsDirection) {
     const Cubemap env = est.environment();
     const bool geometric =
         method == EnvironmentMethod::Stitch || method == EnvironmentMethod::StitchLut;
-    const cv::Vec3f expected = geometric ? m : singleAt;
+    const Eigen::Vector3f expected = geometric ? m : singleAt;
     // The marker is at its expected direction ...
     EXPECT_GT(sampleCubemap(env, expected)[0], 2.0f) << toString(method);
     // ... and the red blob of the panorama is centred there (stitch+lut also shows the LUT's
     // copy where stitching has not looked).
     if (method == EnvironmentMethod::StitchLut) continue;
-    const Eigen::Vector3d fw = pose.rotation().col(2);
-    const cv::Point2d peak = markerCentroid(cubemapToEquirect(env, w),
-                                            cv::Vec3f(float(fw[0]), float(fw[1]), float(fw[2])));
+    const Eigen::Vector3f forward = pose.rotation().col(2).cast<float>();
+    const cv::Point2d peak = markerCentroid(cubemapToEquirect(env, w), forward);
     double u, v;
     equirectCoords(expected, w, w / 2, u, v);
     EXPECT_LE(std::abs(peak.x - u), 1.5) << toString(method);
@@ -279,7 +278,7 @@ TEST(Orientation, MarkerThroughEveryMethodLandsAtItsDirection) {
 
 TEST(StitchLut, FillsWhatTheCameraHasNotSeen) {
   const cv::Mat pano = bundledPanorama();
-  const ToneCurve camera{autoExposure(pano), 8.0f};
+  const ReinhardCurve camera{autoExposure(pano), 8.0f};
   const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(160, 120, 60.0 * kPi / 180.0);
   EnvironmentOptions o;
   o.method = EnvironmentMethod::StitchLut;
@@ -310,7 +309,7 @@ class StitchNnTest : public ::testing::Test {
     EnvironmentOptions o;
     o.method = method;
     o.faceSize = 32;
-    o.camera = ToneCurve{autoExposure(pano()), 8.0f};
+    o.camera = ReinhardCurve{autoExposure(pano()), 8.0f};
     o.inpaintModel = test::dataPath("models/inpainting.onnx");
     o.nnEvery = nnEvery;
     return o;
@@ -321,7 +320,7 @@ class StitchNnTest : public ::testing::Test {
   }
   static void addFrames(EnvironmentEstimator& est, int first, int last) {
     const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(160, 120, 60.0 * kPi / 180.0);
-    const ToneCurve camera{autoExposure(pano()), 8.0f};
+    const ReinhardCurve camera{autoExposure(pano()), 8.0f};
     for (int i = first; i < last; ++i) {
       const RigidTransform pose(yawPitchRotation(2 * kPi * i / 12, i % 2 ? 0.15 : -0.15),
                                 Eigen::Vector3d::Zero());
@@ -411,7 +410,7 @@ TEST(GeomrEnv, WritesPanoramaExrInTheSpecOrientation) {
   // A colour-only sequence with poses (7-Scenes layout) looking at a marker.
   TempDir dir;
   const int w = 256;
-  const cv::Vec3f m = equirectDirection(170, 50, w, w / 2);  // right of forward, slightly up
+  const Eigen::Vector3f m = equirectDirection(170, 50, w, w / 2);  // right of forward, slightly up
   const cv::Mat pano = markerPanorama(w, m);
   const CameraIntrinsics k = CameraIntrinsics::fromFocal(160, 120, 140, 140, 79.5, 59.5);
   const fs::path seq = dir.path() / "seq";
@@ -423,7 +422,7 @@ TEST(GeomrEnv, WritesPanoramaExrInTheSpecOrientation) {
     const RigidTransform pose(yawPitchRotation(yaw + 0.1 * (i - 1), pitch + 0.05 * i),
                               Eigen::Vector3d(0, 0, 0));
     writeImageAtomic((seq / test::frameName(i, "color.png")).string(),
-                     renderCameraView(pano, k, pose, ToneCurve{}));
+                     renderCameraView(pano, k, pose, ReinhardCurve{}));
     std::ofstream(seq / test::frameName(i, "pose.txt")) << pose.matrix() << "\n";
   }
   const fs::path out = dir.path() / "out";

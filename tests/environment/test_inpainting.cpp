@@ -9,12 +9,13 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/colour.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/environment/inpainting.hpp"
 #include "geomr/environment/pull_push.hpp"
 #include "test_support.hpp"
 
-namespace geomr::environment {
+namespace geomr {
 namespace {
 
 std::string modelPath() { return test::dataPath("models/inpainting.onnx"); }
@@ -106,20 +107,11 @@ TEST_F(InpainterTest, OnnxOutputMatchesPyTorchOnFixedInput) {
   ASSERT_EQ(expected16.type(), CV_16UC3);
   cv::cvtColor(tone8, tone8, cv::COLOR_BGR2RGB);
   cv::cvtColor(expected16, expected16, cv::COLOR_BGR2RGB);
-  const int shape[] = {1, 4, kNetworkHeight, kNetworkWidth};
-  cv::Mat blob(4, shape, CV_32F);
+  // The tone image's holes are already filled by pull-push, as Inpainter::complete does.
+  cv::Mat tone;
+  tone8.convertTo(tone, CV_32F, 1.0 / 255);
+  const cv::Mat out = sInpainter->forward(packNetworkInput(tone, mask8));
   const int plane = kNetworkWidth * kNetworkHeight;
-  float* b = blob.ptr<float>();
-  for (int y = 0; y < kNetworkHeight; ++y) {
-    for (int x = 0; x < kNetworkWidth; ++x) {
-      const int i = y * kNetworkWidth + x;
-      // The tone image's holes are already filled by pull-push, as Inpainter::complete does.
-      for (int c = 0; c < 3; ++c)
-        b[c * plane + i] = 2.f * tone8.at<cv::Vec3b>(y, x)[c] / 255.f - 1.f;
-      b[3 * plane + i] = mask8.at<unsigned char>(y, x) ? 1.f : 0.f;
-    }
-  }
-  const cv::Mat out = sInpainter->forward(blob);
   const float* o = out.ptr<float>();
   double worst = 0;
   for (int y = 0; y < kNetworkHeight; ++y) {
@@ -133,6 +125,28 @@ TEST_F(InpainterTest, OnnxOutputMatchesPyTorchOnFixedInput) {
   }
   // 16-bit storage of the expected values adds at most 1.5e-5.
   EXPECT_LT(worst, 1e-3) << "OpenCV DNN and PyTorch disagree (in units of the [-1, 1] output)";
+}
+
+TEST(NetworkInput, PlanarRgbAsTwoTMinusOneThenTheMask) {
+  // The layout tools/train_inpainting/train.py (Sampler.batch) feeds the generator: N C H W,
+  // channels 2t - 1 of R, G, B, then known = 1 / hole = 0.
+  cv::Mat tone(kNetworkHeight, kNetworkWidth, CV_32FC3, cv::Scalar(0.25, 0.5, 1.0));
+  tone.at<cv::Vec3f>(7, 11) = cv::Vec3f(0.0f, 0.75f, 0.125f);
+  cv::Mat known(tone.size(), CV_8UC1, cv::Scalar(255));
+  known.at<unsigned char>(7, 11) = 0;
+  const cv::Mat blob = packNetworkInput(tone, known);
+  ASSERT_EQ(blob.dims, 4);
+  ASSERT_EQ(blob.type(), CV_32F);
+  const int dims[] = {1, 4, kNetworkHeight, kNetworkWidth};
+  for (int d = 0; d < 4; ++d) EXPECT_EQ(blob.size[d], dims[d]);
+  const float* b = blob.ptr<float>();
+  const int plane = kNetworkWidth * kNetworkHeight;
+  const int i = 7 * kNetworkWidth + 11, j = 100 * kNetworkWidth + 200;
+  const float atHole[4] = {-1.0f, 0.5f, -0.75f, 0.0f}, elsewhere[4] = {-0.5f, 0.0f, 1.0f, 1.0f};
+  for (int c = 0; c < 4; ++c) {
+    EXPECT_EQ(b[c * plane + i], atHole[c]) << "channel " << c;  // exact in binary floating point
+    EXPECT_EQ(b[c * plane + j], elsewhere[c]) << "channel " << c;
+  }
 }
 
 TEST(PullPush, MatchesTheTrainingScriptsPullPush) {
@@ -184,30 +198,36 @@ TEST_F(InpainterTest, AllUnknownMaskGivesFinitePlausiblePanorama) {
   EXPECT_GE(lo, 0.0);
   // Scaled to a geometric-mean luminance of 0.18: a plausible mean, not black, not blown out.
   const cv::Scalar mean = cv::mean(out);
-  const double lum = 0.2126 * mean[0] + 0.7152 * mean[1] + 0.0722 * mean[2];
+  const double lum = luminance709(mean);
   EXPECT_GT(lum, 0.18 / 10);
   EXPECT_LT(lum, 0.18 * 30);
-  EXPECT_THROW(completePullPush(pano, mask), InputError);
+  EXPECT_THROW(completePullPush(pano, mask), PreconditionError);
 }
 
-TEST_F(InpainterTest, WrongSizesAndTypesAreInputErrors) {
+TEST_F(InpainterTest, WrongSizesAndTypesArePreconditionErrors) {
   const cv::Mat pano = syntheticPanorama(256);
   const cv::Mat mask(pano.size(), CV_8UC1, cv::Scalar(255));
   EXPECT_THROW(sInpainter->complete(pano(cv::Rect(0, 0, 200, 128)).clone(),
                                     mask(cv::Rect(0, 0, 200, 128)).clone()),
-               InputError);  // not 2:1
+               PreconditionError);  // not 2:1
   EXPECT_THROW(sInpainter->complete(pano, cv::Mat(64, 128, CV_8UC1, cv::Scalar(255))),
-               InputError);  // mask of another size
+               PreconditionError);  // mask of another size
   EXPECT_THROW(sInpainter->complete(pano, cv::Mat(pano.size(), CV_32FC1, cv::Scalar(1))),
-               InputError);  // mask not 8-bit
+               PreconditionError);  // mask not 8-bit
   cv::Mat bytes;
   pano.convertTo(bytes, CV_8UC3, 100);
-  EXPECT_THROW(sInpainter->complete(bytes, mask), InputError);  // not linear float
+  EXPECT_THROW(sInpainter->complete(bytes, mask), PreconditionError);  // not linear float
   try {
     sInpainter->complete(pano, cv::Mat(64, 128, CV_8UC1, cv::Scalar(255)));
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("128x64"), std::string::npos) << e.what();
+    ADD_FAILURE() << "a mask of another size must be rejected";
+  } catch (const PreconditionError& e) {
+    EXPECT_NE(std::string(e.what()).find("128 x 64"), std::string::npos) << e.what();
   }
+  // The network input is packed at the network size (256 x 128) only.
+  const cv::Mat large = syntheticPanorama(512);
+  EXPECT_THROW(packNetworkInput(large, cv::Mat(large.size(), CV_8UC1, cv::Scalar(255))),
+               PreconditionError);
+  EXPECT_THROW(packNetworkInput(pano, pano), PreconditionError);  // the mask is not CV_8UC1
 }
 
 TEST(InpainterModel, NetworkWithoutCorrectionReproducesPullPush) {
@@ -345,7 +365,14 @@ TEST(InpaintCli, FillsAFileAndReportsBadInputClearly) {
                                     "--out", dir / "x.tif", "--method", "pullpush"});
   EXPECT_EQ(badExt.exitCode, 1);
   EXPECT_NE(badExt.err.find("unknown extension"), std::string::npos) << badExt.err;
+
+  // A mask file without a known pixel leaves pull-push nothing to spread: named in the error.
+  ASSERT_TRUE(cv::imwrite(dir / "holes.png", cv::Mat(pano.size(), CV_8UC1, cv::Scalar(0))));
+  const auto allHoles = test::runCli({"inpaint", dir / "pano.hdr", "--mask", dir / "holes.png",
+                                      "--out", dir / "x.exr", "--method", "pullpush"});
+  EXPECT_EQ(allHoles.exitCode, 1);
+  EXPECT_NE(allHoles.err.find("holes.png"), std::string::npos) << allHoles.err;
 }
 
 }  // namespace
-}  // namespace geomr::environment
+}  // namespace geomr

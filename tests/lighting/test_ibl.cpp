@@ -16,22 +16,23 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-cv::Vec3f unit(float x, float y, float z) { return cv::normalize(cv::Vec3f(x, y, z)); }
+Eigen::Vector3f unit(float x, float y, float z) { return Eigen::Vector3f(x, y, z).normalized(); }
 
 using test::cubeOf;
 
 TEST(Cubemap, FaceTableIsOpenGls) {
   // OpenGL 4.6 table 8.19 at the corner s = t = 0 of each face, and the face centres.
   const int n = 64;
-  EXPECT_LT(cv::norm(cubeFaceDirection(kPosX, 0, 0) - cv::Vec3f(1, 1, 1)), 1e-6);
-  EXPECT_LT(cv::norm(cubeFaceDirection(kNegX, 0, 0) - cv::Vec3f(-1, 1, -1)), 1e-6);
-  EXPECT_LT(cv::norm(cubeFaceDirection(kPosY, 0, 0) - cv::Vec3f(-1, 1, -1)), 1e-6);
-  EXPECT_LT(cv::norm(cubeFaceDirection(kNegY, 0, 0) - cv::Vec3f(-1, -1, 1)), 1e-6);
-  EXPECT_LT(cv::norm(cubeFaceDirection(kPosZ, 0, 0) - cv::Vec3f(-1, 1, 1)), 1e-6);
-  EXPECT_LT(cv::norm(cubeFaceDirection(kNegZ, 0, 0) - cv::Vec3f(1, 1, -1)), 1e-6);
-  const cv::Vec3f axes[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  EXPECT_LT((cubeFaceDirection(kPosX, 0, 0) - Eigen::Vector3f(1, 1, 1)).norm(), 1e-6);
+  EXPECT_LT((cubeFaceDirection(kNegX, 0, 0) - Eigen::Vector3f(-1, 1, -1)).norm(), 1e-6);
+  EXPECT_LT((cubeFaceDirection(kPosY, 0, 0) - Eigen::Vector3f(-1, 1, -1)).norm(), 1e-6);
+  EXPECT_LT((cubeFaceDirection(kNegY, 0, 0) - Eigen::Vector3f(-1, -1, 1)).norm(), 1e-6);
+  EXPECT_LT((cubeFaceDirection(kPosZ, 0, 0) - Eigen::Vector3f(-1, 1, 1)).norm(), 1e-6);
+  EXPECT_LT((cubeFaceDirection(kNegZ, 0, 0) - Eigen::Vector3f(1, 1, -1)).norm(), 1e-6);
+  const Eigen::Vector3f axes[6] = {{1, 0, 0},  {-1, 0, 0}, {0, 1, 0},
+                                   {0, -1, 0}, {0, 0, 1},  {0, 0, -1}};
   for (int f = 0; f < 6; ++f) {
-    EXPECT_LT(cv::norm(cubeFaceDirection(f, 0.5f, 0.5f) - axes[f]), 1e-6) << "face " << f;
+    EXPECT_LT((cubeFaceDirection(f, 0.5f, 0.5f) - axes[f]).norm(), 1e-6) << "face " << f;
   }
   // Every texel centre maps back to itself.
   for (int f = 0; f < 6; ++f)
@@ -57,9 +58,10 @@ TEST(Cubemap, TexelSolidAnglesSumToFourPi) {
 TEST(Equirect, DirectionFollowsSpecSection1) {
   const int w = 512, h = 256;
   // Centre column looks along +Z; top row up (-Y); u = W/4 - 0.5 is phi = -pi/2, i.e. -X.
-  EXPECT_LT(cv::norm(equirectDirection(w / 2 - 0.5, h / 2 - 0.5, w, h) - cv::Vec3f(0, 0, 1)), 1e-6);
-  EXPECT_LT(cv::norm(equirectDirection(w / 2 - 0.5, -0.5, w, h) - cv::Vec3f(0, -1, 0)), 1e-6);
-  EXPECT_LT(cv::norm(equirectDirection(w / 4 - 0.5, h / 2 - 0.5, w, h) - cv::Vec3f(-1, 0, 0)),
+  EXPECT_LT((equirectDirection(w / 2 - 0.5, h / 2 - 0.5, w, h) - Eigen::Vector3f(0, 0, 1)).norm(),
+            1e-6);
+  EXPECT_LT((equirectDirection(w / 2 - 0.5, -0.5, w, h) - Eigen::Vector3f(0, -1, 0)).norm(), 1e-6);
+  EXPECT_LT((equirectDirection(w / 4 - 0.5, h / 2 - 0.5, w, h) - Eigen::Vector3f(-1, 0, 0)).norm(),
             1e-6);
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> ur(0, w - 1), vr(0, h - 1);
@@ -76,13 +78,13 @@ TEST(Cubemap, BilinearIsSeamCorrect) {
   // A smooth field with a large gradient: clamp-to-edge sampling errs by half a texel times the
   // gradient at every face edge (about 0.1 here); seam-correct bilinear errs by O(texel^2) only.
   const int n = 64;
-  auto f = [](const cv::Vec3f& d) { return cv::Vec3f(10 * d[0], 10 * d[1] + 5 * d[2], 1); };
+  auto f = [](const Eigen::Vector3f& d) { return cv::Vec3f(10 * d[0], 10 * d[1] + 5 * d[2], 1); };
   const Cubemap cube = cubeOf(n, f);
   std::mt19937 rng(7);
   std::uniform_real_distribution<float> u(-1, 1), e(1.0f - 1.5f / n, 1.0f);
   double worstEdge = 0, worstInterior = 0;
   for (int i = 0; i < 20000; ++i) {
-    cv::Vec3f d(u(rng), u(rng), u(rng));
+    Eigen::Vector3f d(u(rng), u(rng), u(rng));
     const bool edge = i % 2 == 0;
     if (edge) {  // within 1.5 texels of an edge or a corner of some face
       const int a = i % 3, b = (a + 1) % 3;
@@ -90,7 +92,7 @@ TEST(Cubemap, BilinearIsSeamCorrect) {
       d[b] = std::copysign(e(rng), d[b]);
       if (i % 10 == 0) d[(a + 2) % 3] = std::copysign(e(rng), d[(a + 2) % 3]);
     }
-    const double err = cv::norm(sampleCubemap(cube, d) - f(cv::normalize(d)));
+    const double err = cv::norm(sampleCubemap(cube, d) - f(d.normalized()));
     (edge ? worstEdge : worstInterior) = std::max(edge ? worstEdge : worstInterior, err);
   }
   EXPECT_LT(worstInterior, 0.02);
@@ -103,7 +105,7 @@ TEST(Cubemap, EquirectRoundTripAndFaceOrientation) {
   cv::Mat pano(h, w, CV_32FC3);
   for (int v = 0; v < h; ++v)
     for (int x = 0; x < w; ++x) {
-      const cv::Vec3f d = equirectDirection(x, v, w, h);
+      const Eigen::Vector3f d = equirectDirection(x, v, w, h);
       pano.at<cv::Vec3f>(v, x) = cv::Vec3f(1 + d[1], 1 - d[1], 0.5f + 0.25f * d[0] + 0.25f * d[2]);
     }
   const Cubemap cube = equirectToCubemap(pano, 64);
@@ -120,7 +122,7 @@ TEST(Orientation, MarkerLandsAtItsPixelAndOnTheMirrorSphere) {
   const int w = 256, h = 128;
   const int mu = 40, mv = 30;  // marker pixel: upper left quarter, i.e. towards -X, up (-Y)
   cv::Mat pano(h, w, CV_32FC3, cv::Scalar::all(0.1));
-  const cv::Vec3f m = equirectDirection(mu, mv, w, h);
+  const Eigen::Vector3f m = equirectDirection(mu, mv, w, h);
   for (int v = 0; v < h; ++v)
     for (int u = 0; u < w; ++u)
       if (equirectDirection(u, v, w, h).dot(m) > std::cos(0.06))
@@ -143,13 +145,13 @@ TEST(Orientation, MarkerLandsAtItsPixelAndOnTheMirrorSphere) {
   o.specular.levels = 4;
   o.dfgSize = 0;
   const PrefilteredEnvironment probe = prefilterEnvironment(cube, o);
-  const cv::Vec3f v(0, 0, -1);
-  const cv::Vec3f n = cv::normalize(m + v);
-  const cv::Vec3f r = -v - 2.0f * n.dot(-v) * n;
-  EXPECT_LT(cv::norm(r - m), 1e-5);
+  const Eigen::Vector3f v(0, 0, -1);
+  const Eigen::Vector3f n = (m + v).normalized();
+  const Eigen::Vector3f r = -v - 2.0f * n.dot(-v) * n;
+  EXPECT_LT((r - m).norm(), 1e-5);
   EXPECT_GT(sampleSpecular(probe, r, 0.0f)[0], 25.0f);
   // The same point with a mirrored x (a flipped face) would miss it.
-  EXPECT_LT(sampleSpecular(probe, cv::Vec3f(-r[0], r[1], r[2]), 0.0f)[0], 1.0f);
+  EXPECT_LT(sampleSpecular(probe, Eigen::Vector3f(-r[0], r[1], r[2]), 0.0f)[0], 1.0f);
 }
 
 // --- DFG --------------------------------------------------------------------------------------
@@ -278,7 +280,7 @@ TEST(WhiteFurnace, ConstantRadianceGivesAlbedo) {
 
 TEST(Specular, MipZeroIsTheInputAndLowRoughnessConverges) {
   const int n = 64;
-  auto field = [](const cv::Vec3f& d) {
+  auto field = [](const Eigen::Vector3f& d) {
     return cv::Vec3f(1 + 0.5f * d[0], 1 + 0.25f * d[1] * d[1], 2 - d[2]);
   };
   const Cubemap env = cubeOf(n, field);
@@ -297,8 +299,8 @@ TEST(Specular, LobeMatchesBruteForceConvolution) {
   // A smooth lobe environment; the prefiltered value at the lobe axis against a dense quadrature
   // of sum L(l) pdf(l) (n.l) / sum pdf(l) (n.l) (the definition of the prefiltered radiance).
   const int n = 64;
-  const cv::Vec3f axis(0, 0, 1);
-  auto field = [&](const cv::Vec3f& d) {
+  const Eigen::Vector3f axis(0, 0, 1);
+  auto field = [&](const Eigen::Vector3f& d) {
     const float v = 0.2f + 4.0f * std::exp(6.0f * (d.dot(axis) - 1.0f));
     return cv::Vec3f(v, v, v);
   };
@@ -311,9 +313,9 @@ TEST(Specular, LobeMatchesBruteForceConvolution) {
       const double th = (i + 0.5) / nt * kPi / 2;
       for (int j = 0; j < nf; ++j) {
         const double ph = (j + 0.5) / nf * 2 * kPi;
-        const cv::Vec3f l(float(std::sin(th) * std::cos(ph)), float(std::sin(th) * std::sin(ph)),
-                          float(std::cos(th)));
-        const cv::Vec3f h = cv::normalize(l + axis);
+        const Eigen::Vector3f l(float(std::sin(th) * std::cos(ph)),
+                                float(std::sin(th) * std::sin(ph)), float(std::cos(th)));
+        const Eigen::Vector3f h = (l + axis).normalized();
         const double w = distributionGgx(h[2], a) / 4.0 * l[2] * std::sin(th);
         num += w * field(l)[0];
         den += w;
@@ -336,10 +338,10 @@ TEST(Specular, LobeMatchesBruteForceConvolution) {
 TEST(SphericalHarmonics, LinearRadianceGivesExactIrradiance) {
   // L(d) = 1 + d.x: E(n) / pi = 1 + (2/3) n.x exactly (bands 0 and 1 only).
   const Cubemap env =
-      cubeOf(48, [](const cv::Vec3f& d) { return cv::Vec3f(1 + d[0], 1, 1 - 0.5f * d[1]); });
+      cubeOf(48, [](const Eigen::Vector3f& d) { return cv::Vec3f(1 + d[0], 1, 1 - 0.5f * d[1]); });
   const SphericalHarmonics sh = projectSphericalHarmonics(env);
   EXPECT_NEAR(sh.coefficients[0][1], 4 * kPi * 0.282095, 1e-3);
-  for (const cv::Vec3f& nrm :
+  for (const Eigen::Vector3f& nrm :
        {unit(1, 0, 0), unit(-1, 0, 0), unit(0.3f, 0.5f, -0.2f), unit(0, 1, 0)}) {
     const cv::Vec3f e = sh.irradiance(nrm);
     EXPECT_NEAR(e[0], 1 + 2.0 / 3.0 * nrm[0], 1e-3);
@@ -355,13 +357,14 @@ TEST(Diffuse, ImportanceSampledAgreesWithSh2) {
   const Cubemap wi = irradianceImportanceSampled(buildMipChain(white), 8, 32);
   for (const cv::Mat& f : wi.faces)
     EXPECT_LT(cv::norm(f, cv::Mat(f.size(), f.type(), cv::Scalar::all(1)), cv::NORM_INF), 1e-5);
-  const Cubemap env = cubeOf(64, [](const cv::Vec3f& d) { return cv::Vec3f(1 + d[0], 1, 1); });
+  const Cubemap env =
+      cubeOf(64, [](const Eigen::Vector3f& d) { return cv::Vec3f(1 + d[0], 1, 1); });
   const Cubemap is = irradianceImportanceSampled(buildMipChain(env), 16, 32);
   const Cubemap sh = irradianceCubemap(projectSphericalHarmonics(env), 16);
   for (int f = 0; f < 6; ++f)
     for (int y = 0; y < 16; y += 3)
       for (int x = 0; x < 16; x += 3) {
-        const cv::Vec3f n = cubeTexelDirection(f, x, y, 16);
+        const Eigen::Vector3f n = cubeTexelDirection(f, x, y, 16);
         EXPECT_NEAR(is.faces[f].at<cv::Vec3f>(y, x)[0], 1 + 2.0 / 3.0 * n[0], 0.03);
         EXPECT_NEAR(sh.faces[f].at<cv::Vec3f>(y, x)[0], 1 + 2.0 / 3.0 * n[0], 1e-3);
       }
@@ -369,16 +372,17 @@ TEST(Diffuse, ImportanceSampledAgreesWithSh2) {
 
 TEST(Parallax, BoxProxyHitsTheWall) {
   BoxProxy box{{-2, -1, -3}, {2, 1, 3}, {0, 0, 0}};
-  EXPECT_LT(cv::norm(parallaxCorrect({1, 0, 0}, {1, 0, 0}, box) - cv::Vec3f(1, 0, 0)), 1e-6);
+  EXPECT_LT((parallaxCorrect({1, 0, 0}, {1, 0, 0}, box) - Eigen::Vector3f(1, 0, 0)).norm(), 1e-6);
   // From (0.5, 0.5, 0) along (1, 1, 0)/sqrt2 the ray leaves through y = 1 at (1, 1, 0).
-  EXPECT_LT(cv::norm(parallaxCorrect({0.5f, 0.5f, 0}, unit(1, 1, 0), box) - unit(1, 1, 0)), 1e-6);
+  EXPECT_LT((parallaxCorrect({0.5f, 0.5f, 0}, unit(1, 1, 0), box) - unit(1, 1, 0)).norm(), 1e-6);
   box.probePosition = {0, 0, 1};
-  EXPECT_LT(cv::norm(parallaxCorrect({0.5f, 0.5f, 0}, unit(1, 1, 0), box) - unit(1, 1, -1)), 1e-6);
+  EXPECT_LT((parallaxCorrect({0.5f, 0.5f, 0}, unit(1, 1, 0), box) - unit(1, 1, -1)).norm(), 1e-6);
   // A point at the probe reflects unchanged.
   box.probePosition = {0.2f, -0.3f, 0.4f};
-  EXPECT_LT(cv::norm(parallaxCorrect(box.probePosition, unit(-0.3f, 0.8f, 0.1f), box) -
-                     unit(-0.3f, 0.8f, 0.1f)),
-            1e-5);
+  EXPECT_LT(
+      (parallaxCorrect(box.probePosition, unit(-0.3f, 0.8f, 0.1f), box) - unit(-0.3f, 0.8f, 0.1f))
+          .norm(),
+      1e-5);
 }
 
 }  // namespace

@@ -7,8 +7,8 @@
 
 namespace geomr::test {
 
-/// A CV_32FC3 cube map of face size n holding f(direction) at every texel centre (world-frame
-/// unit directions, cubeTexelDirection).
+/// A CV_32FC3 cube map of face size n holding the cv::Vec3f f(d) at every texel centre, d the
+/// world-frame unit Eigen::Vector3f of the texel (cubeTexelDirection).
 template <typename F>
 Cubemap cubeOf(int n, F f) {
   Cubemap c = Cubemap::create(n);

@@ -4,7 +4,8 @@ Everything here works on equirectangular panoramas in the convention of docs/des
 (W = 2H; column u has longitude phi = 2*pi*(u+0.5)/W - pi, row v elevation
 theta = pi/2 - pi*(v+0.5)/H; direction d = (cos(theta) sin(phi), -sin(theta), cos(theta) cos(phi))).
 
-Value mapping (mirrored exactly by geomr::environment, see inpainting.hpp):
+Value mapping (mirrored exactly by geomr::ToneMapping and geomr::packNetworkInput, see
+inpainting.hpp):
   luminance  L = 0.2126 R + 0.7152 G + 0.0722 B            (linear Rec.709 radiance)
   exposure   s = 18 / exp(mean over known pixels of ln(max(L, 1e-4)))
   tone map   t = clamp(ln(1 + s x) / ln(1 + 6400), 0, 1)   (per channel; x linear radiance)
@@ -189,7 +190,7 @@ def random_mask(rng):
 
 
 # ---------------------------------------------------------------------------------------------
-# Pull-push (the network's starting point; mirrors geomr::environment::pullPushFill exactly)
+# Pull-push (the network's starting point; mirrors geomr::pullPushFill exactly)
 # ---------------------------------------------------------------------------------------------
 
 def _pull(color, weight):

@@ -18,9 +18,7 @@
 
 namespace geomr {
 
-namespace environment {
 class Inpainter;  // inpainting.hpp; kept out of this header (OpenCV DNN behind it)
-}
 class GlContext;
 class GlLookupTexture;
 class GlStitcher;
@@ -52,11 +50,11 @@ const char* toString(EnvironmentMethod method);
 struct EnvironmentOptions {
   EnvironmentMethod method = EnvironmentMethod::StitchLut;
   int faceSize = 256;           ///< output face size; also the single-image / LUT face size
-  ToneCurve camera;             ///< inverse tone mapping of the camera images
+  ReinhardCurve camera;         ///< inverse tone mapping of the camera images
   StitchingOptions stitching;   ///< its faceSize is replaced by faceSize
   double centreFraction = 0.0;  ///< SingleImageOptions::centreFraction
   std::string lutCacheDir;      ///< where LUT files are kept (empty: not cached)
-  /// stitch+nn: the ONNX inpainting model (environment::Inpainter), loaded by the constructor.
+  /// stitch+nn: the ONNX inpainting model (Inpainter), loaded by the constructor.
   /// Required for that method (`geomr env` passes the bundled data/models/inpainting.onnx).
   std::string inpaintModel;
   /// stitch+nn: run the network only when at least nnEvery frames were added since the last
@@ -119,7 +117,7 @@ class EnvironmentEstimator {
   EnvironmentOptions mOptions;
   std::unique_ptr<Stitcher> mStitcher;
   std::unique_ptr<LookupTexture> mLut;
-  std::unique_ptr<environment::Inpainter> mInpainter;  // stitch+nn
+  std::unique_ptr<Inpainter> mInpainter;  // stitch+nn
   GlContext* mContext = nullptr;
   std::unique_ptr<GlLookupTexture> mGlLut;  // GL backend
   std::unique_ptr<GlStitcher> mGlStitcher;  // GL backend, stitching methods

@@ -34,9 +34,10 @@ Eigen::Matrix3d yawPitchRotation(double yaw, double pitch);
 /// The picture a pinhole camera (`k`, pose camera-to-world) takes of `panorama` (equirectangular,
 /// CV_32FC3 linear RGB, world frame): each pixel ray meets a sphere of `sphereRadius` metres
 /// around the origin (infinity: the panorama is at infinity, only rotation matters), which carries
-/// the panorama; `supersample`^2 rays per pixel; then ToneCurve::forward and sRGB into CV_8UC3 RGB.
+/// the panorama; `supersample`^2 rays per pixel; then ReinhardCurve::toDisplay and sRGB into
+/// CV_8UC3 RGB.
 cv::Mat renderCameraView(const cv::Mat& panorama, const CameraIntrinsics& k,
-                         const RigidTransform& cameraToWorld, const ToneCurve& camera,
+                         const RigidTransform& cameraToWorld, const ReinhardCurve& camera,
                          double sphereRadius = std::numeric_limits<double>::infinity(),
                          int supersample = 2);
 
@@ -54,7 +55,7 @@ struct PanoramaComparison {
 /// `display` (sRGB, [0, 1]), over the pixels where `coverage` (CV_32FC1, same size, may be empty
 /// for "all") is >= minCoverage, every pixel weighted by its solid angle (cos latitude).
 PanoramaComparison comparePanoramas(const cv::Mat& estimate, const cv::Mat& truth,
-                                    const cv::Mat& coverage, const ToneCurve& display,
+                                    const cv::Mat& coverage, const ReinhardCurve& display,
                                     float minCoverage = 0.5f);
 
 }  // namespace geomr

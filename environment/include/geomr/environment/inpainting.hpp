@@ -18,14 +18,14 @@
 
 #include <opencv2/core/mat.hpp>
 
-namespace geomr::environment {
+namespace geomr {
 
 /// The network's fixed panorama size (pixels).
 constexpr int kNetworkWidth = 256;
 constexpr int kNetworkHeight = 128;
 
 /// The value mapping the network was trained in (tools/train_inpainting/panorama_data.py).
-/// With L = 0.2126 R + 0.7152 G + 0.0722 B (linear Rec. 709):
+/// With L the Rec. 709 luminance of linear RGB (luminance709, core/colour.hpp):
 ///   exposure s = kExposureTarget / exp(mean over known pixels of ln(max(L, kLuminanceFloor)))
 ///   tone     t = clamp(ln(1 + s x) / ln(1 + kToneRange), 0, 1)   per channel
 /// so the geometric-mean luminance of the known part maps to t = 0.34, and radiance above
@@ -43,11 +43,6 @@ struct ToneMapping {
   static cv::Mat toTone(const cv::Mat& x, float scale);
   /// Linear radiance of tone values `t` (CV_32FC3, clamped to [0, 1]).
   static cv::Mat fromTone(const cv::Mat& t, float scale);
-};
-
-enum class InpaintMethod {
-  Network,   ///< pull-push plus the trained network's correction of it (see Inpainter)
-  PullPush,  ///< the non-learned baseline: pull-push in the tone domain
 };
 
 struct InpaintOptions {
@@ -79,12 +74,11 @@ class Inpainter {
   /// wrap-around) and added in the tone domain. The fill meets the known pixels without a seam.
   /// Hole pixels of the input are never read (they may be NaN). An all-known mask returns a copy
   /// of the input; an all-unknown mask returns the network's guess from a uniform mid-grey input
-  /// (geometric-mean luminance 0.18). Throws InputError on a wrong type, a size that is not 2:1,
-  /// or a mask of another size.
+  /// (geometric-mean luminance 0.18). Throws PreconditionError on a wrong type, a size that is
+  /// not 2:1 (or H < 4), or a mask of another size.
   cv::Mat complete(const cv::Mat& panorama, const cv::Mat& knownMask);
 
-  /// The raw network: `input` is a CV_32F blob 1 x 4 x 128 x 256 (channels: 2t - 1 of R, G, B with
-  /// the holes pre-filled by pull-push, then the known mask in {0, 1}); returns the
+  /// The raw network: `input` is a CV_32F blob 1 x 4 x 128 x 256 (packNetworkInput); returns the
   /// 1 x 3 x 128 x 256 blob, 2t - 1 of R, G, B (the caller clamps to [-1, 1]). For tests and tools
   /// that need the network alone.
   cv::Mat forward(const cv::Mat& input);
@@ -96,21 +90,23 @@ class Inpainter {
   std::unique_ptr<Impl> mImpl;
 };
 
+/// The network's input blob (what Inpainter::complete passes to Inpainter::forward):
+/// 1 x 4 x 128 x 256 CV_32F, channels 2t - 1 of R, G, B of `tone` (CV_32FC3, 256 x 128, tone
+/// values t in [0, 1] of ToneMapping with the holes already filled by pull-push), then the mask of
+/// `known` (CV_8UC1, 256 x 128, non-zero = known) as 1 / 0. Throws PreconditionError on other
+/// types or sizes.
+cv::Mat packNetworkInput(const cv::Mat& tone, const cv::Mat& known);
+
 /// Pull-push completion with the same contract as Inpainter::complete (known pixels unchanged,
 /// linear RGB in and out); the fill is computed in the tone domain of ToneMapping, so that bright
-/// sources do not bleed into the holes as they would in linear radiance.
+/// sources do not bleed into the holes as they would in linear radiance. Throws PreconditionError
+/// as complete() does, and when no pixel is known.
 cv::Mat completePullPush(const cv::Mat& panorama, const cv::Mat& knownMask);
-
-/// One-shot helper: loads `modelPath` (for Network) and completes with `method`.
-cv::Mat inpaintPanorama(const cv::Mat& panorama, const cv::Mat& knownMask, InpaintMethod method,
-                        const std::string& modelPath = {});
-
-/// Checks the inputs of complete(): throws InputError naming what is wrong.
-void checkPanoramaAndMask(const cv::Mat& panorama, const cv::Mat& knownMask);
 
 /// Writes a panorama atomically: .hdr / .exr as linear float, .png / .jpg tone-mapped for display
 /// (exposure to mid-grey 0.18 on the geometric-mean luminance, Reinhard x / (1 + x), sRGB).
-/// Throws InputError on an unknown extension or a failed write.
+/// Throws PreconditionError unless `panorama` is CV_32FC3, InputError on an unknown extension or a
+/// failed write.
 void writePanorama(const std::string& path, const cv::Mat& panorama);
 
-}  // namespace geomr::environment
+}  // namespace geomr

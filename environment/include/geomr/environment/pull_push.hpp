@@ -5,7 +5,7 @@
 
 #include <opencv2/core/mat.hpp>
 
-namespace geomr::environment {
+namespace geomr {
 
 struct PullPushOptions {
   /// Treat the image as an equirectangular panorama whose left and right edges meet (docs/design.md
@@ -31,4 +31,4 @@ struct PullPushOptions {
 cv::Mat pullPushFill(const cv::Mat& image, const cv::Mat& weights,
                      const PullPushOptions& options = {});
 
-}  // namespace geomr::environment
+}  // namespace geomr

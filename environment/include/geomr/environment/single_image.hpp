@@ -56,7 +56,7 @@ std::vector<SingleImageRegion> singleImageRegions(cv::Size imageSize, const Sing
 
 /// The single-image method as in the thesis: flip a copy, warp the ten regions with
 /// cv::warpPerspective (bilinear, border replicated) every call. `image` is CV_32FC3 linear
-/// radiance (inverseToneMap of the camera image) or CV_8UC3; the cube map has its type, in the
+/// radiance (srgb8ToRadiance of the camera image) or CV_8UC3; the cube map has its type, in the
 /// camera frame.
 Cubemap estimateSingleImage(const cv::Mat& image, const SingleImageOptions& options = {});
 

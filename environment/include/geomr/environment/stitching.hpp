@@ -13,8 +13,8 @@
 
 #include <array>
 
+#include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
-#include <opencv2/core/matx.hpp>
 
 #include "geomr/core/camera.hpp"
 #include "geomr/core/rigid_transform.hpp"
@@ -26,7 +26,7 @@ struct StitchingOptions {
   int faceSize = 256;       ///< cube face edge, texels
   float bias = 1.4f;        ///< B: larger adds more per frame, smaller gives smoother seams
   double farPlane = 100.0;  ///< metres from the camera along its optical axis
-  cv::Vec3d probePosition{0.0, 0.0, 0.0};  ///< world frame, metres
+  Eigen::Vector3d probePosition = Eigen::Vector3d::Zero();  ///< world frame, metres
   /// Area-downsample the camera image first when its pixels are finer than the texels (what the
   /// GL version gets from mipmaps); stops aliasing.
   bool prefilterImage = true;
@@ -43,14 +43,14 @@ struct StitchingOptions {
 /// [-1, 1] across the image's pixel edges and z = w on the plane z = farPlane). The far-plane
 /// corners are the intersections of the far plane with two neighbouring side planes.
 struct StitchingGeometry {
-  cv::Matx44d viewProjection;  ///< M: probe-relative world point (homogeneous) -> clip space
+  Eigen::Matrix4d viewProjection;  ///< M: probe-relative world point (homogeneous) -> clip space
   /// The far plane (n, d), n.q + d = 0, |n| = 1, n pointing back towards the camera (-forward).
-  cv::Vec4d farPlane;
+  Eigen::Vector4d farPlane;
   /// Far-plane corners at the pixel edges of the image corners, in the order of the normalised
   /// image coordinates uv = (0, 0), (1, 0), (0, 1), (1, 1) (a triangle strip).
-  std::array<cv::Vec3d, 4> corners;
-  cv::Matx33d worldToCamera;  ///< R^T of the pose
-  cv::Vec3d probeToCamera;    ///< camera centre - probe position
+  std::array<Eigen::Vector3d, 4> corners;
+  Eigen::Matrix3d worldToCamera;  ///< R^T of the pose
+  Eigen::Vector3d probeToCamera;  ///< camera centre - probe position
 };
 
 /// The geometry of a frame of `intrinsics` and pose `cameraToWorld` for `options` (far plane,
@@ -72,7 +72,7 @@ class Stitcher {
  public:
   explicit Stitcher(const StitchingOptions& options = {});
 
-  /// Blends one frame in. `image`: CV_32FC3 linear radiance (inverseToneMap); `intrinsics` of the
+  /// Blends one frame in. `image`: CV_32FC3 linear radiance (srgb8ToRadiance); `intrinsics` of the
   /// image (pinhole; distortion is ignored); `cameraToWorld` its pose. Throws PreconditionError
   /// when the image does not match the intrinsics.
   void add(const cv::Mat& image, const CameraIntrinsics& intrinsics,

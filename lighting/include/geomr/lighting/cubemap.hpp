@@ -1,8 +1,10 @@
 #pragma once
 // Cube maps and equirectangular panoramas in GeoMR's world frame (docs/design.md section 1).
 //
-// World frame: OpenCV style, x right, y down, z forward; "up" is -Y. Directions need not be unit
-// length unless stated. Colours are linear RGB radiance (CV_32FC3, channel 0 = R) unless stated.
+// World frame: OpenCV style, x right, y down, z forward; "up" is -Y. Directions are
+// Eigen::Vector3f and need not be unit length unless stated. Colours are linear RGB radiance
+// (CV_32FC3, channel 0 = R) unless stated; a sampled texel is a cv::Vec3f, the pixel type of
+// those images.
 //
 // Cube faces follow OpenGL's order and orientation (+X, -X, +Y, -Y, +Z, -Z; OpenGL 4.6 core
 // specification, table 8.19): texel (x, y) of face f (row y, column x) has face coordinates
@@ -16,6 +18,7 @@
 #include <array>
 #include <string>
 
+#include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
 namespace geomr {
@@ -44,12 +47,12 @@ struct Cubemap {
 
 /// World direction (not normalised: it lies on the unit cube) of face coordinates (s, t) of
 /// `face`; s, t in [0, 1] inside the face, values outside extrapolate on the face's plane.
-cv::Vec3f cubeFaceDirection(int face, float s, float t);
+Eigen::Vector3f cubeFaceDirection(int face, float s, float t);
 /// Unit direction through the centre of texel (x, y) of a face of `size` texels.
-cv::Vec3f cubeTexelDirection(int face, int x, int y, int size);
+Eigen::Vector3f cubeTexelDirection(int face, int x, int y, int size);
 /// The face a direction points into (largest |component|, ties as OpenGL: x before y before z)
 /// and its face coordinates (s, t) in [0, 1]. `d` must be non-zero.
-void cubeFaceCoords(const cv::Vec3f& d, int& face, float& s, float& t);
+void cubeFaceCoords(const Eigen::Vector3f& d, int& face, float& s, float& t);
 
 /// Solid angle (steradians) of texel (x, y) of a face of `size` texels (exact; the six faces sum
 /// to 4 pi).
@@ -59,19 +62,19 @@ double cubeTexelSolidAngle(int x, int y, int size);
 /// across a face edge are the adjacent face interpolated at the neighbour's extrapolated texel
 /// centre (at a corner, on the face that centre points into), so there is no seam and no
 /// clamp-to-edge artefact.
-cv::Vec3f sampleCubemap(const Cubemap& cube, const cv::Vec3f& d);
+cv::Vec3f sampleCubemap(const Cubemap& cube, const Eigen::Vector3f& d);
 /// As sampleCubemap for any CV_32FC1..4 cube map; writes `cube.faces[0].channels()` floats.
-void sampleCubemap(const Cubemap& cube, const cv::Vec3f& d, float* out);
+void sampleCubemap(const Cubemap& cube, const Eigen::Vector3f& d, float* out);
 /// Nearest texel of direction `d`: face, column x and row y.
-void cubeNearestTexel(const cv::Vec3f& d, int size, int& face, int& x, int& y);
+void cubeNearestTexel(const Eigen::Vector3f& d, int size, int& face, int& x, int& y);
 
 /// World direction (unit) of continuous equirectangular pixel coordinates (u, v) of a W x H
 /// panorama, pixel centres at integers (docs/design.md section 1): phi = 2 pi (u + 0.5) / W - pi,
 /// theta = pi/2 - pi (v + 0.5) / H, d = (cos theta sin phi, -sin theta, cos theta cos phi).
-cv::Vec3f equirectDirection(double u, double v, int width, int height);
+Eigen::Vector3f equirectDirection(double u, double v, int width, int height);
 /// Inverse of equirectDirection: continuous pixel coordinates (u in [-0.5, W - 0.5), v in
 /// [-0.5, H - 0.5]) of direction `d` (non-zero).
-void equirectCoords(const cv::Vec3f& d, int width, int height, double& u, double& v);
+void equirectCoords(const Eigen::Vector3f& d, int width, int height, double& u, double& v);
 /// Bilinear sample of an equirectangular CV_32FC3 panorama at continuous pixel (u, v): u wraps
 /// around, and a row above the top (below the bottom) continues over the pole (u + W/2).
 cv::Vec3f sampleEquirect(const cv::Mat& panorama, double u, double v);
@@ -87,11 +90,7 @@ cv::Mat cubemapToEquirect(const Cubemap& cube, int width);
 /// The cube map seen through a rotation: texel with world direction d of the result holds
 /// `cube` sampled (bilinear) at `sourceFromResult * d`. For a camera-frame cube map and a pose
 /// with rotation R (camera-to-world), pass R^T to get the world-frame cube map.
-Cubemap rotateCubemap(const Cubemap& cube, const cv::Matx33f& sourceFromResult);
-
-}  // namespace geomr
-
-namespace geomr {
+Cubemap rotateCubemap(const Cubemap& cube, const Eigen::Matrix3f& sourceFromResult);
 
 /// Reads an equirectangular panorama (Radiance .hdr or OpenEXR .exr; EXR reading is enabled
 /// in-process, docs/design.md section 1; 8-bit files are decoded from sRGB to linear) as CV_32FC3

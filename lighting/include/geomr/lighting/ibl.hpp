@@ -5,13 +5,15 @@
 // Filament libs/ibl).
 //
 // BRDF (docs/design.md section 7): GGX D, Schlick F, height-correlated Smith visibility (Lagarde
-// and de Rousiers 2014), alpha = perceptual roughness^2. Directions are in the world frame
-// (cubemap.hpp); radiance is linear RGB.
+// and de Rousiers 2014), alpha = perceptual roughness^2. Directions and points are Eigen vectors in
+// the world frame (cubemap.hpp) unless stated; radiance is linear RGB, cv::Vec3f like the texels of
+// the cube maps it comes from.
 
 #include <array>
 #include <cstdint>
 #include <vector>
 
+#include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
 #include "geomr/lighting/cubemap.hpp"
@@ -40,14 +42,15 @@ float visibilitySmithGgxCorrelated(float NoV, float NoL, float alpha);
 /// n.v)^5) with F90 = 0.5 + 2 r (l.h)^2, r = perceptual roughness (Burley's "roughness" parameter).
 float burleyDiffuseFactor(float NoV, float NoL, float LoH, float perceptualRoughness);
 /// Point i of the n-point Hammersley set in [0, 1)^2 (radical inverse base 2).
-cv::Vec2f hammersley(std::uint32_t i, std::uint32_t n);
+Eigen::Vector2f hammersley(std::uint32_t i, std::uint32_t n);
 /// Smith masking G1(v) of GGX, 2 n.v / (n.v + sqrt(a^2 + (1 - a^2) (n.v)^2)).
 float smithG1Ggx(float NoV, float alpha);
 /// A GGX normal visible from unit `v` (tangent space, z = normal, v.z > 0) for uniform u in
 /// [0, 1)^2 (Heitz 2018): pdf(h) = G1(v) max(0, v.h) D(h) / (n.v).
-cv::Vec3f sampleVisibleNormalGgx(const cv::Vec3f& v, const cv::Vec2f& u, float alpha);
+Eigen::Vector3f sampleVisibleNormalGgx(const Eigen::Vector3f& v, const Eigen::Vector2f& u,
+                                       float alpha);
 /// GGX half vector in tangent space (z = normal) for uniform u in [0, 1)^2: pdf(h) = D(h) (n.h).
-cv::Vec3f importanceSampleGgx(const cv::Vec2f& u, float alpha);
+Eigen::Vector3f importanceSampleGgx(const Eigen::Vector2f& u, float alpha);
 
 // --- DFG -----------------------------------------------------------------------------------------
 
@@ -80,9 +83,9 @@ struct SpecularOptions {
 /// frame of the texel (z = the texel direction n; the frame is t = normalize((0, 0, 1) x n), or
 /// (1, 0, 0) x n when |n.z| >= 0.999, and b = n x t): the estimate is sum w L(l, lod) / sum w.
 struct FilterSample {
-  cv::Vec3f direction;  ///< unit l, tangent space
-  float weight;         ///< w
-  float lod;            ///< source mip level, 0.5 log2(omega_s / omega_p) + bias, >= 0
+  Eigen::Vector3f direction;  ///< unit l, tangent space
+  float weight;               ///< w
+  float lod;                  ///< source mip level, 0.5 log2(omega_s / omega_p) + bias, >= 0
 };
 /// The GGX set of prefilterSpecularLevel (n = v = r): l reflected about Hammersley GGX half
 /// vectors, below-horizon samples dropped, w = n.l, pdf(l) = D / 4; omega_p of a source face of
@@ -91,7 +94,7 @@ std::vector<FilterSample> ggxFilterSamples(float alpha, int samples, int sourceS
 /// The cosine set of irradianceImportanceSampled: pdf = n.l / pi, w = 1.
 std::vector<FilterSample> cosineFilterSamples(int samples, int sourceSize, float lodBias);
 /// The tangent frame of FilterSample around unit n.
-void filterTangentFrame(const cv::Vec3f& n, cv::Vec3f& t, cv::Vec3f& b);
+void filterTangentFrame(const Eigen::Vector3f& n, Eigen::Vector3f& t, Eigen::Vector3f& b);
 
 /// Box-filtered mip chain of a cube map (face size halves down to 1 texel; size a power of two).
 std::vector<Cubemap> buildMipChain(const Cubemap& cube);
@@ -115,11 +118,11 @@ std::vector<Cubemap> prefilterSpecular(const Cubemap& environment, const Specula
 struct SphericalHarmonics {
   std::array<cv::Vec3f, 9> coefficients{};
   /// The real SH basis at unit direction d.
-  static std::array<float, 9> basis(const cv::Vec3f& d);
+  static std::array<float, 9> basis(const Eigen::Vector3f& d);
   /// Irradiance over pi, E(n) / pi, at unit normal n: sum A_l L_lm Y_lm(n) / pi with
   /// A_0 = pi, A_1 = 2 pi / 3, A_2 = pi / 4. Negative results (ringing of strong lights) clamp to
   /// 0.
-  cv::Vec3f irradiance(const cv::Vec3f& n) const;
+  cv::Vec3f irradiance(const Eigen::Vector3f& n) const;
 };
 
 /// Projects a radiance cube map onto SH bands 0..2, weighting every texel by its exact solid angle.
@@ -161,7 +164,7 @@ void refilterEnvironment(PrefilteredEnvironment& probe, const Cubemap& environme
 
 /// Prefiltered specular radiance along `r` at perceptual roughness in [0, 1]: trilinear over
 /// the mips (lod = roughness * (levels - 1)), as the shader samples it.
-cv::Vec3f sampleSpecular(const PrefilteredEnvironment& probe, const cv::Vec3f& r,
+cv::Vec3f sampleSpecular(const PrefilteredEnvironment& probe, const Eigen::Vector3f& r,
                          float perceptualRoughness);
 
 // --- Parallax correction ------------------------------------------------------------------------
@@ -169,14 +172,15 @@ cv::Vec3f sampleSpecular(const PrefilteredEnvironment& probe, const cv::Vec3f& r
 
 /// An axis-aligned box proxy of the room around a probe, world frame, metres.
 struct BoxProxy {
-  cv::Vec3f min{-1.0f, -1.0f, -1.0f};
-  cv::Vec3f max{1.0f, 1.0f, 1.0f};
-  cv::Vec3f probePosition{0.0f, 0.0f, 0.0f};  ///< where the probe was captured (inside the box)
+  Eigen::Vector3f min{-1.0f, -1.0f, -1.0f};
+  Eigen::Vector3f max{1.0f, 1.0f, 1.0f};
+  Eigen::Vector3f probePosition{0.0f, 0.0f, 0.0f};  ///< where the probe was captured (inside)
 };
 
 /// The direction to sample the probe with for a surface point `position` (inside the box) that
 /// reflects along `r` (non-zero): r is traced to the box wall it leaves through, and the result is
 /// the unit direction from the probe position to that hit point.
-cv::Vec3f parallaxCorrect(const cv::Vec3f& position, const cv::Vec3f& r, const BoxProxy& box);
+Eigen::Vector3f parallaxCorrect(const Eigen::Vector3f& position, const Eigen::Vector3f& r,
+                                const BoxProxy& box);
 
 }  // namespace geomr
