@@ -31,6 +31,7 @@ add_subdirectory(gl)
 add_subdirectory(gbuffer)
 add_subdirectory(lighting)
 add_subdirectory(environment)
+add_subdirectory(pipeline)
 add_subdirectory(apps)
 
 if(GEOMR_BUILD_TESTS)

@@ -9,12 +9,13 @@ add_executable(geomr
   geomr/cmd_normals_eval.cpp
   geomr/cmd_ibl.cpp
   geomr/cmd_env.cpp
+  geomr/config_reader.cpp
   geomr/scene_file.cpp
   geomr/cmd_render.cpp
   geomr/cmd_fuse.cpp
   geomr/cmd_inpaint.cpp
   geomr/visualize.cpp)
-target_link_libraries(geomr PRIVATE geomr::environment geomr::lighting geomr::normals
+target_link_libraries(geomr PRIVATE geomr::pipeline geomr::environment geomr::lighting geomr::normals
                                     geomr::fusion geomr::conditioning geomr::sources CLI11::CLI11
                                     nlohmann_json::nlohmann_json yaml-cpp opencv_imgproc
                                     opencv_imgcodecs opencv_videoio TBB::tbb)

@@ -16,6 +16,8 @@ function(geomr_test name)
 endfunction()
 
 geomr_test(test_core core/test_camera.cpp core/test_rigid_transform.cpp)
+# OpenCV's projectPoints is the reference of the distortion model.
+target_link_libraries(test_core PRIVATE opencv_calib3d)
 
 geomr_test(test_sources sources/test_sources.cpp sources/test_bad_input.cpp
            sources/test_openni2_source.cpp)
@@ -62,6 +64,12 @@ geomr_test(test_render_cli apps/test_render_cli.cpp)
 target_link_libraries(test_render_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_render_cli geomr)
 
+geomr_test(test_mesh mesh/test_mesh.cpp)
+target_link_libraries(test_mesh PRIVATE geomr::mesh)
+
 geomr_test(test_fusion fusion/test_tsdf.cpp apps/test_fuse_cli.cpp)
 target_link_libraries(test_fusion PRIVATE geomr::fusion geomr::sources nlohmann_json::nlohmann_json)
 add_dependencies(test_fusion geomr)
+
+geomr_test(test_pipeline pipeline/test_pipeline.cpp)
+target_link_libraries(test_pipeline PRIVATE geomr::pipeline geomr::sources)

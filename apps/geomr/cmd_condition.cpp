@@ -1,9 +1,7 @@
 // geomr condition SOURCE --out DIR [--frames A:B] [--config FILE]
 
-#include <algorithm>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <memory>
 
@@ -11,6 +9,7 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "config_reader.hpp"
 #include "geomr/conditioning/depth_conditioner.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_io.hpp"
@@ -29,95 +28,6 @@ struct ConditionArgs {
   std::string frames;
   std::string config;
 };
-
-/// Reads the keys of `object` into fields; any key not named is an error naming the file.
-class ConfigReader {
- public:
-  ConfigReader(json object, std::string where)
-      : mObject(std::move(object)), mWhere(std::move(where)) {
-    if (!mObject.is_object()) throw InputError(mWhere + ": expected a JSON object");
-  }
-  template <typename T>
-  void read(const char* key, T& field) {
-    mKnown.push_back(key);
-    if (!mObject.contains(key)) return;
-    try {
-      field = mObject.at(key).get<T>();
-    } catch (const json::exception& e) {
-      throw InputError(mWhere + "." + key + ": wrong type (" + e.what() + ")");
-    }
-  }
-  ConfigReader child(const char* key) {
-    mKnown.push_back(key);
-    return ConfigReader(mObject.contains(key) ? mObject.at(key) : json::object(),
-                        mWhere + "." + key);
-  }
-  void finish() const {
-    for (const auto& [key, value] : mObject.items()) {
-      if (std::find(mKnown.begin(), mKnown.end(), key) == mKnown.end()) {
-        throw InputError(mWhere + ": unknown key '" + key + "'");
-      }
-    }
-  }
-
- private:
-  json mObject;
-  std::string mWhere;
-  std::vector<std::string> mKnown;
-};
-
-/// The conditioner options of a JSON config file (keys as in the README).
-DepthConditionerOptions readConfig(const std::string& path) {
-  DepthConditionerOptions o;
-  if (path.empty()) return o;
-  std::ifstream in(path);
-  if (!in) throw InputError("config file '" + path + "' cannot be opened");
-  json j;
-  try {
-    in >> j;
-  } catch (const json::exception& e) {
-    throw InputError("config file '" + path + "' is not valid JSON: " + e.what());
-  }
-  ConfigReader root(j, "config '" + path + "'");
-  root.read("map_to_color", o.mapToColor);
-  auto crop = root.child("crop");
-  crop.read("enabled", o.crop);
-  crop.read("coverage", o.cropCoverage);
-  std::vector<int> rect;
-  crop.read("rect", rect);
-  if (!rect.empty()) {
-    if (rect.size() != 4)
-      throw InputError("config '" + path + "'.crop.rect: expected [x, y, w, h]");
-    o.cropRect = cv::Rect(rect[0], rect[1], rect[2], rect[3]);
-  }
-  crop.finish();
-  auto holes = root.child("holes");
-  holes.read("enabled", o.fillHoles);
-  holes.read("max_area", o.holes.maxHoleArea);
-  holes.read("radius", o.holes.radius);
-  holes.read("color_sigma", o.holes.colorSigma);
-  holes.finish();
-  auto filter = root.child("filter");
-  filter.read("enabled", o.smooth);
-  filter.read("radius", o.filter.radius);
-  filter.read("eps", o.filter.eps);
-  filter.read("subsample", o.filter.subsample);
-  std::string guide = "depth";
-  filter.read("guide", guide);
-  if (guide != "depth" && guide != "color") {
-    throw InputError("config '" + path + "'.filter.guide: '" + guide +
-                     "' (expected depth or color)");
-  }
-  o.guide = guide == "color" ? FilterGuide::Color : FilterGuide::Depth;
-  filter.finish();
-  root.finish();
-  try {
-    o.validate();
-  } catch (const PreconditionError& e) {
-    throw InputError("config file '" + path + "': " + e.what());
-  }
-  return o;
-}
 
 std::string indexed(const fs::path& dir, const char* stem, std::size_t index,
                     const char* extension = "png") {
@@ -140,7 +50,7 @@ json planesJson(std::size_t index, const PlaneDetection& planes) {
 }
 
 void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
-  DepthConditioner conditioner(readConfig(args.config));
+  DepthConditioner conditioner(readConditionConfig(args.config));
   std::unique_ptr<FrameSource> source = args.source.open();
   ReadOptions read;
   read.skipBadFrames = args.source.skipBadFrames;
@@ -212,7 +122,9 @@ void addConditionCommand(CLI::App& app, const GlobalArgs& global) {
   args->source.addTo(*cmd);
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_option("--frames", args->frames, "Half-open 0-based frame range A:B (default: all)");
-  cmd->add_option("--config", args->config, "JSON options of the stages (see README)");
+  cmd->add_option("--config", args->config,
+                  "Options of the stages, YAML or JSON (the keys of a scene file's conditioning: "
+                  "section, see README)");
   cmd->callback([args, &global] { runCondition(*args, global); });
 }
 

@@ -88,7 +88,7 @@ WorldPlane detectTable(const std::string& source) {
   double bestDistance = 0.10;  // metres: farther than this from the authored table is not it
   for (const Plane& p : planes.planes) {
     const Plane w = p.transformed(c.cameraToWorld.value_or(RigidTransform::identity()));
-    const Eigen::Vector3d n(w.normal[0], w.normal[1], w.normal[2]);
+    const Eigen::Vector3d& n = w.normal;
     if (n.dot(kAuthoredTableNormal) < std::cos(15.0 * 3.14159265358979323846 / 180.0)) continue;
     const double distance = std::abs(n.dot(kAuthoredTablePoint) + w.offset);
     if (distance < bestDistance) {
@@ -160,11 +160,9 @@ constexpr DemoSource kDemoSources[] = {{"rgbd/7scenes-redkitchen", 4},
                                        {"rgbd/single/nyu", 1},
                                        {"rgbd/single/sun", 1}};
 
-void runDemo(const DemoArgs& args, const GlobalArgs& global) {
-  const std::string data = args.data.empty() ? bundledDataDir() : args.data;
-  fs::create_directories(args.out);
+/// Reads every bundled source: sources.json entries, and frames for the contact sheet.
+nlohmann::json reportSources(const std::string& data, std::vector<ContactTile>& tiles, bool quiet) {
   nlohmann::json report = nlohmann::json::array();
-  std::vector<ContactTile> tiles;
   for (const auto& demo : kDemoSources) {
     const std::string spec = (fs::path(data) / demo.path).string();
     std::unique_ptr<FrameSource> source = openSource(spec);
@@ -185,7 +183,7 @@ void runDemo(const DemoArgs& args, const GlobalArgs& global) {
     });
     j["frames_read"] = read;
     j["valid_depth_fraction"] = read ? validSum / read : 0.0;
-    if (!global.quiet) {
+    if (!quiet) {
       std::cerr << "demo: " << source->info().format << " '" << demo.path << "': " << read
                 << " frames, "
                 << static_cast<int>(100.0 * validSum / std::max<std::size_t>(read, 1))
@@ -193,9 +191,14 @@ void runDemo(const DemoArgs& args, const GlobalArgs& global) {
     }
     report.push_back(std::move(j));
   }
+  return report;
+}
 
-  // Depth conditioning (docs/design.md section 3): a registered sequence and the unregistered,
-  // distorted NYU frame.
+/// Depth conditioning (docs/design.md section 3) of a registered sequence and the unregistered,
+/// distorted NYU frame, and whether mapping lines depth edges up with colour edges there:
+/// conditioning.json entries, and the first conditioned frames for the contact sheet.
+nlohmann::json reportConditioning(const std::string& data, std::vector<ContactTile>& tiles,
+                                  bool quiet) {
   nlohmann::json conditioning = nlohmann::json::array();
   for (const char* path : {"rgbd/7scenes-redkitchen", "rgbd/single/nyu"}) {
     std::unique_ptr<FrameSource> source = openSource((fs::path(data) / path).string());
@@ -220,39 +223,30 @@ void runDemo(const DemoArgs& args, const GlobalArgs& global) {
                             {"frames", frames},
                             {"crop", toJson(*conditioner.crop())},
                             {"ms_per_frame", toJson(mean)}});
-    if (!global.quiet) {
+    if (!quiet) {
       std::cerr << "demo: conditioned " << frames << " frames of '" << path << "', " << mean.totalMs
                 << " ms per frame\n";
     }
   }
-  // Does mapping line depth edges up with colour edges? The NYU frame is not registered.
-  {
-    const RgbdFrame nyu = openSource((fs::path(data) / "rgbd/single/nyu").string())->read(0);
-    const EdgeAlignment before = measureEdgeAlignment(nyu.depth, nyu.color);
-    const EdgeAlignment after = measureEdgeAlignment(
-        mapDepthToColor(nyu.depth, nyu.depthIntrinsics, nyu.colorIntrinsics, nyu.depthToColor)
-            .depth,
-        nyu.color);
-    conditioning.push_back(
-        {{"source", "rgbd/single/nyu"},
-         {"edge_alignment_px",
-          {{"unmapped", before.meanDistancePx}, {"mapped", after.meanDistancePx}}}});
-    if (!global.quiet) {
-      std::cerr << "demo: NYU depth-to-colour-edge distance " << before.meanDistancePx
-                << " px unmapped, " << after.meanDistancePx << " px mapped\n";
-    }
+  const RgbdFrame nyu = openSource((fs::path(data) / "rgbd/single/nyu").string())->read(0);
+  const EdgeAlignment before = measureEdgeAlignment(nyu.depth, nyu.color);
+  const EdgeAlignment after = measureEdgeAlignment(
+      mapDepthToColor(nyu.depth, nyu.depthIntrinsics, nyu.colorIntrinsics, nyu.depthToColor).depth,
+      nyu.color);
+  conditioning.push_back(
+      {{"source", "rgbd/single/nyu"},
+       {"edge_alignment_px",
+        {{"unmapped", before.meanDistancePx}, {"mapped", after.meanDistancePx}}}});
+  if (!quiet) {
+    std::cerr << "demo: NYU depth-to-colour-edge distance " << before.meanDistancePx
+              << " px unmapped, " << after.meanDistancePx << " px mapped\n";
   }
-  writeTextAtomic((fs::path(args.out) / "conditioning.json").string(), conditioning.dump(2) + "\n");
+  return conditioning;
+}
 
-  const std::string sheet = (fs::path(args.out) / "contact_sheet.png").string();
-  writeImageAtomic(sheet, makeContactSheet(tiles, 6, 256));
-  const std::string json = (fs::path(args.out) / "sources.json").string();
-  writeTextAtomic(json, report.dump(2) + "\n");
-  std::cout << "wrote " << sheet << "\nwrote " << json << "\nwrote "
-            << (fs::path(args.out) / "conditioning.json").string() << "\n";
-
-  // Mixed reality (docs/design.md section 6, 7): the demo scene rendered over the 7-Scenes
-  // sequence.
+/// Mixed reality (docs/design.md sections 6, 7): the demo scene, moved onto the detected table,
+/// written to OUT/scene.yaml and rendered over the 7-Scenes sequence into OUT/render.
+void renderDemoScene(const DemoArgs& args, const std::string& data, const GlobalArgs& global) {
   std::string sceneText = kDemoScene;
   const std::string sourcePath = (fs::path(data) / "rgbd/7scenes-redkitchen").string();
   const WorldPlane table = detectTable(sourcePath);
@@ -277,6 +271,22 @@ void runDemo(const DemoArgs& args, const GlobalArgs& global) {
   writeIndex(args.out, stats);
   std::cout << "wrote " << run.out << "/frame_*.png\nwrote " << run.video << "\nwrote "
             << (fs::path(args.out) / "index.html").string() << "\n";
+}
+
+void runDemo(const DemoArgs& args, const GlobalArgs& global) {
+  const std::string data = args.data.empty() ? bundledDataDir() : args.data;
+  fs::create_directories(args.out);
+  std::vector<ContactTile> tiles;
+  const nlohmann::json report = reportSources(data, tiles, global.quiet);
+  const nlohmann::json conditioning = reportConditioning(data, tiles, global.quiet);
+  writeTextAtomic((fs::path(args.out) / "conditioning.json").string(), conditioning.dump(2) + "\n");
+  const std::string sheet = (fs::path(args.out) / "contact_sheet.png").string();
+  writeImageAtomic(sheet, makeContactSheet(tiles, 6, 256));
+  const std::string json = (fs::path(args.out) / "sources.json").string();
+  writeTextAtomic(json, report.dump(2) + "\n");
+  std::cout << "wrote " << sheet << "\nwrote " << json << "\nwrote "
+            << (fs::path(args.out) / "conditioning.json").string() << "\n";
+  renderDemoScene(args, data, global);
 }
 
 }  // namespace

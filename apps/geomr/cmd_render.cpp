@@ -1,8 +1,9 @@
 // geomr render SCENE.yaml --out DIR [--source SOURCE] [--frames A:B] [--video FILE] [--aov]
 //                         [--stats FILE]
+//
+// A thin caller of geomr::MixedRealityPipeline: opens the source, reads frames, writes the files
+// and the statistics.
 
-#include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -14,16 +15,11 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
-#include "geomr/conditioning/depth_conditioner.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_io.hpp"
-#include "geomr/environment/environment_estimator.hpp"
+#include "geomr/core/stopwatch.hpp"
 #include "geomr/gl/gl_context.hpp"
-#include "geomr/lighting/gl_ibl.hpp"
-#include "geomr/lighting/ibl.hpp"
-#include "geomr/lighting/light_estimation.hpp"
-#include "geomr/lighting/tone_mapping.hpp"
-#include "geomr/normals/plane_blended_normals.hpp"
+#include "geomr/pipeline/mixed_reality_pipeline.hpp"
 #include "progress.hpp"
 #include "render_run.hpp"
 
@@ -32,11 +28,6 @@ namespace geomr::cli {
 namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
-using Clock = std::chrono::steady_clock;
-
-double msSince(Clock::time_point t) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
-}
 
 std::string indexed(const fs::path& dir, const char* stem, std::size_t index) {
   char name[64];
@@ -44,21 +35,163 @@ std::string indexed(const fs::path& dir, const char* stem, std::size_t index) {
   return (dir / name).string();
 }
 
-/// Mean display-linear camera luminance after inverse tone mapping (HDR radiance).
-float meanCameraRadiance(const cv::Mat& color, float knee, float exposure) {
-  double sum = 0.0;
-  int n = 0;
-  for (int y = 0; y < color.rows; y += 4) {
-    for (int x = 0; x < color.cols; x += 4) {
-      const cv::Vec3b c = color.at<cv::Vec3b>(y, x);
-      const float w[3] = {0.2126f, 0.7152f, 0.0722f};
-      for (int ch = 0; ch < 3; ++ch) {
-        sum += w[ch] * inverseToneMap(srgbToLinear(c[ch] / 255.0f), knee) / exposure;
-      }
-      ++n;
-    }
+/// The files of `geomr render`: frame_i.png, intrinsics.json, with --aov the aov/ folder, and the
+/// video.
+class RenderFiles {
+ public:
+  explicit RenderFiles(const RenderRunOptions& args) : mArgs(args), mOut(args.out) {
+    fs::create_directories(mOut);
+    if (mArgs.aov) fs::create_directories(mOut / "aov");
   }
-  return n ? static_cast<float>(sum / n) : 0.0f;
+
+  /// intrinsics.json (and aov/intrinsics.json): the output camera and the crop.
+  void writeIntrinsics(const CameraIntrinsics& k, const std::optional<cv::Rect>& crop) const {
+    json j = toJson(k);
+    if (crop) j["crop"] = toJson(*crop);
+    if (mArgs.aov) writeTextAtomic((mOut / "aov" / "intrinsics.json").string(), j.dump(2) + "\n");
+    writeTextAtomic((mOut / "intrinsics.json").string(), j.dump(2) + "\n");
+  }
+
+  void writeFrame(std::size_t index, const RenderOutput& r) {
+    writeImageAtomic(indexed(mOut, "frame", index), r.image);
+    if (mArgs.aov) writeAovs(index, r);
+    if (!mArgs.video.empty()) writeVideoFrame(r.image);
+  }
+
+  void finish() {
+    if (mVideo) mVideo->release();
+  }
+
+ private:
+  void writeAovs(std::size_t index, const RenderOutput& r) const {
+    const fs::path aov = mOut / "aov";
+    writeImageAtomic(indexed(aov, "virtual_mask", index), r.virtualMask, false);
+    writeImageAtomic(indexed(aov, "shadow", index), r.shadow, false);
+    cv::Mat n8;
+    r.normal.convertTo(n8, CV_8UC3, 127.5, 127.5);  // x, y, z -> R, G, B
+    writeImageAtomic(indexed(aov, "normal", index), n8);
+    cv::Mat mm;
+    r.depth.convertTo(mm, CV_16U, 1000.0);
+    writeImageAtomic(indexed(aov, "depth", index), mm, false);
+    writeImageAtomic(indexed(aov, "albedo", index), r.albedo);
+  }
+
+  void writeVideoFrame(const cv::Mat& imageRgb) {
+    if (!mVideo) {
+      mVideo.emplace();
+      const cv::Size size(imageRgb.cols, imageRgb.rows);
+      for (const char* codec : {"avc1", "mp4v"}) {
+        if (mVideo->open(mArgs.video,
+                         cv::VideoWriter::fourcc(codec[0], codec[1], codec[2], codec[3]), mArgs.fps,
+                         size)) {
+          break;
+        }
+      }
+      if (!mVideo->isOpened()) {
+        throw EnvironmentError("cannot write the video '" + mArgs.video +
+                               "' (OpenCV's FFmpeg backend has neither H.264 nor MPEG-4)");
+      }
+    }
+    cv::Mat bgr;
+    cv::cvtColor(imageRgb, bgr, cv::COLOR_RGB2BGR);
+    mVideo->write(bgr);
+  }
+
+  const RenderRunOptions& mArgs;
+  fs::path mOut;
+  std::optional<cv::VideoWriter> mVideo;
+};
+
+/// The `--stats` JSON, summed frame after frame.
+class RenderStats {
+ public:
+  /// One frame: its pipeline result and the milliseconds spent writing its files.
+  void add(const FrameResult& r, double writeMs) {
+    const auto stage = [&](const char* name, const std::optional<double>& ms) {
+      if (ms) mCpuSum[name] += *ms;
+    };
+    stage("condition", r.cpuMs.conditionMs);
+    stage("normals", r.cpuMs.normalsMs);
+    stage("environment", r.cpuMs.environmentMs);
+    stage("light_estimation", r.cpuMs.lightEstimationMs);
+    stage("render_call", r.cpuMs.renderMs);
+    mCpuSum["write"] += writeMs;
+    if (r.probeRefilter) addRefilter(*r.probeRefilter);
+    if (r.light) addLight(r.conditioned.index, *r.light);
+    json f = {{"frame", r.conditioned.index}, {"exposure", r.render->exposure}};
+    for (const auto& [pass, ms] : r.render->gpuMs) {
+      f["gpu_ms"][pass] = ms;
+      mGpuSum[pass] += ms;
+    }
+    mPerFrame.push_back(f);
+    ++mFrames;
+  }
+
+  std::size_t frames() const { return mFrames; }
+  /// Mean GPU milliseconds per frame over every pass.
+  double gpuMeanMs() const {
+    double total = 0.0;
+    for (const auto& [pass, ms] : mGpuSum) total += ms;
+    return total / static_cast<double>(mFrames);
+  }
+
+  json toJson(const GlContext& context, const CameraIntrinsics& k) const {
+    const auto frames = static_cast<double>(mFrames);
+    json stats = {{"frames", mFrames},
+                  {"renderer", context.renderer()},
+                  {"platform", context.platform()},
+                  {"width", k.width},
+                  {"height", k.height}};
+    for (const auto& [pass, ms] : mGpuSum) stats["gpu_ms_mean"][pass] = ms / frames;
+    stats["gpu_ms_mean"]["total"] = gpuMeanMs();
+    for (const auto& [stage, ms] : mCpuSum) stats["cpu_ms_mean"][stage] = ms / frames;
+    if (mRefilters > 0) {
+      stats["probe_refilter"] = {
+          {"count", mRefilters},
+          {"gpu_ms_mean",
+           mRefiltersTimed ? mRefilterGpuMs / static_cast<double>(mRefiltersTimed) : 0.0},
+          {"wall_ms_mean", mRefilterWallMs / static_cast<double>(mRefilters)}};
+    }
+    stats["per_frame"] = mPerFrame;
+    if (!mEstimates.empty()) stats["estimated_light"] = mEstimates;
+    return stats;
+  }
+
+ private:
+  void addRefilter(const GlTiming& t) {
+    if (!std::isnan(t.drawGpuMs)) {
+      mRefilterGpuMs += t.drawGpuMs;
+      ++mRefiltersTimed;
+    }
+    mRefilterWallMs += t.wallMs;
+    ++mRefilters;
+  }
+
+  void addLight(std::size_t index, const EstimatedMainLight& light) {
+    const LightEstimate& e = light.estimate;
+    mEstimates.push_back(
+        {{"frame", index},
+         {"direction_world", {-e.towardsLight.x(), -e.towardsLight.y(), -e.towardsLight.z()}},
+         {"illuminance", light.intensity},
+         {"ambient_radiance", e.ambientRadiance},
+         {"a", e.a},
+         {"b", e.b},
+         {"samples", e.samples}});
+  }
+
+  std::map<std::string, double> mGpuSum, mCpuSum;
+  json mPerFrame = json::array(), mEstimates = json::array();
+  double mRefilterGpuMs = 0.0, mRefilterWallMs = 0.0;
+  std::size_t mRefilters = 0, mRefiltersTimed = 0, mFrames = 0;
+};
+
+/// The frames to render: the scene file's range, replaced by --frames.
+ReadOptions frameRange(const SceneFile& file, const RenderRunOptions& args) {
+  ReadOptions read;
+  if (file.firstFrame) read.first = *file.firstFrame;
+  read.last = file.lastFrame;
+  if (!args.frames.empty()) parseFrameRange(args.frames, read);
+  return read;
 }
 
 struct RenderArgs {
@@ -76,236 +209,39 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
   }
   std::unique_ptr<FrameSource> source = openSource(spec);
   if (!source->info().hasDepth) throw InputError("source '" + spec + "' has no depth");
-  ReadOptions read;
-  if (file.firstFrame) read.first = *file.firstFrame;
-  read.last = file.lastFrame;
-  if (!args.frames.empty()) parseFrameRange(args.frames, read);
+  const ReadOptions read = frameRange(file, args);
 
   GlContext context;  // throws EnvironmentError without EGL
-  const fs::path out(args.out);
-  fs::create_directories(out);
-  if (args.aov) fs::create_directories(out / "aov");
-
-  RenderScene scene = file.scene;
-  DepthConditioner conditioner;
-  PlaneBlendedNormals
-      planeNormals;  // normals of real surfaces: plane-blended (docs/design.md section 4)
-  std::unique_ptr<Renderer> renderer;
-  std::optional<CameraIntrinsics> intrinsics;
-  std::optional<cv::VideoWriter> video;
-  std::optional<RigidTransform> firstPose;
-  LightEstimationOptions estimation;
-  estimation.toneMapKnee = file.options.toneMapKnee;
-  MainLightTracker tracker(estimation);
-  // Environment estimated from the camera frames (scene `environment: {type: estimated}`).
-  std::unique_ptr<EnvironmentEstimator> environment;
-  std::optional<PrefilteredEnvironment> probe;
-  std::unique_ptr<GlPrefilter> glPrefilter;
-  double refilterGpuMs = 0.0, refilterWallMs = 0.0;
-  std::size_t refilters = 0, refiltersTimed = 0;
-  float environmentRadiance = 0.0f;  // mean luminance of the estimated environment's diffuse probe
-  PrefilterOptions prefilter;
-  if (file.estimatedEnvironment) {
-    EnvironmentOptions eo;
-    eo.method = file.estimatedEnvironment->method;
-    eo.faceSize = file.estimatedEnvironment->faceSize;
-    eo.backend = file.estimatedEnvironment->backend;
-    // The GL backend renders in the renderer's context, between frames.
-    environment = std::make_unique<EnvironmentEstimator>(eo, &context);
-    prefilter.specular.size = eo.faceSize;
-    prefilter.specular.levels = std::min(7, 1 + static_cast<int>(std::log2(eo.faceSize)));
-    prefilter.irradianceSize = std::min(32, eo.faceSize);
-  }
-
+  RenderFiles files(args);
+  MixedRealityPipelineOptions options = file.options;
+  options.aovs = args.aov;
+  MixedRealityPipeline pipeline(context, options, file.scene);
   Progress progress("render", framesToRead(source->info(), read), global.quiet);
-  std::map<std::string, double> gpuSum, cpuSum;
-  json perFrame = json::array();
-  std::size_t done = 0;
-  json estimates = json::array();
-
+  RenderStats stats;
+  std::optional<CameraIntrinsics> intrinsics;
   readFrames(*source, read, [&](const RgbdFrame& frame) {
-    auto t0 = Clock::now();
-    const ConditionedFrame c = conditioner.process(frame);
-    cpuSum["condition"] += msSince(t0);
-    t0 = Clock::now();
-    const PlaneBlendedNormals::Result blended =
-        planeNormals.process(c.depth, c.intrinsics, c.cameraToWorld);
-    const cv::Mat& normals = blended.normals;
-    cpuSum["normals"] += msSince(t0);
-    if (!renderer) {
-      intrinsics = c.intrinsics;
-      renderer = std::make_unique<Renderer>(context, c.intrinsics, file.options);
-      json k = toJson(c.intrinsics);
-      if (conditioner.crop()) k["crop"] = toJson(*conditioner.crop());
-      if (args.aov) writeTextAtomic((out / "aov" / "intrinsics.json").string(), k.dump(2) + "\n");
-      writeTextAtomic((out / "intrinsics.json").string(), k.dump(2) + "\n");
+    const FrameResult r = pipeline.process(frame);
+    if (!intrinsics) {
+      intrinsics = r.conditioned.intrinsics;
+      files.writeIntrinsics(*intrinsics, pipeline.crop());
     }
-    // World frame: the source's pose frame; without poses, the first camera's frame.
-    RigidTransform pose;
-    if (c.cameraToWorld) {
-      pose = *c.cameraToWorld;
-    } else if (!firstPose) {
-      firstPose = RigidTransform::identity();
-    }
-    FrameInput input{c.color, c.depth, normals, {}, pose};
-    if (!file.regions.empty()) {
-      input.regions = cv::Mat::zeros(c.depth.size(), CV_8UC1);
-      scene.realMaterials.resize(1);
-      for (std::size_t r = 0; r < file.regions.size(); ++r) {
-        const cv::Rect rect = file.regions[r].rect & cv::Rect(0, 0, c.depth.cols, c.depth.rows);
-        input.regions(rect).setTo(static_cast<int>(r + 1));
-        scene.realMaterials.push_back(file.regions[r].material);
-      }
-    }
-    if (environment) {
-      t0 = Clock::now();
-      environment->add(c.color, c.intrinsics, c.cameraToWorld);
-      if (!probe || done % static_cast<std::size_t>(file.estimatedEnvironment->every) == 0) {
-        const Cubemap estimate = environment->environment();
-        // The probe is refiltered on the GPU (GGX mips; SH2 diffuse on the CPU); the DFG table is
-        // made once.
-        if (!probe) {
-          probe.emplace();
-          if (prefilter.dfgSize > 0)
-            probe->dfg = computeDfg(prefilter.dfgSize, prefilter.dfgSamples);
-          glPrefilter = std::make_unique<GlPrefilter>(context);
-        }
-        glPrefilter->refilter(*probe, estimate, prefilter);
-        const GlTiming& pt = glPrefilter->lastTiming();
-        if (!std::isnan(pt.drawGpuMs)) {
-          refilterGpuMs += pt.drawGpuMs;
-          ++refiltersTimed;
-        }
-        refilterWallMs += pt.wallMs;
-        ++refilters;
-        auto maps = std::make_shared<EnvironmentMaps>();
-        for (const Cubemap& mip : probe->specular) maps->specular.push_back(mip.faces);
-        maps->irradiance = probe->irradiance.faces;
-        maps->dfg = probe->dfg;
-        scene.environment.source = Environment::Source::Maps;
-        scene.environment.maps = maps;
-        // The ambient level the estimated main light is anchored to: the mean luminance of the
-        // diffuse probe (the cosine-weighted mean radiance around each normal).
-        double sum = 0.0, texels = 0.0;
-        for (const cv::Mat& face : maps->irradiance) {
-          const cv::Scalar m = cv::mean(face);
-          sum += 0.2126 * m[0] + 0.7152 * m[1] + 0.0722 * m[2];
-          texels += 1.0;
-        }
-        environmentRadiance = static_cast<float>(sum / texels);
-      }
-      cpuSum["environment"] += msSince(t0);
-    }
-    if (!file.estimatedLights.empty()) {
-      t0 = Clock::now();
-      const Eigen::Matrix3f rot = pose.rotation().cast<float>();
-      const auto e = tracker.update(c.color, c.depth, normals, rot);
-      cpuSum["light_estimation"] += msSince(t0);
-      if (e) {
-        // The fitted ratio of direct to ambient light, anchored to the ambient the renderer
-        // uses: the camera image's mean radiance, the estimated probe's, or the constant one.
-        float ambient = scene.environment.radiance.mean() * scene.environment.intensity;
-        if (scene.environment.source == Environment::Source::CameraImage) {
-          ambient = meanCameraRadiance(c.color, file.options.toneMapKnee,
-                                       file.options.exposure.fixedExposure) *
-                    scene.environment.intensity;
-        } else if (scene.environment.source == Environment::Source::Maps) {
-          ambient = environmentRadiance * scene.environment.intensity;
-        }
-
-        for (std::size_t i : file.estimatedLights) {
-          scene.lights[i].direction = -e->towardsLight;
-          scene.lights[i].intensity =
-              file.scene.lights[i].intensity * e->illuminanceForAmbient(ambient);
-        }
-        estimates.push_back({{"frame", c.index},
-                             {"direction_world",
-                              {-e->towardsLight.x(), -e->towardsLight.y(), -e->towardsLight.z()}},
-                             {"illuminance", scene.lights[file.estimatedLights[0]].intensity},
-                             {"ambient_radiance", e->ambientRadiance},
-                             {"a", e->a},
-                             {"b", e->b},
-                             {"samples", e->samples}});
-      }
-    }
-    t0 = Clock::now();
-    const RenderOutput r = renderer->render(scene, input, args.aov);
-    cpuSum["render_call"] += msSince(t0);
-    t0 = Clock::now();
-    writeImageAtomic(indexed(out, "frame", c.index), r.image);
-    if (args.aov) {
-      const fs::path aov = out / "aov";
-      writeImageAtomic(indexed(aov, "virtual_mask", c.index), r.virtualMask, false);
-      writeImageAtomic(indexed(aov, "shadow", c.index), r.shadow, false);
-      cv::Mat n8;
-      r.normal.convertTo(n8, CV_8UC3, 127.5, 127.5);  // x, y, z -> R, G, B
-      writeImageAtomic(indexed(aov, "normal", c.index), n8);
-      cv::Mat mm;
-      r.depth.convertTo(mm, CV_16U, 1000.0);
-      writeImageAtomic(indexed(aov, "depth", c.index), mm, false);
-      writeImageAtomic(indexed(aov, "albedo", c.index), r.albedo);
-    }
-    if (!args.video.empty()) {
-      if (!video) {
-        video.emplace();
-        const cv::Size size(r.image.cols, r.image.rows);
-        for (const char* codec : {"avc1", "mp4v"}) {
-          if (video->open(args.video,
-                          cv::VideoWriter::fourcc(codec[0], codec[1], codec[2], codec[3]), args.fps,
-                          size)) {
-            break;
-          }
-        }
-        if (!video->isOpened()) {
-          throw EnvironmentError("cannot write the video '" + args.video +
-                                 "' (OpenCV's FFmpeg backend has neither H.264 nor MPEG-4)");
-        }
-      }
-      cv::Mat bgr;
-      cv::cvtColor(r.image, bgr, cv::COLOR_RGB2BGR);
-      video->write(bgr);
-    }
-    cpuSum["write"] += msSince(t0);
-    json f = {{"frame", c.index}, {"exposure", r.exposure}};
-    for (const auto& [pass, ms] : r.gpuMs) {
-      f["gpu_ms"][pass] = ms;
-      gpuSum[pass] += ms;
-    }
-    perFrame.push_back(f);
-    progress.update(++done);
+    Stopwatch write;
+    files.writeFrame(r.conditioned.index, *r.render);
+    stats.add(r, write.elapsedMs());
+    progress.update(stats.frames());
     return true;
   });
   progress.finish();
-  if (video) video->release();
-  if (done == 0) throw InputError("no frame of '" + spec + "' in the requested range");
-  json stats = {{"frames", done},
-                {"renderer", context.renderer()},
-                {"platform", context.platform()},
-                {"width", intrinsics->width},
-                {"height", intrinsics->height}};
-  double gpuTotal = 0.0;
-  for (const auto& [pass, ms] : gpuSum) {
-    stats["gpu_ms_mean"][pass] = ms / static_cast<double>(done);
-    gpuTotal += ms;
-  }
-  stats["gpu_ms_mean"]["total"] = gpuTotal / static_cast<double>(done);
-  for (const auto& [stage, ms] : cpuSum)
-    stats["cpu_ms_mean"][stage] = ms / static_cast<double>(done);
-  if (refilters > 0) {
-    stats["probe_refilter"] = {
-        {"count", refilters},
-        {"gpu_ms_mean", refiltersTimed ? refilterGpuMs / static_cast<double>(refiltersTimed) : 0.0},
-        {"wall_ms_mean", refilterWallMs / static_cast<double>(refilters)}};
-  }
-  stats["per_frame"] = perFrame;
-  if (!estimates.empty()) stats["estimated_light"] = estimates;
-  if (!args.stats.empty()) writeTextAtomic(args.stats, stats.dump(2) + "\n");
+  files.finish();
+  if (stats.frames() == 0) throw InputError("no frame of '" + spec + "' in the requested range");
+  const json j = stats.toJson(context, *intrinsics);
+  if (!args.stats.empty()) writeTextAtomic(args.stats, j.dump(2) + "\n");
   if (!global.quiet) {
-    std::cerr << "render: " << done << " frames at " << intrinsics->width << " x "
-              << intrinsics->height << " on " << context.renderer() << ", GPU "
-              << gpuTotal / static_cast<double>(done) << " ms per frame\n";
+    std::cerr << "render: " << stats.frames() << " frames at " << intrinsics->width << " x "
+              << intrinsics->height << " on " << context.renderer() << ", GPU " << stats.gpuMeanMs()
+              << " ms per frame\n";
   }
-  return stats;
+  return j;
 }
 
 void addRenderCommand(CLI::App& app, const GlobalArgs& global) {

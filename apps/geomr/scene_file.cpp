@@ -4,10 +4,8 @@
 
 #include <cmath>
 #include <filesystem>
-#include <set>
 
-#include <yaml-cpp/yaml.h>
-
+#include "config_reader.hpp"
 #include "geomr/core/error.hpp"
 
 namespace geomr::cli {
@@ -16,75 +14,7 @@ namespace {
 namespace fs = std::filesystem;
 constexpr float kDegree = 3.14159265358979f / 180.0f;
 
-/// A YAML mapping whose keys must all be read; finish() rejects the rest.
-class Map {
- public:
-  Map(const YAML::Node& node, std::string file, std::string what)
-      : mNode(node), mFile(std::move(file)), mWhat(std::move(what)) {
-    if (!node.IsMap()) fail(node, mWhat + " must be a mapping");
-  }
-  [[noreturn]] void fail(const YAML::Node& at, const std::string& message) const {
-    throw InputError(mFile + ":" + std::to_string(at.Mark().line + 1) + ": " + message);
-  }
-  bool has(const char* key) {
-    mKnown.insert(key);
-    return static_cast<bool>(mNode[key]);
-  }
-  YAML::Node node(const char* key) {
-    mKnown.insert(key);
-    return mNode[key];
-  }
-  template <typename T>
-  bool read(const char* key, T& out, const char* expected) {
-    if (!has(key)) return false;
-    const YAML::Node n = mNode[key];
-    try {
-      out = n.as<T>();
-    } catch (const YAML::Exception&) {
-      fail(n, mWhat + "." + key + ": expected " + expected);
-    }
-    return true;
-  }
-  bool number(const char* key, float& out, float lo, float hi) {
-    if (!read(key, out, "a number")) return false;
-    if (!std::isfinite(out) || out < lo || out > hi) {
-      fail(mNode[key], mWhat + "." + key + " = " + std::to_string(out) + ": expected a value in [" +
-                           std::to_string(lo) + ", " + std::to_string(hi) + "]");
-    }
-    return true;
-  }
-  bool vec3(const char* key, Eigen::Vector3f& out) {
-    std::vector<float> v;
-    if (!read(key, v, "a list of 3 numbers")) return false;
-    if (v.size() != 3) fail(mNode[key], mWhat + "." + key + ": expected a list of 3 numbers");
-    out = Eigen::Vector3f(v[0], v[1], v[2]);
-    if (!out.allFinite()) fail(mNode[key], mWhat + "." + key + ": values must be finite");
-    return true;
-  }
-  bool vec2(const char* key, Eigen::Vector2f& out) {
-    std::vector<float> v;
-    if (!read(key, v, "a list of 2 numbers")) return false;
-    if (v.size() != 2) fail(mNode[key], mWhat + "." + key + ": expected a list of 2 numbers");
-    out = Eigen::Vector2f(v[0], v[1]);
-    return true;
-  }
-  void finish() const {
-    for (const auto& kv : mNode) {
-      const std::string key = kv.first.as<std::string>();
-      if (!mKnown.count(key)) fail(kv.first, mWhat + ": unknown key '" + key + "'");
-    }
-  }
-  const YAML::Node& self() const { return mNode; }
-  const std::string& file() const { return mFile; }
-  const std::string& what() const { return mWhat; }
-
- private:
-  YAML::Node mNode;
-  std::string mFile, mWhat;
-  std::set<std::string> mKnown;
-};
-
-void readMaterial(Map& m, Material& mat) {
+void readMaterial(YamlMap& m, Material& mat) {
   m.vec3("base_color", mat.baseColor);
   if (mat.baseColor.minCoeff() < 0.0f || mat.baseColor.maxCoeff() > 1.0f) {
     m.fail(m.node("base_color"), m.what() + ".base_color: values must be in [0, 1]");
@@ -103,7 +33,7 @@ void readMaterial(Map& m, Material& mat) {
   m.vec2("offset", mat.offset);
 }
 
-void readRealMaterial(Map& m, RealMaterial& rm) {
+void readRealMaterial(YamlMap& m, RealMaterial& rm) {
   readMaterial(m, rm.material);
   std::string mode;
   if (m.read("mode", mode, "shadow_only or relight")) {
@@ -121,7 +51,7 @@ Eigen::Matrix3f eulerXyzDegrees(const Eigen::Vector3f& deg) {
       .toRotationMatrix();
 }
 
-SceneObject readObject(Map& m) {
+SceneObject readObject(YamlMap& m) {
   SceneObject o;
   m.read("name", o.name, "a string");
   std::string mesh;
@@ -186,7 +116,7 @@ SceneObject readObject(Map& m) {
   o.objectToWorld.topLeftCorner<3, 3>() = eulerXyzDegrees(rotation) * scale.asDiagonal();
   o.objectToWorld.block<3, 1>(0, 3) = position;
   if (m.has("material")) {
-    Map mm(m.node("material"), m.file(), m.what() + ".material");
+    YamlMap mm(m.node("material"), m.file(), m.what() + ".material");
     readMaterial(mm, o.material);
     mm.finish();
   }
@@ -195,7 +125,7 @@ SceneObject readObject(Map& m) {
   return o;
 }
 
-Light readLight(Map& m, bool& estimated) {
+Light readLight(YamlMap& m, bool& estimated) {
   Light l;
   std::string type;
   if (!m.read("type", type, "a light type")) m.fail(m.self(), m.what() + ": 'type' is required");
@@ -239,26 +169,14 @@ Light readLight(Map& m, bool& estimated) {
   return l;
 }
 
-}  // namespace
+/// A top-level section of the scene file, named by its key in messages.
+YamlMap section(YamlMap& m, const char* key) { return YamlMap(m.node(key), m.file(), key); }
 
-SceneFile readSceneFile(const std::string& path) {
-  if (!fs::exists(path)) throw InputError("scene file '" + path + "' does not exist");
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::ParserException& e) {
-    throw InputError(path + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML (" + e.msg +
-                     ")");
-  } catch (const YAML::Exception& e) {
-    throw InputError("scene file '" + path + "' cannot be read: " + e.what());
-  }
-  SceneFile out;
-  out.path = path;
-  out.scene.environment.source = Environment::Source::CameraImage;
-  Map m(root, path, "scene");
+/// `source:` (beside the scene file when relative and there) and `frames: [first, last]`.
+void readSourceAndFrames(YamlMap& m, SceneFile& out) {
   if (m.read("source", out.source, "a source string")) {
     fs::path p(out.source);
-    const fs::path besideScene = fs::path(path).parent_path() / p;
+    const fs::path besideScene = fs::path(out.path).parent_path() / p;
     if (p.is_relative() && out.source.find("://") == std::string::npos && fs::exists(besideScene)) {
       out.source = besideScene.string();
     }
@@ -272,167 +190,204 @@ SceneFile readSceneFile(const std::string& path) {
     out.firstFrame = static_cast<std::size_t>(f[0]);
     out.lastFrame = static_cast<std::size_t>(f[1]);
   }
-  if (m.has("objects")) {
-    const YAML::Node list = m.node("objects");
-    if (!list.IsSequence()) m.fail(list, "scene.objects: expected a list");
+}
+
+void readObjects(YamlMap& m, RenderScene& scene) {
+  const YAML::Node list = m.node("objects");
+  if (!list.IsSequence()) m.fail(list, "scene.objects: expected a list");
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    YamlMap om(list[i], m.file(), "objects[" + std::to_string(i) + "]");
+    scene.objects.push_back(readObject(om));
+  }
+  if (scene.objects.size() > static_cast<std::size_t>(kMaxVirtualObjects)) {
+    m.fail(list, "scene.objects: at most 192 objects");
+  }
+}
+
+/// `real_surfaces: {default: MATERIAL, regions: [{rect: [x, y, w, h], MATERIAL}]}`.
+void readRealSurfaces(YamlMap& m, MixedRealityScene& scene) {
+  YamlMap rm = section(m, "real_surfaces");
+  RealMaterial& fallback = scene.scene.realMaterials[0];
+  if (rm.has("default")) {
+    YamlMap dm = rm.child("default");
+    readRealMaterial(dm, fallback);
+    dm.finish();
+  }
+  if (rm.has("regions")) {
+    const YAML::Node list = rm.node("regions");
+    if (!list.IsSequence()) rm.fail(list, "real_surfaces.regions: expected a list");
     for (std::size_t i = 0; i < list.size(); ++i) {
-      Map om(list[i], path, "objects[" + std::to_string(i) + "]");
-      out.scene.objects.push_back(readObject(om));
-    }
-    if (out.scene.objects.size() > static_cast<std::size_t>(kMaxVirtualObjects)) {
-      m.fail(list, "scene.objects: at most 192 objects");
-    }
-  }
-  if (m.has("real_surfaces")) {
-    Map rm(m.node("real_surfaces"), path, "real_surfaces");
-    if (rm.has("default")) {
-      Map dm(rm.node("default"), path, "real_surfaces.default");
-      readRealMaterial(dm, out.scene.realMaterials[0]);
-      dm.finish();
-    }
-    if (rm.has("regions")) {
-      const YAML::Node list = rm.node("regions");
-      if (!list.IsSequence()) rm.fail(list, "real_surfaces.regions: expected a list");
-      for (std::size_t i = 0; i < list.size(); ++i) {
-        Map r(list[i], path, "real_surfaces.regions[" + std::to_string(i) + "]");
-        SceneRegion region;
-        std::vector<int> rect;
-        if (!r.read("rect", rect, "[x, y, width, height] in output pixels") || rect.size() != 4 ||
-            rect[2] <= 0 || rect[3] <= 0) {
-          r.fail(list[i], r.what() + ": 'rect: [x, y, width, height]' (pixels) is required");
-        }
-        region.rect = cv::Rect(rect[0], rect[1], rect[2], rect[3]);
-        region.material = out.scene.realMaterials[0];
-        readRealMaterial(r, region.material);
-        r.finish();
-        out.regions.push_back(region);
+      YamlMap r(list[i], m.file(), "real_surfaces.regions[" + std::to_string(i) + "]");
+      RealRegion region;
+      std::vector<int> rect;
+      if (!r.read("rect", rect, "[x, y, width, height] in output pixels") || rect.size() != 4 ||
+          rect[2] <= 0 || rect[3] <= 0) {
+        r.fail(list[i], r.what() + ": 'rect: [x, y, width, height]' (pixels) is required");
       }
-      if (out.regions.size() + 1 > static_cast<std::size_t>(kMaxRealRegions)) {
-        rm.fail(list, "real_surfaces.regions: at most 62 regions");
-      }
+      region.rect = cv::Rect(rect[0], rect[1], rect[2], rect[3]);
+      region.material = fallback;
+      readRealMaterial(r, region.material);
+      r.finish();
+      scene.regions.push_back(region);
     }
-    rm.finish();
-  }
-  if (m.has("lights")) {
-    const YAML::Node list = m.node("lights");
-    if (!list.IsSequence()) m.fail(list, "scene.lights: expected a list");
-    if (list.size() > 8) m.fail(list, "scene.lights: at most 8 lights");
-    for (std::size_t i = 0; i < list.size(); ++i) {
-      Map lm(list[i], path, "lights[" + std::to_string(i) + "]");
-      bool estimated = false;
-      out.scene.lights.push_back(readLight(lm, estimated));
-      if (estimated) out.estimatedLights.push_back(i);
+    if (scene.regions.size() + 1 > static_cast<std::size_t>(kMaxRealRegions)) {
+      rm.fail(list, "real_surfaces.regions: at most 62 regions");
     }
   }
-  if (m.has("environment")) {
-    Map em(m.node("environment"), path, "environment");
-    std::string type = "camera";
-    em.read("type", type, "camera, constant, estimated or none");
-    Environment& env = out.scene.environment;
-    if (type == "camera") {
-      env.source = Environment::Source::CameraImage;
-    } else if (type == "estimated") {
-      // Until the first estimate exists the camera image lights the scene.
-      env.source = Environment::Source::CameraImage;
-      SceneFile::EstimatedEnvironment est;
-      std::string method = toString(est.method);
-      if (em.read("method", method, "single, lut, stitch or stitch+lut")) {
-        try {
-          est.method = parseEnvironmentMethod(method);
-        } catch (const InputError& e) {
-          em.fail(em.node("method"), std::string("environment.method: ") + e.what());
-        }
-      }
-      std::string backend = toString(est.backend);
-      if (em.read("backend", backend, "cpu or gl")) {
-        try {
-          est.backend = parseEnvironmentBackend(backend);
-        } catch (const InputError& e) {
-          em.fail(em.node("backend"), std::string("environment.backend: ") + e.what());
-        }
-      }
-      float size = static_cast<float>(est.faceSize), every = static_cast<float>(est.every);
-      em.number("size", size, 8.0f, 512.0f);
-      em.number("every", every, 1.0f, 1e6f);
-      est.faceSize = 1 << static_cast<int>(std::lround(std::log2(size)));
-      if (est.faceSize != static_cast<int>(size)) {
-        em.fail(em.node("size"), "environment.size: expected a power of two");
-      }
-      est.every = static_cast<int>(every);
-      out.estimatedEnvironment = est;
-    } else if (type == "constant" || type == "none") {
-      env.source = Environment::Source::Constant;
-      env.radiance.setZero();
+  rm.finish();
+}
+
+void readLights(YamlMap& m, MixedRealityScene& scene) {
+  const YAML::Node list = m.node("lights");
+  if (!list.IsSequence()) m.fail(list, "scene.lights: expected a list");
+  if (list.size() > 8) m.fail(list, "scene.lights: at most 8 lights");
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    YamlMap lm(list[i], m.file(), "lights[" + std::to_string(i) + "]");
+    bool estimated = false;
+    scene.scene.lights.push_back(readLight(lm, estimated));
+    if (estimated) scene.estimatedLights.push_back(i);
+  }
+}
+
+/// Reads the name under `key` into `out` through `parse`, whose InputError (an unknown name)
+/// becomes one at the key's line.
+template <typename T, typename Parse>
+void readParsed(YamlMap& m, const char* key, const char* expected, Parse parse, T& out) {
+  std::string name;
+  if (!m.read(key, name, expected)) return;
+  try {
+    out = parse(name);
+  } catch (const InputError& e) {
+    m.fail(m.node(key), m.what() + "." + key + ": " + e.what());
+  }
+}
+
+/// `environment: {type: estimated, method, backend, size, every}` beyond the type.
+EstimatedEnvironmentOptions readEstimatedEnvironment(YamlMap& em) {
+  EstimatedEnvironmentOptions est;
+  EnvironmentOptions& eo = est.estimator;
+  eo.faceSize = 64;
+  readParsed(em, "method", "single, lut, stitch or stitch+lut", parseEnvironmentMethod, eo.method);
+  readParsed(em, "backend", "cpu or gl", parseEnvironmentBackend, eo.backend);
+  float size = static_cast<float>(eo.faceSize), every = static_cast<float>(est.refilterEvery);
+  em.number("size", size, 8.0f, 512.0f);
+  em.number("every", every, 1.0f, 1e6f);
+  eo.faceSize = 1 << static_cast<int>(std::lround(std::log2(size)));
+  if (eo.faceSize != static_cast<int>(size)) {
+    em.fail(em.node("size"), "environment.size: expected a power of two");
+  }
+  est.refilterEvery = static_cast<int>(every);
+  return est;
+}
+
+void readEnvironment(YamlMap& m, SceneFile& out) {
+  YamlMap em = section(m, "environment");
+  std::string type = "camera";
+  em.read("type", type, "camera, constant, estimated or none");
+  Environment& env = out.scene.scene.environment;
+  if (type == "camera") {
+    env.source = Environment::Source::CameraImage;
+  } else if (type == "estimated") {
+    // Until the first estimate exists the camera image lights the scene.
+    env.source = Environment::Source::CameraImage;
+    out.options.estimatedEnvironment = readEstimatedEnvironment(em);
+  } else if (type == "constant" || type == "none") {
+    env.source = Environment::Source::Constant;
+    env.radiance.setZero();
+  } else {
+    em.fail(em.node("type"),
+            "environment.type: '" + type + "' (expected camera, constant, estimated or none)");
+  }
+  if (em.vec3("radiance", env.radiance) && type != "constant") {
+    em.fail(em.node("radiance"), "environment.radiance: only for type constant");
+  }
+  em.number("intensity", env.intensity, 0.0f, 1e4f);
+  em.finish();
+}
+
+void readManipulations(YamlMap& m, RenderScene& scene) {
+  const YAML::Node list = m.node("manipulations");
+  if (!list.IsSequence()) m.fail(list, "scene.manipulations: expected a list");
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    YamlMap mm(list[i], m.file(), "manipulations[" + std::to_string(i) + "]");
+    Manipulation manip;
+    std::string shape = "bump";
+    mm.read("shape", shape, "bump, dent or rock");
+    if (shape == "bump")
+      manip.field.shape = HeightfieldShape::Bump;
+    else if (shape == "dent")
+      manip.field.shape = HeightfieldShape::Dent;
+    else if (shape == "rock")
+      manip.field.shape = HeightfieldShape::Rock;
+    else
+      mm.fail(mm.node("shape"),
+              mm.what() + ".shape: '" + shape + "' (expected bump, dent or rock)");
+    if (!mm.vec3("position", manip.field.centre)) {
+      mm.fail(list[i], mm.what() + ": 'position' (world frame, on the real plane) is required");
+    }
+    if (mm.vec3("normal", manip.field.up)) {
+      if (!(manip.field.up.norm() > 0.0f)) mm.fail(mm.node("normal"), "normal must be non-zero");
+      manip.field.up.normalize();
+    }
+    mm.number("radius", manip.field.radius, 1e-3f, 10.0f);
+    mm.number("height", manip.field.height, 1e-4f, 10.0f);
+    mm.finish();
+    scene.manipulations.push_back(manip);
+  }
+}
+
+void readRenderOptions(YamlMap& m, RenderOptions& o) {
+  YamlMap rm = section(m, "render");
+  if (rm.has("exposure")) {
+    const YAML::Node e = rm.node("exposure");
+    if (e.IsScalar() && e.as<std::string>() == "auto") {
+      o.exposure.automatic = true;
     } else {
-      em.fail(em.node("type"),
-              "environment.type: '" + type + "' (expected camera, constant, estimated or none)");
-    }
-    if (em.vec3("radiance", env.radiance) && type != "constant") {
-      em.fail(em.node("radiance"), "environment.radiance: only for type constant");
-    }
-    em.number("intensity", env.intensity, 0.0f, 1e4f);
-    em.finish();
-  }
-  if (m.has("manipulations")) {
-    const YAML::Node list = m.node("manipulations");
-    if (!list.IsSequence()) m.fail(list, "scene.manipulations: expected a list");
-    for (std::size_t i = 0; i < list.size(); ++i) {
-      Map mm(list[i], path, "manipulations[" + std::to_string(i) + "]");
-      Manipulation manip;
-      std::string shape = "bump";
-      mm.read("shape", shape, "bump, dent or rock");
-      if (shape == "bump")
-        manip.field.shape = HeightfieldShape::Bump;
-      else if (shape == "dent")
-        manip.field.shape = HeightfieldShape::Dent;
-      else if (shape == "rock")
-        manip.field.shape = HeightfieldShape::Rock;
-      else
-        mm.fail(mm.node("shape"),
-                mm.what() + ".shape: '" + shape + "' (expected bump, dent or rock)");
-      if (!mm.vec3("position", manip.field.centre)) {
-        mm.fail(list[i], mm.what() + ": 'position' (world frame, on the real plane) is required");
-      }
-      if (mm.vec3("normal", manip.field.up)) {
-        if (!(manip.field.up.norm() > 0.0f)) mm.fail(mm.node("normal"), "normal must be non-zero");
-        manip.field.up.normalize();
-      }
-      mm.number("radius", manip.field.radius, 1e-3f, 10.0f);
-      mm.number("height", manip.field.height, 1e-4f, 10.0f);
-      mm.finish();
-      out.scene.manipulations.push_back(manip);
+      rm.number("exposure", o.exposure.fixedExposure, 1e-3f, 1e3f);
     }
   }
-  if (m.has("render")) {
-    Map rm(m.node("render"), path, "render");
-    RenderOptions& o = out.options;
-    if (rm.has("exposure")) {
-      const YAML::Node e = rm.node("exposure");
-      if (e.IsScalar() && e.as<std::string>() == "auto") {
-        o.exposure.automatic = true;
-      } else {
-        rm.number("exposure", o.exposure.fixedExposure, 1e-3f, 1e3f);
-      }
+  rm.read("fxaa", o.fxaa, "true or false");
+  int size = o.shadowMapSize, pcf = o.pcfRadius;
+  if (rm.read("shadow_map_size", size, "an integer") && (size < 64 || size > 8192)) {
+    rm.fail(rm.node("shadow_map_size"), "render.shadow_map_size: expected 64..8192");
+  }
+  if (rm.read("pcf_radius", pcf, "an integer") && (pcf < 0 || pcf > 4)) {
+    rm.fail(rm.node("pcf_radius"), "render.pcf_radius: expected 0..4");
+  }
+  o.shadowMapSize = size;
+  o.pcfRadius = pcf;
+  rm.number("soft_edge", o.softEdge, 1e-4f, 1.0f);
+  std::string diffuse = "burley";
+  if (rm.read("diffuse", diffuse, "burley or lambert")) {
+    if (diffuse != "burley" && diffuse != "lambert") {
+      rm.fail(rm.node("diffuse"), "render.diffuse: expected burley or lambert");
     }
-    rm.read("fxaa", o.fxaa, "true or false");
-    int size = o.shadowMapSize, pcf = o.pcfRadius;
-    if (rm.read("shadow_map_size", size, "an integer") && (size < 64 || size > 8192)) {
-      rm.fail(rm.node("shadow_map_size"), "render.shadow_map_size: expected 64..8192");
-    }
-    if (rm.read("pcf_radius", pcf, "an integer") && (pcf < 0 || pcf > 4)) {
-      rm.fail(rm.node("pcf_radius"), "render.pcf_radius: expected 0..4");
-    }
-    o.shadowMapSize = size;
-    o.pcfRadius = pcf;
-    rm.number("soft_edge", o.softEdge, 1e-4f, 1.0f);
-    std::string diffuse = "burley";
-    if (rm.read("diffuse", diffuse, "burley or lambert")) {
-      if (diffuse != "burley" && diffuse != "lambert") {
-        rm.fail(rm.node("diffuse"), "render.diffuse: expected burley or lambert");
-      }
-      o.burleyDiffuse = diffuse == "burley";
-    }
-    rm.finish();
+    o.burleyDiffuse = diffuse == "burley";
+  }
+  rm.finish();
+}
+
+}  // namespace
+
+SceneFile readSceneFile(const std::string& path) {
+  SceneFile out;
+  out.path = path;
+  out.scene.scene.environment.source = Environment::Source::CameraImage;
+  YamlMap m(loadYamlFile(path, "scene file"), path, "scene");
+  readSourceAndFrames(m, out);
+  if (m.has("objects")) readObjects(m, out.scene.scene);
+  if (m.has("real_surfaces")) readRealSurfaces(m, out.scene);
+  if (m.has("lights")) readLights(m, out.scene);
+  if (m.has("environment")) readEnvironment(m, out);
+  if (m.has("manipulations")) readManipulations(m, out.scene.scene);
+  if (m.has("render")) readRenderOptions(m, out.options.render);
+  if (m.has("conditioning")) {
+    YamlMap cm = section(m, "conditioning");
+    readConditioning(cm, out.options.conditioning);
+  }
+  if (m.has("normals")) {
+    YamlMap nm = section(m, "normals");
+    readNormals(nm, out.options.normals);
   }
   m.finish();
   return out;

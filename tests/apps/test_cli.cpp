@@ -99,6 +99,44 @@ TEST(CliInfo, TextOutput) {
   EXPECT_THAT(r.out, HasSubstr("depth scale:  5000"));
 }
 
+TEST(CliInfo, SyntheticSource) {
+  const auto j = infoJson("synth://table?frames=3");
+  EXPECT_EQ(j["format"], "synth");
+  EXPECT_EQ(j["location"], "synth://table?frames=3");
+  EXPECT_EQ(j["frames"], 3);
+  EXPECT_EQ(j["frames_read"], 3);
+  expectCamera(j["color"], 640, 480, 585.0);
+  expectCamera(j["depth"], 640, 480, 585.0);
+  EXPECT_EQ(j["has_poses"], true);
+  // The table scene fills the view; the Kinect noise model drops grazing and edge pixels.
+  EXPECT_GT(j["valid_depth_fraction"].get<double>(), 0.5);
+  EXPECT_LT(j["valid_depth_fraction"].get<double>(), 1.0);
+
+  const auto bad = runCli({"info", "synth://table?frames=3&fps=30"});
+  EXPECT_EQ(bad.exitCode, 1);
+  EXPECT_THAT(bad.err, StartsWith("geomr: error: source 'synth://table?frames=3&fps=30': "));
+  EXPECT_THAT(bad.err, HasSubstr("'fps'"));
+  EXPECT_EQ(std::count(bad.err.begin(), bad.err.end(), '\n'), 1) << bad.err;
+}
+
+TEST(CliSynthSource, ConditionAndNormalsEvalReadIt) {
+  test::TempDir dir;
+  const std::string spec = "synth://table?frames=2&width=320&height=240&seed=3";
+  auto r = runCli({"condition", spec, "--out", dir / "c"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir / "c/depth_000001.png"));
+  EXPECT_TRUE(fs::exists(dir / "c/normals_000001.exr"));
+  // The source's own ground truth is the reference, as for a `geomr synth` folder.
+  r = runCli({"normals-eval", spec, "--out", dir / "e", "--methods", "raw,gif"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  std::ifstream in(dir / "e/report.json");
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["frames"], 2);
+  EXPECT_EQ(j["ground_truth"], true);
+  EXPECT_EQ(j["poses"], true);
+  EXPECT_GT(j["methods"]["gif"]["structure"]["pixels"].get<std::size_t>(), 1000u);
+}
+
 TEST(CliErrors, MissingSourceIsOneLineError) {
   const auto r = runCli({"info", "/nonexistent/seq", "--json"});
   EXPECT_EQ(r.exitCode, 1);
@@ -200,15 +238,62 @@ TEST(CliCondition, ConfigErrorsNameTheKey) {
   const auto r = runCli({"condition", test::sevenScenesDir(), "--out", dir / "o", "--config",
                          dir / "c.json", "--frames", "0:1"});
   EXPECT_EQ(r.exitCode, 1);
-  EXPECT_THAT(r.err, HasSubstr("filter: unknown key 'sigma'"));
+  EXPECT_THAT(r.err, HasSubstr("c.json:1: conditioning.filter: unknown key 'sigma'"));
   test::writeText(dir / "c.json", R"({"filter": {"radius": "big"}})");
   EXPECT_THAT(
       runCli({"condition", test::sevenScenesDir(), "--out", dir / "o", "--config", dir / "c.json"})
           .err,
-      HasSubstr("filter.radius: wrong type"));
+      HasSubstr("c.json:1: conditioning.filter.radius: expected an integer"));
+  // YAML config files: the same reader, with the line of the offending key.
+  test::writeText(dir / "c.yaml", "filter:\n  radius: 4\n  sigma: 2\n");
+  EXPECT_THAT(
+      runCli({"condition", test::sevenScenesDir(), "--out", dir / "o", "--config", dir / "c.yaml"})
+          .err,
+      HasSubstr("c.yaml:3: conditioning.filter: unknown key 'sigma'"));
+  test::writeText(dir / "c.yaml", "holes: {radius: 0}\n");
+  EXPECT_THAT(
+      runCli({"condition", test::sevenScenesDir(), "--out", dir / "o", "--config", dir / "c.yaml"})
+          .err,
+      HasSubstr("c.yaml:1: conditioning.holes: "));
   EXPECT_THAT(
       runCli({"condition", test::sevenScenesDir(), "--out", dir / "o", "--frames", "5:2"}).err,
       HasSubstr("end before start"));
+}
+
+TEST(CliCondition, ConfigIsReadAlikeFromJsonAndYaml) {
+  // With every stage switched off, conditioning is the identity: the written depth is the raw
+  // 7-Scenes depth, millimetre for millimetre (the uint16 mm -> metres -> mm round trip is exact).
+  test::TempDir dir;
+  test::writeText(dir / "off.json", R"({"map_to_color": false, "crop": {"enabled": false},
+  "holes": {"enabled": false}, "filter": {"enabled": false}})");
+  test::writeText(dir / "off.yaml", R"(map_to_color: false
+crop: {enabled: false}
+holes:
+  enabled: false
+filter:
+  enabled: false
+)");
+  for (const char* config : {"off.json", "off.yaml"}) {
+    const auto r = runCli({"condition", test::sevenScenesDir(), "--out", dir / config + "-out",
+                           "--frames", "0:1", "--config", dir / config});
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+  }
+  const auto r =
+      runCli({"condition", test::sevenScenesDir(), "--out", dir / "default", "--frames", "0:1"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  const cv::Mat raw = cv::imread(test::sevenScenesDir() + "/" + test::frameName(0, "depth.png"),
+                                 cv::IMREAD_UNCHANGED);
+  const cv::Mat fromJson = cv::imread(dir / "off.json-out/depth_000000.png", cv::IMREAD_UNCHANGED);
+  const cv::Mat fromYaml = cv::imread(dir / "off.yaml-out/depth_000000.png", cv::IMREAD_UNCHANGED);
+  const cv::Mat conditioned = cv::imread(dir / "default/depth_000000.png", cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(fromJson.type(), CV_16UC1);
+  ASSERT_EQ(fromJson.size(), raw.size());
+  ASSERT_EQ(fromYaml.size(), raw.size());
+  EXPECT_EQ(cv::countNonZero(fromJson != raw), 0);
+  EXPECT_EQ(cv::countNonZero(fromYaml != raw), 0);
+  // The defaults do condition: holes filled and depth smoothed.
+  ASSERT_EQ(conditioned.size(), raw.size());
+  EXPECT_GT(cv::countNonZero(conditioned != raw), 10000);
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // `geomr render` end to end: the scene file accepted unchanged, AOVs and stats written,
 // bad scene files / missing meshes / no EGL give one-line errors and a non-zero exit code.
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -144,6 +145,16 @@ TEST(CliRender, BadSceneFilesNameTheLine) {
        "scene.yaml:2: environment.size: expected a power of two"},
       {"source: x\nenvironment: {type: camera, every: 2}\n",
        "scene.yaml:2: environment: unknown key 'every'"},
+      {"source: x\nconditioning:\n  map_to_color: true\n  filter: {radius: 4, sigma: 2}\n",
+       "scene.yaml:4: conditioning.filter: unknown key 'sigma'"},
+      {"source: x\nconditioning:\n  holes: {radius: 0}\n", "scene.yaml:3: conditioning.holes: "},
+      {"source: x\nconditioning: {filter: {guide: infrared}}\n",
+       "scene.yaml:2: conditioning.filter.guide: 'infrared' (expected depth or color)"},
+      {"source: x\nnormals:\n  radius: 3\n  blending: {mode: fancy}\n",
+       "scene.yaml:4: normals.blending.mode: 'fancy'"},
+      {"source: x\nnormals:\n  method: sobel\n", "scene.yaml:3: normals.method: 'sobel'"},
+      {"source: x\nnormals: {planes: {detect_every: 0}}\n", "scene.yaml:2: normals.planes: "},
+      {"source: x\nnormals: {smoothness: 3}\n", "scene.yaml:2: normals: unknown key 'smoothness'"},
   };
   for (const auto& c : cases) {
     test::writeText(dir / "scene.yaml", c.text);
@@ -152,6 +163,73 @@ TEST(CliRender, BadSceneFilesNameTheLine) {
     EXPECT_THAT(r.err, HasSubstr(c.expected)) << c.text;
     EXPECT_THAT(r.err, ::testing::StartsWith("geomr: error:"));
   }
+}
+
+/// Mean absolute second difference along rows of `image` (any channels, 8 or 16 bit),
+/// |f(u - 1) - 2 f(u) + f(u + 1)|, where all three are valid (non-zero) and within `jump` (in the
+/// image's units) of each other: roughness with the surface's slope taken out.
+double roughness(const cv::Mat& image, double jump) {
+  cv::Mat f;
+  image.convertTo(f, CV_32F);
+  f = f.reshape(1, image.rows);
+  const int c = image.channels();
+  double sum = 0.0;
+  long n = 0;
+  for (int v = 0; v < f.rows; ++v) {
+    for (int u = c; u + c < f.cols; ++u) {
+      const float a = f.at<float>(v, u - c), b = f.at<float>(v, u), d = f.at<float>(v, u + c);
+      if (a == 0.0f || b == 0.0f || d == 0.0f || std::abs(a - b) > jump || std::abs(d - b) > jump) {
+        continue;
+      }
+      sum += std::abs(a - 2.0f * b + d);
+      ++n;
+    }
+  }
+  return n ? sum / static_cast<double>(n) : 0.0;
+}
+
+/// Share of the pixels valid in both uint16 depth images that differ by more than `mm`.
+double shareMoved(const cv::Mat& a, const cv::Mat& b, int mm) {
+  long both = 0, moved = 0;
+  for (int v = 0; v < a.rows; ++v) {
+    for (int u = 0; u < a.cols; ++u) {
+      const int da = a.at<std::uint16_t>(v, u), db = b.at<std::uint16_t>(v, u);
+      if (da == 0 || db == 0) continue;
+      ++both;
+      if (std::abs(da - db) > mm) ++moved;
+    }
+  }
+  return both ? static_cast<double>(moved) / static_cast<double>(both) : 0.0;
+}
+
+TEST(CliRender, ConditioningAndNormalsSectionsReachThePipeline) {
+  // Without the guided filter the measured depth reaches the renderer as the sensor gave it (the
+  // bundled 7-Scenes depth is registered: no warp, no crop), while the filter moves most measured
+  // pixels by more than a millimetre. Without plane blending the real normals keep the noise of
+  // the depth that the plane fit removes, so they come out rougher.
+  test::TempDir dir;
+  test::copySevenScenes(dir / "seq", 1);
+  const std::string base = "source: " + (dir / "seq") + "\n";
+  test::writeText(dir / "default.yaml", base);
+  test::writeText(dir / "unfiltered.yaml", base + "conditioning:\n  filter: {enabled: false}\n");
+  test::writeText(dir / "unblended.yaml", base + "normals:\n  blending: {mode: none}\n");
+  for (const char* name : {"default", "unfiltered", "unblended"}) {
+    const auto r =
+        runCli({"render", dir / (std::string(name) + ".yaml"), "--out", dir / name, "--aov"});
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+  }
+  const auto aov = [&](const char* run, const char* channel) {
+    return cv::imread(dir / (std::string(run) + "/aov/" + channel + "_000000.png"),
+                      cv::IMREAD_UNCHANGED);
+  };
+  const cv::Mat raw =
+      cv::imread(dir / ("seq/" + test::frameName(0, "depth.png")), cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(aov("unfiltered", "depth").size(), raw.size());
+  EXPECT_LT(shareMoved(aov("unfiltered", "depth"), raw, 1), 0.001);
+  EXPECT_GT(shareMoved(aov("default", "depth"), raw, 1), 0.1);       // measured: 24 %
+  const double blended = roughness(aov("default", "normal"), 40.0);  // 8-bit normal units
+  const double unblended = roughness(aov("unblended", "normal"), 40.0);
+  EXPECT_GT(unblended, 1.15 * blended) << blended << ", " << unblended;  // measured: 1.27 times
 }
 
 TEST(CliRender, NoEglIsAClearEnvironmentError) {

@@ -1,0 +1,308 @@
+#include "geomr/pipeline/mixed_reality_pipeline.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "geomr/core/colour.hpp"
+#include "geomr/core/error.hpp"
+#include "geomr/core/stopwatch.hpp"
+#include "geomr/lighting/ibl.hpp"
+#include "geomr/lighting/tone_mapping.hpp"
+
+namespace geomr {
+
+namespace {
+
+bool isPowerOfTwo(int n) { return n > 0 && (n & (n - 1)) == 0; }
+
+/// The probe filters for an estimate of `faceSize` texels per face: the specular mip 0 at the
+/// estimate's size, mips down to 4 texels (at most 7), a diffuse probe of at most 32 texels.
+PrefilterOptions probeFilterOptions(int faceSize) {
+  PrefilterOptions o;
+  o.specular.size = faceSize;
+  o.specular.levels = std::min(7, 1 + static_cast<int>(std::log2(faceSize)));
+  o.irradianceSize = std::min(32, faceSize);
+  return o;
+}
+
+/// Mean display-linear luminance of the camera image after inverse tone mapping and exposure
+/// (HDR radiance as the renderer sees it), on every 4th pixel of every 4th row.
+float meanCameraRadiance(const cv::Mat& colorRgb, float knee, float exposure) {
+  double sum = 0.0;
+  int n = 0;
+  for (int y = 0; y < colorRgb.rows; y += 4) {
+    for (int x = 0; x < colorRgb.cols; x += 4) {
+      const cv::Vec3b c = colorRgb.at<cv::Vec3b>(y, x);
+      const auto radiance = [&](int ch) {
+        return inverseToneMap(srgbToLinear(c[ch] / 255.0f), knee) / exposure;
+      };
+      sum += luminance709(radiance(0), radiance(1), radiance(2));
+      ++n;
+    }
+  }
+  return n ? static_cast<float>(sum / n) : 0.0f;
+}
+
+/// Mean luminance of the diffuse probe's faces: the cosine-weighted mean radiance around each
+/// normal, the ambient level a diffuse surface sees.
+float meanIrradiance(const EnvironmentMaps& maps) {
+  double sum = 0.0;
+  for (const cv::Mat& face : maps.irradiance) sum += luminance709(cv::mean(face));
+  return maps.irradiance.empty() ? 0.0f : static_cast<float>(sum / maps.irradiance.size());
+}
+
+/// The light fit inverts the camera image's tone curve with the renderer's knee.
+LightEstimationOptions withKnee(LightEstimationOptions o, float knee) {
+  o.toneMapKnee = knee;
+  return o;
+}
+
+const MixedRealityPipelineOptions& validated(const MixedRealityPipelineOptions& o) {
+  o.validate();
+  return o;
+}
+
+void requireNormals(const FrameResult& frame, const char* stage) {
+  if (!frame.normals) {
+    throw PreconditionError(std::string("MixedRealityPipeline::") + stage +
+                            ": the frame has no normals (call computeNormals first)");
+  }
+}
+
+}  // namespace
+
+void EstimatedEnvironmentOptions::validate() const {
+  estimator.validate();
+  if (!isPowerOfTwo(estimator.faceSize) || estimator.faceSize < 8) {
+    throw PreconditionError("EstimatedEnvironmentOptions: faceSize " +
+                            std::to_string(estimator.faceSize) +
+                            " (expected a power of two >= 8: the probe's mip chain)");
+  }
+  if (refilterEvery < 1) {
+    throw PreconditionError("EstimatedEnvironmentOptions: refilterEvery must be >= 1");
+  }
+}
+
+void MixedRealityPipelineOptions::validate() const {
+  conditioning.validate();
+  normals.normals.validate();
+  normals.planes.validate();
+  normals.blending.validate();
+  render.validate();
+  lightEstimation.validate();
+  if (estimatedEnvironment) estimatedEnvironment->validate();
+  if (lightEstimationEvery < 1) {
+    throw PreconditionError("MixedRealityPipelineOptions: lightEstimationEvery must be >= 1");
+  }
+  if (!stages.normals && (stages.render || stages.lightEstimation)) {
+    throw PreconditionError(
+        "MixedRealityPipelineOptions: rendering and light estimation need the normals stage");
+  }
+}
+
+struct MixedRealityPipeline::Impl {
+  Impl(GlContext& c, const Options& o);
+
+  void setScene(const MixedRealityScene& s);
+  void refilterProbe(FrameResult& frame);
+  float ambientRadiance(const FrameResult& frame) const;
+  const cv::Mat& regionMask(cv::Size size);
+
+  GlContext& context;
+  Options options;
+  DepthConditioner conditioner;
+  PlaneBlendedNormals planeNormals;
+  MainLightTracker tracker;
+  MixedRealityScene input;  // as given
+  RenderScene scene;        // as rendered: regions, estimated lights and environment applied
+  cv::Mat regions;          // CV_8UC1 region index per pixel (empty: no regions)
+  std::size_t frames = 0;   // frames conditioned
+  std::unique_ptr<Renderer> renderer;
+  std::unique_ptr<EnvironmentEstimator> environment;
+  std::unique_ptr<GlPrefilter> prefilter;
+  std::optional<PrefilteredEnvironment> probe;
+  std::shared_ptr<const EnvironmentMaps> maps;  // the probe in the renderer's layout
+  float environmentRadiance = 0.0f;             // meanIrradiance(*maps)
+};
+
+MixedRealityPipeline::Impl::Impl(GlContext& c, const Options& o)
+    : context(c),
+      options(validated(o)),
+      conditioner(o.conditioning),
+      planeNormals(o.normals),
+      tracker(withKnee(o.lightEstimation, o.render.toneMapKnee)) {
+  if (options.estimatedEnvironment) {
+    // The GL backend renders in the pipeline's context, between frames.
+    environment =
+        std::make_unique<EnvironmentEstimator>(options.estimatedEnvironment->estimator, &context);
+  }
+}
+
+void MixedRealityPipeline::Impl::setScene(const MixedRealityScene& s) {
+  for (std::size_t i : s.estimatedLights) {
+    if (i >= s.scene.lights.size()) {
+      throw PreconditionError("MixedRealityPipeline: estimated light " + std::to_string(i) +
+                              " of a scene with " + std::to_string(s.scene.lights.size()) +
+                              " lights");
+    }
+    if (s.scene.lights[i].type != Light::Type::Directional) {
+      throw PreconditionError("MixedRealityPipeline: estimated light " + std::to_string(i) +
+                              " must be directional");
+    }
+  }
+  input = s;
+  scene = s.scene;
+  scene.realMaterials.resize(1);
+  for (const RealRegion& r : s.regions) scene.realMaterials.push_back(r.material);
+  if (maps) {
+    scene.environment.source = Environment::Source::Maps;
+    scene.environment.maps = maps;
+  }
+  regions.release();
+}
+
+void MixedRealityPipeline::Impl::refilterProbe(FrameResult& frame) {
+  const Cubemap estimate = environment->environment();
+  const PrefilterOptions filter =
+      probeFilterOptions(options.estimatedEnvironment->estimator.faceSize);
+  // The probe is refiltered on the GPU (GGX mips; SH2 diffuse on the CPU); the DFG table, which
+  // does not depend on the environment, is made once.
+  if (!probe) {
+    probe.emplace();
+    if (filter.dfgSize > 0) probe->dfg = computeDfg(filter.dfgSize, filter.dfgSamples);
+    prefilter = std::make_unique<GlPrefilter>(context);
+  }
+  prefilter->refilter(*probe, estimate, filter);
+  frame.probeRefilter = prefilter->lastTiming();
+  auto m = std::make_shared<EnvironmentMaps>();
+  for (const Cubemap& mip : probe->specular) m->specular.push_back(mip.faces);
+  m->irradiance = probe->irradiance.faces;
+  m->dfg = probe->dfg;
+  environmentRadiance = meanIrradiance(*m);
+  maps = std::move(m);
+  scene.environment.source = Environment::Source::Maps;
+  scene.environment.maps = maps;
+}
+
+float MixedRealityPipeline::Impl::ambientRadiance(const FrameResult& frame) const {
+  const Environment& env = scene.environment;
+  switch (env.source) {
+    case Environment::Source::CameraImage:
+      return meanCameraRadiance(frame.conditioned.color, options.render.toneMapKnee,
+                                options.render.exposure.fixedExposure) *
+             env.intensity;
+    case Environment::Source::Maps:
+      return environmentRadiance * env.intensity;
+    case Environment::Source::Constant:
+      break;
+  }
+  return env.radiance.mean() * env.intensity;
+}
+
+const cv::Mat& MixedRealityPipeline::Impl::regionMask(cv::Size size) {
+  if (input.regions.empty() || regions.size() == size) return regions;
+  regions = cv::Mat::zeros(size, CV_8UC1);
+  for (std::size_t r = 0; r < input.regions.size(); ++r) {
+    const cv::Rect rect = input.regions[r].rect & cv::Rect(0, 0, size.width, size.height);
+    regions(rect).setTo(static_cast<int>(r + 1));
+  }
+  return regions;
+}
+
+MixedRealityPipeline::MixedRealityPipeline(GlContext& context, const Options& options,
+                                           const MixedRealityScene& scene)
+    : mImpl(std::make_unique<Impl>(context, options)) {
+  mImpl->setScene(scene);
+}
+
+MixedRealityPipeline::~MixedRealityPipeline() = default;
+
+void MixedRealityPipeline::setScene(const MixedRealityScene& scene) { mImpl->setScene(scene); }
+
+FrameResult MixedRealityPipeline::process(const RgbdFrame& frame) {
+  const PipelineStages& stages = mImpl->options.stages;
+  FrameResult result = condition(frame);
+  if (stages.normals) computeNormals(result);
+  updateEnvironment(result);
+  if (stages.lightEstimation) estimateLight(result);
+  if (stages.render) render(result);
+  return result;
+}
+
+FrameResult MixedRealityPipeline::condition(const RgbdFrame& frame) {
+  Stopwatch clock;
+  FrameResult result;
+  result.conditioned = mImpl->conditioner.process(frame);
+  result.frameNumber = mImpl->frames++;
+  result.cpuMs.conditionMs = clock.elapsedMs();
+  return result;
+}
+
+void MixedRealityPipeline::computeNormals(FrameResult& frame) {
+  Stopwatch clock;
+  const ConditionedFrame& c = frame.conditioned;
+  frame.normals = mImpl->planeNormals.process(c.depth, c.intrinsics, c.cameraToWorld);
+  frame.cpuMs.normalsMs = clock.elapsedMs();
+}
+
+void MixedRealityPipeline::updateEnvironment(FrameResult& frame) {
+  Impl& p = *mImpl;
+  if (!p.environment) return;
+  Stopwatch clock;
+  const ConditionedFrame& c = frame.conditioned;
+  p.environment->add(c.color, c.intrinsics, c.cameraToWorld);
+  const auto every = static_cast<std::size_t>(p.options.estimatedEnvironment->refilterEvery);
+  if (!p.probe || frame.frameNumber % every == 0) p.refilterProbe(frame);
+  frame.cpuMs.environmentMs = clock.elapsedMs();
+}
+
+void MixedRealityPipeline::estimateLight(FrameResult& frame) {
+  Impl& p = *mImpl;
+  if (p.input.estimatedLights.empty()) return;
+  requireNormals(frame, "estimateLight");
+  if (frame.frameNumber % static_cast<std::size_t>(p.options.lightEstimationEvery) != 0) return;
+  Stopwatch clock;
+  const ConditionedFrame& c = frame.conditioned;
+  const RigidTransform pose = c.cameraToWorld.value_or(RigidTransform::identity());
+  const std::optional<LightEstimate> e =
+      p.tracker.update(c.color, c.depth, frame.normals->normals, pose.rotation().cast<float>());
+  frame.cpuMs.lightEstimationMs = clock.elapsedMs();
+  if (!e) return;
+  // The fitted ratio of direct to ambient light, anchored to the ambient the renderer uses.
+  const float ambient = p.ambientRadiance(frame);
+  for (std::size_t i : p.input.estimatedLights) {
+    p.scene.lights[i].direction = -e->towardsLight;
+    p.scene.lights[i].intensity =
+        p.input.scene.lights[i].intensity * e->illuminanceForAmbient(ambient);
+  }
+  frame.light =
+      EstimatedMainLight{*e, ambient, p.scene.lights[p.input.estimatedLights[0]].intensity};
+}
+
+void MixedRealityPipeline::render(FrameResult& frame) {
+  Impl& p = *mImpl;
+  requireNormals(frame, "render");
+  const ConditionedFrame& c = frame.conditioned;
+  if (!p.renderer)
+    p.renderer = std::make_unique<Renderer>(p.context, c.intrinsics, p.options.render);
+  Stopwatch clock;
+  FrameInput input{c.color, c.depth, frame.normals->normals, p.regionMask(c.depth.size()),
+                   c.cameraToWorld.value_or(RigidTransform::identity())};
+  frame.render = p.renderer->render(p.scene, input, p.options.aovs);
+  frame.cpuMs.renderMs = clock.elapsedMs();
+}
+
+const MixedRealityPipeline::Options& MixedRealityPipeline::options() const {
+  return mImpl->options;
+}
+
+const RenderScene& MixedRealityPipeline::scene() const { return mImpl->scene; }
+
+const std::optional<cv::Rect>& MixedRealityPipeline::crop() const {
+  return mImpl->conditioner.crop();
+}
+
+}  // namespace geomr

@@ -1,0 +1,266 @@
+// MixedRealityPipeline: stage switches, every-N scheduling of the slow stages, the geometry of
+// what it returns, and differential rendering of an empty virtual scene leaving the camera image
+// as it was (docs/design.md section 7).
+
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include "geomr/core/error.hpp"
+#include "geomr/pipeline/mixed_reality_pipeline.hpp"
+#include "geomr/sources/frame_source.hpp"
+#include "render_test_support.hpp"
+#include "test_support.hpp"
+
+namespace geomr {
+namespace {
+
+/// The first `count` frames of the bundled 7-Scenes sequence (640 x 480 Kinect v1, with poses).
+std::vector<RgbdFrame> sevenScenes(std::size_t count) {
+  std::unique_ptr<FrameSource> source = openSource(test::sevenScenesDir());
+  std::vector<RgbdFrame> frames;
+  for (std::size_t i = 0; i < count; ++i) frames.push_back(source->read(i));
+  return frames;
+}
+
+/// A registered RGB-D frame of the plane {p : n.p = d} seen by test::smallCamera(320, 240).
+RgbdFrame planeRgbd(const Eigen::Vector3d& normal, double d) {
+  const CameraIntrinsics k = test::smallCamera(320, 240);
+  const test::PlaneFrame plane = test::planeFrame(k, normal, d);
+  RgbdFrame f;
+  f.color = plane.color;
+  f.depth = plane.depth;
+  f.colorIntrinsics = k;
+  f.depthIntrinsics = k;
+  return f;
+}
+
+MixedRealityPipelineOptions noRendering() {
+  MixedRealityPipelineOptions o;
+  o.stages.render = false;
+  return o;
+}
+
+double angleDeg(const cv::Vec3f& a, const Eigen::Vector3d& b) {
+  const double c = (a[0] * b.x() + a[1] * b.y() + a[2] * b.z()) / std::sqrt(a.dot(a));
+  return std::acos(std::min(1.0, std::max(-1.0, c))) * 180.0 / M_PI;
+}
+
+TEST(MixedRealityPipeline, WithoutRenderingGivesConditionedDepthAndNormalsButNoComposite) {
+  const RgbdFrame frame = sevenScenes(1)[0];
+  MixedRealityPipeline pipeline(test::glContext(), noRendering());
+  const FrameResult r = pipeline.process(frame);
+  EXPECT_FALSE(r.render);
+  EXPECT_FALSE(r.cpuMs.renderMs);
+  ASSERT_TRUE(r.cpuMs.conditionMs && r.cpuMs.normalsMs);
+  const ConditionedFrame& c = r.conditioned;
+  ASSERT_EQ(c.depth.type(), CV_32FC1);
+  EXPECT_EQ(c.depth.cols, c.intrinsics.width);
+  EXPECT_EQ(c.depth.rows, c.intrinsics.height);
+  // Measured pixels stay near the raw depth (same pixel after the crop; 7-Scenes' depth is
+  // taken as registered): the guided filter smooths millimetre noise, it does not move surfaces.
+  double sum = 0.0;
+  int measured = 0;
+  for (int v = 0; v < c.depth.rows; ++v) {
+    for (int u = 0; u < c.depth.cols; ++u) {
+      const float raw = frame.depth.at<float>(v + c.crop.y, u + c.crop.x);
+      if (c.label.at<std::uint8_t>(v, u) != kDepthMeasured || raw <= 0.0f) continue;
+      sum += std::abs(c.depth.at<float>(v, u) - raw);
+      ++measured;
+    }
+  }
+  ASSERT_GT(measured, 100000);
+  EXPECT_LT(sum / measured, 0.01) << "metres";
+  // Normals: unit length and facing the camera (n . ray < 0) wherever they are valid.
+  ASSERT_TRUE(r.normals);
+  const cv::Mat& n = r.normals->normals;
+  ASSERT_EQ(n.type(), CV_32FC3);
+  int valid = 0, facing = 0;
+  for (int v = 0; v < n.rows; v += 2) {
+    for (int u = 0; u < n.cols; u += 2) {
+      const cv::Vec3f nv = n.at<cv::Vec3f>(v, u);
+      if (nv.dot(nv) == 0.0f) continue;
+      ++valid;
+      const Eigen::Vector3d ray = test::pixelRay(c.intrinsics, u, v);
+      const bool unit = std::abs(std::sqrt(nv.dot(nv)) - 1.0f) < 1e-4f;
+      if (unit && nv[0] * ray.x() + nv[1] * ray.y() + nv[2] * ray.z() < 0.0) ++facing;
+    }
+  }
+  EXPECT_GT(valid, 20000);
+  EXPECT_GT(facing, 0.99 * valid);
+  EXPECT_GE(r.normals->planes.planes.size(), 1u);  // the kitchen table at least
+}
+
+TEST(MixedRealityPipeline, NormalsOfAPlaneAreThePlaneNormal) {
+  // A plane tilted 30 degrees about x, 1.5 m along the optical axis.
+  const Eigen::Vector3d up =
+      Eigen::AngleAxisd(30.0 * M_PI / 180.0, Eigen::Vector3d::UnitX()) * Eigen::Vector3d(0, 0, -1);
+  MixedRealityPipeline pipeline(test::glContext(), noRendering());
+  const FrameResult r = pipeline.process(planeRgbd(up, -1.5));
+  ASSERT_TRUE(r.normals);
+  const cv::Mat& n = r.normals->normals;
+  int valid = 0, within = 0;
+  for (int v = 8; v < n.rows - 8; ++v) {
+    for (int u = 8; u < n.cols - 8; ++u) {
+      const cv::Vec3f nv = n.at<cv::Vec3f>(v, u);
+      if (nv.dot(nv) == 0.0f) continue;
+      ++valid;
+      if (angleDeg(nv, up) < 1.0) ++within;  // noise-free depth: exact up to float rounding
+    }
+  }
+  ASSERT_GT(valid, 0.9 * (n.rows - 16) * (n.cols - 16));
+  EXPECT_GT(within, 0.99 * valid);
+}
+
+/// Per-pixel largest channel difference of two CV_8UC3 images, display levels.
+cv::Mat levelDifference(const cv::Mat& a, const cv::Mat& b) {
+  cv::Mat diff, out;
+  cv::absdiff(a, b, diff);
+  cv::Mat channels[3];
+  cv::split(diff, channels);
+  cv::max(channels[0], channels[1], out);
+  cv::max(out, channels[2], out);
+  return out;
+}
+
+TEST(MixedRealityPipeline, NoVirtualChangeLeavesTheCameraImage) {
+  // Differential rendering of nothing changes nothing: without virtual objects, manipulations or
+  // lights every real pixel keeps the camera colour. Tolerance: the 8-bit round trip through the
+  // inverse and forward tone curve, one display level.
+  MixedRealityPipeline pipeline(test::glContext());
+  const FrameResult r = pipeline.process(sevenScenes(1)[0]);
+  ASSERT_TRUE(r.render);
+  ASSERT_EQ(r.render->image.size(), r.conditioned.color.size());
+  const cv::Mat diff = levelDifference(r.render->image, r.conditioned.color);
+  double maxDiff = 0.0;
+  cv::minMaxLoc(diff, nullptr, &maxDiff);
+  EXPECT_LE(maxDiff, 1.0) << "display levels";
+  EXPECT_TRUE(r.cpuMs.renderMs);
+  EXPECT_FALSE(r.render->gpuMs.empty());
+}
+
+TEST(MixedRealityPipeline, NoVirtualChangeUnderAShadowingLightLeavesTheCameraImage) {
+  // Real casters darken the ratio's numerator and denominator alike (docs/design.md section 7),
+  // so a shadowing light without virtual casters leaves the camera image too. Tolerance: one
+  // display level on 99 % of the pixels; the rest lie on depth edges, where the G-Buffer's normal
+  // of the real surface and the input normal of the ratio's denominator differ (measured: 0.3 %
+  // of the pixels of this frame, up to 26 levels).
+  MixedRealityScene scene;
+  Light sun;
+  sun.type = Light::Type::Directional;
+  sun.direction = Eigen::Vector3f(0.3f, 1.0f, 0.2f).normalized();
+  sun.intensity = 3.0f;
+  sun.shadows = true;
+  scene.scene.lights.push_back(sun);
+  MixedRealityPipeline pipeline(test::glContext(), {}, scene);
+  const FrameResult r = pipeline.process(sevenScenes(1)[0]);
+  ASSERT_TRUE(r.render);
+  const cv::Mat diff = levelDifference(r.render->image, r.conditioned.color);
+  EXPECT_GT(cv::countNonZero(diff <= 1), 0.99 * diff.total());
+  EXPECT_LT(cv::mean(diff)[0], 0.5) << "display levels";
+}
+
+MixedRealityScene estimatedLightScene() {
+  MixedRealityScene scene;
+  Light sun;
+  sun.type = Light::Type::Directional;
+  sun.intensity = 1.5f;
+  scene.scene.lights.push_back(sun);
+  scene.estimatedLights = {0};
+  return scene;
+}
+
+TEST(MixedRealityPipeline, SlowStagesRunEveryNFrames) {
+  // K = 7 frames: the probe is refiltered on frames 0, 3, 6 (every 3), the main light fitted on
+  // frames 0, 2, 4, 6 (every 2); the estimate itself takes every frame.
+  MixedRealityPipelineOptions o = noRendering();
+  o.lightEstimationEvery = 2;
+  EstimatedEnvironmentOptions env;
+  env.estimator.method = EnvironmentMethod::SingleImage;
+  env.estimator.faceSize = 16;
+  env.refilterEvery = 3;
+  o.estimatedEnvironment = env;
+  MixedRealityPipeline pipeline(test::glContext(), o, estimatedLightScene());
+  std::vector<std::size_t> refiltered, fitted;
+  std::size_t environmentRuns = 0;
+  for (const RgbdFrame& frame : sevenScenes(7)) {
+    const FrameResult r = pipeline.process(frame);
+    if (r.probeRefilter) refiltered.push_back(r.frameNumber);
+    if (r.cpuMs.lightEstimationMs) fitted.push_back(r.frameNumber);
+    if (r.cpuMs.environmentMs) ++environmentRuns;
+    EXPECT_EQ(r.light.has_value(), r.cpuMs.lightEstimationMs.has_value()) << r.frameNumber;
+  }
+  EXPECT_EQ(refiltered, (std::vector<std::size_t>{0, 3, 6}));
+  EXPECT_EQ(fitted, (std::vector<std::size_t>{0, 2, 4, 6}));
+  EXPECT_EQ(environmentRuns, 7u);
+  EXPECT_EQ(pipeline.scene().environment.source, Environment::Source::Maps);
+}
+
+TEST(MixedRealityPipeline, EstimatedLightIsAnchoredToTheConstantAmbient) {
+  // E = pi (b / a) L_ambient (light_estimation.hpp) with L_ambient the constant environment's
+  // radiance times its intensity, and the light's own intensity as a factor.
+  MixedRealityScene scene = estimatedLightScene();
+  scene.scene.environment.source = Environment::Source::Constant;
+  scene.scene.environment.radiance = Eigen::Vector3f(0.3f, 0.3f, 0.3f);
+  scene.scene.environment.intensity = 2.0f;
+  MixedRealityPipeline pipeline(test::glContext(), noRendering(), scene);
+  const FrameResult r = pipeline.process(sevenScenes(1)[0]);
+  ASSERT_TRUE(r.light);
+  const LightEstimate& e = r.light->estimate;
+  ASSERT_GT(e.a, 1e-6f);
+  EXPECT_NEAR(r.light->ambientRadiance, 0.6f, 1e-6f);
+  EXPECT_NEAR(r.light->intensity, 1.5 * M_PI * e.b / e.a * 0.6, 1e-4 * r.light->intensity);
+  const Light& applied = pipeline.scene().lights[0];
+  EXPECT_FLOAT_EQ(applied.intensity, r.light->intensity);
+  EXPECT_NEAR((applied.direction + e.towardsLight).norm(), 0.0f, 1e-6f);  // travels away from it
+  EXPECT_NEAR(e.towardsLight.norm(), 1.0f, 1e-5f);
+}
+
+TEST(MixedRealityPipeline, SwitchedOffStagesDoNotRun) {
+  MixedRealityPipelineOptions o = noRendering();
+  o.stages.lightEstimation = false;
+  MixedRealityPipeline pipeline(test::glContext(), o, estimatedLightScene());
+  const FrameResult r = pipeline.process(sevenScenes(1)[0]);
+  EXPECT_FALSE(r.cpuMs.lightEstimationMs);
+  EXPECT_FALSE(r.light);
+  EXPECT_FALSE(r.cpuMs.environmentMs);  // no estimated environment configured
+  EXPECT_FLOAT_EQ(pipeline.scene().lights[0].intensity, 1.5f);  // the scene's own value
+
+  // Stage by stage: rendering a frame that has no normals yet is a caller error.
+  MixedRealityPipeline staged(test::glContext());
+  FrameResult f = staged.condition(sevenScenes(1)[0]);
+  EXPECT_FALSE(f.normals);
+  EXPECT_THROW(staged.render(f), PreconditionError);
+  staged.computeNormals(f);
+  staged.render(f);
+  ASSERT_TRUE(f.render);
+  EXPECT_EQ(f.render->image.size(), f.conditioned.color.size());
+}
+
+TEST(MixedRealityPipeline, BadOptionsArePreconditionErrors) {
+  using Options = MixedRealityPipelineOptions;
+  std::vector<Options> bad(7);
+  bad[0].stages.normals = false;  // rendering needs normals
+  bad[1].lightEstimationEvery = 0;
+  bad[2].conditioning.filter.radius = 0;
+  bad[3].render.pcfRadius = 9;
+  bad[4].normals.blending.exponent = -1.0f;
+  bad[5].estimatedEnvironment = EstimatedEnvironmentOptions{};
+  bad[5].estimatedEnvironment->refilterEvery = 0;
+  bad[6].estimatedEnvironment = EstimatedEnvironmentOptions{};
+  bad[6].estimatedEnvironment->estimator.faceSize = 100;  // not a power of two
+  for (std::size_t i = 0; i < bad.size(); ++i) {
+    EXPECT_THROW(bad[i].validate(), PreconditionError) << i;
+    EXPECT_THROW(MixedRealityPipeline(test::glContext(), bad[i]), PreconditionError) << i;
+  }
+  MixedRealityScene scene;
+  scene.estimatedLights = {0};  // the scene has no light 0
+  EXPECT_THROW(MixedRealityPipeline(test::glContext(), {}, scene), PreconditionError);
+}
+
+}  // namespace
+}  // namespace geomr
