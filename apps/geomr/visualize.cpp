@@ -5,11 +5,12 @@
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_contract.hpp"
 
 namespace geomr {
 
 cv::Mat colorizeDepth(const cv::Mat& depth, float nearMetres, float farMetres) {
-  if (depth.type() != CV_32FC1) throw PreconditionError("colorizeDepth: depth must be CV_32FC1");
+  requireImage(depth, CV_32FC1, "colorizeDepth", "the depth");
   if (!(farMetres > nearMetres)) throw PreconditionError("colorizeDepth: far must exceed near");
   cv::Mat scaled;
   depth.convertTo(scaled, CV_8U, 255.0 / (farMetres - nearMetres),
@@ -29,8 +30,7 @@ cv::Mat makeContactSheet(const std::vector<ContactTile>& tiles, int columns, int
   constexpr int kCaption = 22, kGap = 4;
   int tileHeight = 0;
   for (const auto& t : tiles) {
-    if (t.image.type() != CV_8UC3)
-      throw PreconditionError("makeContactSheet: tiles must be CV_8UC3");
+    requireImage(t.image, CV_8UC3, "makeContactSheet", "a tile");
     tileHeight = std::max(tileHeight, t.image.rows * tileWidth / t.image.cols);
   }
   const int rows = (static_cast<int>(tiles.size()) + columns - 1) / columns;
