@@ -68,11 +68,8 @@ std::optional<LightEstimate> estimateMainLight(const cv::Mat& color, const cv::M
       if (!(depth.at<float>(y, x) > 0.0f)) continue;
       const cv::Vec3f n = normals.at<cv::Vec3f>(y, x);
       if (n.dot(n) < 0.5f) continue;
-      const cv::Vec3b c = color.at<cv::Vec3b>(y, x);
-      cv::Vec3f radiance;
-      for (int ch = 0; ch < 3; ++ch) {
-        radiance[ch] = inverseToneMap(srgbToLinear(c[ch] / 255.0f), o.toneMapKnee) / o.exposure;
-      }
+      const cv::Vec3f radiance =
+          cameraPixelRadiance(color.at<cv::Vec3b>(y, x), o.toneMapKnee, o.exposure);
       samples.push_back({Eigen::Vector3d(n[0], n[1], n[2]), luminance709(radiance)});
     }
   }

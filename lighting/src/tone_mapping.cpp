@@ -18,4 +18,12 @@ float inverseToneMap(float y, float knee) {
   return knee - s * std::log(1.0f - (y - knee) / s);
 }
 
+cv::Vec3f cameraPixelRadiance(const cv::Vec3b& srgb, float knee, float exposure) {
+  cv::Vec3f radiance;
+  for (int ch = 0; ch < 3; ++ch) {
+    radiance[ch] = inverseToneMap(srgbToLinear(srgb[ch] / 255.0f), knee) / exposure;
+  }
+  return radiance;
+}
+
 }  // namespace geomr

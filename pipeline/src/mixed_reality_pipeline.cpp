@@ -35,11 +35,7 @@ float meanCameraRadiance(const cv::Mat& colorRgb, float knee, float exposure) {
   int n = 0;
   for (int y = 0; y < colorRgb.rows; y += 4) {
     for (int x = 0; x < colorRgb.cols; x += 4) {
-      const cv::Vec3b c = colorRgb.at<cv::Vec3b>(y, x);
-      const auto radiance = [&](int ch) {
-        return inverseToneMap(srgbToLinear(c[ch] / 255.0f), knee) / exposure;
-      };
-      sum += luminance709(radiance(0), radiance(1), radiance(2));
+      sum += luminance709(cameraPixelRadiance(colorRgb.at<cv::Vec3b>(y, x), knee, exposure));
       ++n;
     }
   }
