@@ -11,7 +11,7 @@ geomr_module(normals
     src/normal_evaluation.cpp
     src/plane_blended_normals.cpp
   PUBLIC_DEPENDS
-    geomr::conditioning geomr::core
+    geomr::conditioning geomr::mesh geomr::core
   PRIVATE_DEPENDS
     ${PCL_LIBRARIES} Ceres::ceres opencv_rgbd opencv_imgproc)
 target_include_directories(geomr_normals SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})

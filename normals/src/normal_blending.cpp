@@ -1,7 +1,9 @@
 #include "geomr/normals/normal_blending.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <string>
 
@@ -157,42 +159,28 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels,
   return out;
 }
 
-void ProxyMesh::validate() const {
-  for (const Eigen::Vector3f& p : vertices) {
-    if (!p.allFinite()) {
-      throw InputError("proxy mesh: a vertex is not finite");
-    }
-  }
-  const int n = static_cast<int>(vertices.size());
-  for (std::size_t t = 0; t < triangles.size(); ++t) {
-    for (int i = 0; i < 3; ++i) {
-      if (triangles[t][i] < 0 || triangles[t][i] >= n) {
-        throw InputError("proxy mesh: triangle " + std::to_string(t) + " names vertex " +
-                         std::to_string(triangles[t][i]) + " of " + std::to_string(n));
-      }
-    }
-  }
-}
-
-cv::Mat proxyMeshNormalImage(const ProxyMesh& mesh, const cv::Mat& depth, const CameraIntrinsics& k,
+cv::Mat proxyMeshNormalImage(const Mesh& mesh, const cv::Mat& depth, const CameraIntrinsics& k,
                              const RigidTransform& cameraToWorld, double maxDistance) {
-  mesh.validate();
+  if (const std::string problem = mesh.inconsistency(); !problem.empty()) {
+    throw PreconditionError("proxyMeshNormalImage: the proxy mesh: " + problem);
+  }
   requireImage(depth, CV_32FC1, cv::Size(k.width, k.height), "proxyMeshNormalImage",
                "the depth (metres, of the intrinsics' size)");
   if (k.hasDistortion()) {
     throw PreconditionError("proxyMeshNormalImage: intrinsics with distortion are not supported");
   }
   const RigidTransform worldToCamera = cameraToWorld.inverse();
-  std::vector<cv::Vec3f> cam(mesh.vertices.size());
+  std::vector<cv::Vec3f> cam(mesh.positions.size());
   for (std::size_t i = 0; i < cam.size(); ++i) {
-    const Eigen::Vector3d p = worldToCamera * mesh.vertices[i].cast<double>();
+    const Eigen::Vector3d p = worldToCamera * mesh.positions[i].cast<double>();
     cam[i] =
         cv::Vec3f(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
   }
   constexpr float kNear = 0.05f;  // metres; triangles reaching closer are skipped (no clipping)
   cv::Mat zbuffer(depth.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::infinity()));
   cv::Mat out(depth.size(), CV_32FC3, cv::Scalar(0, 0, 0));
-  for (const Eigen::Vector3i& t : mesh.triangles) {
+  for (std::size_t i = 0; i < mesh.triangleCount(); ++i) {
+    const std::array<std::uint32_t, 3> t = mesh.triangle(i);
     const cv::Vec3f &a = cam[t[0]], &b = cam[t[1]], &c = cam[t[2]];
     if (a[2] < kNear || b[2] < kNear || c[2] < kNear) continue;
     cv::Vec3f n = (b - a).cross(c - a);

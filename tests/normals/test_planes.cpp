@@ -255,18 +255,18 @@ TEST(NormalBlending, RnmMovesTheLocalMeanOntoTheReferenceAndKeepsDetail) {
 TEST(NormalBlending, ProxyMeshGivesItsFaceNormalWhereTheDepthAgrees) {
   const CameraIntrinsics k = camera(64, 48);
   // A quad at z = 1 m facing the camera, covering the image centre.
-  ProxyMesh mesh;
-  mesh.vertices = {
+  Mesh mesh;
+  mesh.positions = {
       {-0.2f, -0.2f, 1.0f}, {0.2f, -0.2f, 1.0f}, {0.2f, 0.2f, 1.0f}, {-0.2f, 0.2f, 1.0f}};
-  mesh.triangles = {{0, 1, 2}, {0, 2, 3}};
+  mesh.indices = {0, 1, 2, 0, 2, 3};
   cv::Mat depth(k.height, k.width, CV_32FC1, cv::Scalar(1.005f));
   depth(cv::Rect(0, 0, 32, 48)).setTo(1.5f);  // left half: something else, 0.5 m behind
   const cv::Mat ref = proxyMeshNormalImage(mesh, depth, k, RigidTransform::identity(), 0.02);
   EXPECT_EQ(ref.at<cv::Vec3f>(24, 36), cv::Vec3f(0, 0, -1));  // inside, depth agrees
   EXPECT_EQ(ref.at<cv::Vec3f>(24, 28), cv::Vec3f(0, 0, 0));   // inside, depth disagrees
   EXPECT_EQ(ref.at<cv::Vec3f>(2, 2), cv::Vec3f(0, 0, 0));     // outside
-  mesh.triangles.push_back({0, 1, 9});
-  EXPECT_THROW(proxyMeshNormalImage(mesh, depth, k, RigidTransform::identity()), InputError);
+  mesh.indices.insert(mesh.indices.end(), {0, 1, 9});         // vertex 9 does not exist
+  EXPECT_THROW(proxyMeshNormalImage(mesh, depth, k, RigidTransform::identity()), PreconditionError);
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 
 #include "geomr/core/camera.hpp"
 #include "geomr/core/rigid_transform.hpp"
+#include "geomr/mesh/mesh.hpp"
 #include "geomr/normals/plane_detection.hpp"
 
 namespace geomr {
@@ -57,19 +58,14 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels,
                      const cv::Mat& snap = {});
 
 /// A triangle mesh approximating real geometry (e.g. a low-polygon proxy of a table).
-struct ProxyMesh {
-  std::vector<Eigen::Vector3f> vertices;   ///< metres, in the frame `cameraToWorld` maps into
-  std::vector<Eigen::Vector3i> triangles;  ///< vertex indices
-
-  void validate() const;  ///< throws InputError for out-of-range indices or non-finite vertices
-};
-
-/// Reference normals of a proxy mesh for blendNormals(): the mesh is rasterised into the camera
-/// (z-buffered, pinhole model of `k` without distortion) and each pixel whose measured depth lies
-/// within `maxDistance` metres of the mesh surface along the ray gets the face normal, oriented
-/// towards the camera; other pixels get (0, 0, 0). `cameraToWorld` places the camera in the
-/// mesh's frame (identity: the mesh is given in the camera frame).
-cv::Mat proxyMeshNormalImage(const ProxyMesh& mesh, const cv::Mat& depth, const CameraIntrinsics& k,
+/// Reference normals of a low-polygon proxy mesh for blendNormals() (positions in metres, in the
+/// frame `cameraToWorld` maps into; its normals and uvs are not used, so a loadMesh() file
+/// serves): the mesh is rasterised into the camera (z-buffered, pinhole model of `k` without
+/// distortion) and each pixel whose measured depth lies within `maxDistance` metres of the mesh
+/// surface along the ray gets the face normal, oriented towards the camera; other pixels get
+/// (0, 0, 0). `cameraToWorld` places the camera in the mesh's frame (identity: the mesh is given
+/// in the camera frame). Throws PreconditionError for an inconsistent mesh (Mesh::inconsistency).
+cv::Mat proxyMeshNormalImage(const Mesh& mesh, const cv::Mat& depth, const CameraIntrinsics& k,
                              const RigidTransform& cameraToWorld, double maxDistance = 0.02);
 
 }  // namespace geomr
