@@ -3,8 +3,11 @@
 // too), every key known, every value checked, errors "FILE:LINE: message" as InputErrors. Used by
 // the scene file of `geomr render` and the `--config` file of `geomr condition`.
 
+#include <cmath>
+#include <limits>
 #include <set>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <yaml-cpp/yaml.h>
@@ -34,17 +37,27 @@ class YamlMap {
   /// The mapping under `key` (which must be one), named what.key.
   YamlMap child(const char* key);
 
-  /// Reads `key` into `out` when present; `expected` names the type in the message.
+  /// Reads `key` into `out` when present; `expected` names the type in the message. Integers
+  /// may be written as integral numbers (8.0, as JSON writers do), never as 8.5.
   template <typename T>
   bool read(const char* key, T& out, const char* expected) {
     if (!has(key)) return false;
     const YAML::Node n = mNode[key];
     try {
       out = n.as<T>();
+      return true;
     } catch (const YAML::Exception&) {
-      fail(n, mWhat + "." + key + ": expected " + expected);
     }
-    return true;
+    if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+      double d = 0.0;
+      if (YAML::convert<double>::decode(n, d) && std::isfinite(d) && d == std::trunc(d) &&
+          d >= static_cast<double>(std::numeric_limits<T>::min()) &&
+          d <= static_cast<double>(std::numeric_limits<T>::max())) {
+        out = static_cast<T>(d);
+        return true;
+      }
+    }
+    fail(n, mWhat + "." + key + ": expected " + expected);
   }
   /// A finite number in [lo, hi].
   bool number(const char* key, float& out, float lo, float hi);

@@ -244,6 +244,17 @@ TEST(CliCondition, ConfigErrorsNameTheKey) {
       runCli({"condition", test::sevenScenesDir(), "--out", dir / "o", "--config", dir / "c.json"})
           .err,
       HasSubstr("c.json:1: conditioning.filter.radius: expected an integer"));
+  // JSON writers put integers as 8.0: an integral number is an integer, 8.5 is not.
+  test::writeText(dir / "c.json", R"({"filter": {"radius": 8.0}})");
+  EXPECT_EQ(runCli({"condition", test::sevenScenesDir(), "--out", dir / "o8", "--config",
+                    dir / "c.json", "--frames", "0:1"})
+                .exitCode,
+            0);
+  test::writeText(dir / "c.json", R"({"filter": {"radius": 8.5}})");
+  EXPECT_THAT(
+      runCli({"condition", test::sevenScenesDir(), "--out", dir / "o", "--config", dir / "c.json"})
+          .err,
+      HasSubstr("c.json:1: conditioning.filter.radius: expected an integer"));
   // YAML config files: the same reader, with the line of the offending key.
   test::writeText(dir / "c.yaml", "filter:\n  radius: 4\n  sigma: 2\n");
   EXPECT_THAT(
