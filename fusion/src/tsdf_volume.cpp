@@ -86,23 +86,6 @@ void checkPose(const RigidTransform& pose, const char* what) {
   }
 }
 
-/// Throws InputError unless `depth` is CV_32FC1 of the intrinsics' size and `color` is empty or
-/// CV_8UC3 of that size. An InputError, not the PreconditionError of requireImage(): the images
-/// are a sensor's frame (`geomr fuse --skip-bad-frames` skips such a frame).
-void checkFrameImages(const cv::Mat& depth, const cv::Mat& color, const CameraIntrinsics& k) {
-  const cv::Size size(k.width, k.height);
-  if (depth.empty() || depth.type() != CV_32FC1 || depth.size() != size) {
-    throw InputError("TSDF integrate: the depth must be CV_32FC1 metres of the intrinsics' " +
-                     std::to_string(k.width) + " x " + std::to_string(k.height) + ", got " +
-                     describeImage(depth));
-  }
-  if (!color.empty() && (color.type() != CV_8UC3 || color.size() != size)) {
-    throw InputError("TSDF integrate: the colour must be empty or CV_8UC3 RGB of the depth's " +
-                     std::to_string(k.width) + " x " + std::to_string(k.height) + ", got " +
-                     describeImage(color));
-  }
-}
-
 /// One block's share of the mesh: vertices keyed by (lower voxel of their edge, axis).
 struct MeshChunk {
   std::vector<std::uint64_t> keys;
@@ -806,7 +789,9 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
   Impl& m = *mImpl;
   const TsdfVolumeOptions& o = m.options;
   k.validate("TSDF integrate intrinsics");
-  checkFrameImages(depth, color, k);
+  const cv::Size size(k.width, k.height);
+  requireImage(depth, CV_32FC1, size, "TsdfVolume::integrate", "the depth (metres)");
+  requireOptionalImage(color, CV_8UC3, size, "TsdfVolume::integrate", "the colour (RGB)");
   checkPose(cameraToWorld, "TSDF integrate");
   const bool useColor = m.color && !color.empty();
   const float minD = float(o.minDepth), maxD = float(o.maxDepth), trunc = m.trunc();

@@ -162,29 +162,37 @@ class TsdfBadInput : public ::testing::Test {
   cv::Mat depth = cv::Mat(480, 640, CV_32FC1, cv::Scalar(1.5f));
   TsdfVolume volume;
 
-  void expectInputError(const std::function<void()>& f, const std::string& needle) {
+  /// Runs `f`, expects exception E mentioning `needle`, and a volume left untouched.
+  template <typename E>
+  void expectError(const std::function<void()>& f, const std::string& needle) {
     try {
       f();
       ADD_FAILURE() << "no exception, expected one mentioning '" << needle << "'";
-    } catch (const InputError& e) {
+    } catch (const E& e) {
       EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
     }
     EXPECT_EQ(volume.framesIntegrated(), 0u);
     EXPECT_EQ(volume.memoryStats().activeVoxels, 0u);
   }
+  void expectInputError(const std::function<void()>& f, const std::string& needle) {
+    expectError<InputError>(f, needle);
+  }
 };
 
 TEST_F(TsdfBadInput, EmptyOrWrongImages) {
-  expectInputError([&] { volume.integrate(cv::Mat(), k, pose); }, "empty");
-  expectInputError([&] { volume.integrate(cv::Mat(480, 640, CV_16UC1), k, pose); }, "CV_32FC1");
-  expectInputError([&] { volume.integrate(cv::Mat(240, 320, CV_32FC1, 1.0), k, pose); },
-                   "320 x 240");
+  // Images of the wrong type or size are the caller's mistake (core/error.hpp): preconditions.
+  expectError<PreconditionError>([&] { volume.integrate(cv::Mat(), k, pose); }, "empty");
+  expectError<PreconditionError>([&] { volume.integrate(cv::Mat(480, 640, CV_16UC1), k, pose); },
+                                 "CV_32FC1");
+  expectError<PreconditionError>(
+      [&] { volume.integrate(cv::Mat(240, 320, CV_32FC1, 1.0), k, pose); }, "320 x 240");
+  expectError<PreconditionError>(
+      [&] { volume.integrate(depth, k, pose, cv::Mat(480, 640, CV_8UC1)); }, "CV_8UC3");
+  // A frame without usable depth is bad data: an input error.
   expectInputError([&] { volume.integrate(cv::Mat(480, 640, CV_32FC1, 0.0), k, pose); },
                    "no valid pixel");
   expectInputError([&] { volume.integrate(cv::Mat(480, 640, CV_32FC1, 9.0), k, pose); },
                    "no valid pixel");  // all beyond maxDepth
-  expectInputError([&] { volume.integrate(depth, k, pose, cv::Mat(480, 640, CV_8UC1)); },
-                   "CV_8UC3");
 }
 
 TEST_F(TsdfBadInput, NonFiniteOrNonRigidPose) {

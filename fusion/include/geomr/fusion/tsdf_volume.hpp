@@ -105,9 +105,10 @@ class TsdfVolume {
   /// - `depth`: CV_32FC1, metres along the optical axis, intrinsics.width x intrinsics.height;
   ///   0 or NaN is invalid.
   /// - `color`: empty, or CV_8UC3 RGB of the same size registered to the depth (same camera).
-  /// Throws InputError when the depth is empty, of the wrong type or size, has no valid pixel
-  /// in [minDepth, maxDepth], when the colour does not match, when the intrinsics are invalid,
-  /// or when the pose is not finite or not rigid (|R^T R - I| or |det R - 1| above 1e-3).
+  /// Throws PreconditionError when the depth is empty or of the wrong type or size, or the
+  /// colour does not match (requireImage); InputError when the depth has no valid pixel in
+  /// [minDepth, maxDepth], when the intrinsics are invalid, or when the pose is not finite or not
+  /// rigid (|R^T R - I| or |det R - 1| above 1e-3).
   IntegrationStats integrate(const cv::Mat& depth, const CameraIntrinsics& intrinsics,
                              const RigidTransform& cameraToWorld, const cv::Mat& color = {});
 
