@@ -73,3 +73,9 @@ add_dependencies(test_fusion geomr)
 
 geomr_test(test_pipeline pipeline/test_pipeline.cpp)
 target_link_libraries(test_pipeline PRIVATE geomr::pipeline geomr::sources)
+
+# The architecture of the README: dependencies point down the module layers and are all used; no
+# public header exposes PCL, OpenVDB, Ceres, yaml-cpp, OpenCV DNN, TBB or OpenNI2.
+add_test(NAME ModuleGraph.DependenciesPointDownAndAreUsed
+         COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR}
+                 -P ${PROJECT_SOURCE_DIR}/cmake/check_module_graph.cmake)
