@@ -12,19 +12,16 @@ Progress::Progress(std::string label, std::optional<std::size_t> total, bool qui
       mTotal(total),
       mQuiet(quiet),
       mTty(::isatty(STDERR_FILENO) != 0),
-      mLogEvery(logEvery == 0 ? 1 : logEvery),
-      mStart(std::chrono::steady_clock::now()),
-      mLastPrint(mStart) {}
+      mLogEvery(logEvery == 0 ? 1 : logEvery) {}
 
 Progress::~Progress() { finish(); }
 
 void Progress::update(std::size_t done) {
   mDone = done;
   if (mQuiet) return;
-  const auto now = std::chrono::steady_clock::now();
   if (mTty) {
-    if (now - mLastPrint > std::chrono::milliseconds(100)) {
-      mLastPrint = now;
+    if (mSincePrint.elapsedMs() > 100.0) {
+      mSincePrint.restart();
       print(false);
     }
   } else if (done % mLogEvery == 0) {
@@ -39,8 +36,7 @@ void Progress::finish() {
 }
 
 void Progress::print(bool final) {
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - mStart).count();
+  const double seconds = mRun.elapsedMs() / 1000.0;
   const double rate = seconds > 0 ? mDone / seconds : 0.0;
   mPrinted = true;
   char line[256];

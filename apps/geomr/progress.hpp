@@ -1,9 +1,10 @@
 #pragma once
 
-#include <chrono>
 #include <cstddef>
 #include <optional>
 #include <string>
+
+#include "geomr/core/stopwatch.hpp"
 
 namespace geomr::cli {
 
@@ -24,7 +25,8 @@ class Progress {
   std::optional<std::size_t> mTotal;
   bool mQuiet, mTty, mFinished = false, mPrinted = false;
   std::size_t mLogEvery, mDone = 0;
-  std::chrono::steady_clock::time_point mStart, mLastPrint;
+  Stopwatch mRun;         ///< since construction
+  Stopwatch mSincePrint;  ///< since the last live line
 };
 
 }  // namespace geomr::cli
