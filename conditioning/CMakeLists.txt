@@ -10,4 +10,5 @@ geomr_module(conditioning
   PUBLIC_DEPENDS
     geomr::core
   PRIVATE_DEPENDS
-    opencv_imgproc)
+    opencv_imgproc
+    opencv_calib3d)

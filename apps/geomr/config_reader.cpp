@@ -106,6 +106,7 @@ void YamlMap::finish() const {
 
 void readConditioning(YamlMap& m, DepthConditionerOptions& o) {
   m.read("map_to_color", o.mapToColor, "true or false");
+  m.read("undistort", o.undistort, "true or false");
   if (m.has("crop")) {
     YamlMap crop = m.child("crop");
     crop.read("enabled", o.crop, "true or false");

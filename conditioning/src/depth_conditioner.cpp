@@ -1,6 +1,8 @@
 #include "geomr/conditioning/depth_conditioner.hpp"
 
+#include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_contract.hpp"
@@ -14,6 +16,12 @@ namespace {
 bool isRegistered(const RgbdFrame& f) {
   return f.depthIntrinsics == f.colorIntrinsics && !f.colorIntrinsics.hasDistortion() &&
          f.depthToColor.matrix().isIdentity(1e-12);
+}
+
+/// `k` without its lens distortion: the pinhole camera conditioning maps into.
+CameraIntrinsics pinholeOf(CameraIntrinsics k) {
+  k.distortion = {};
+  return k;
 }
 
 /// Labels of depth already in the colour grid: measured where valid, hole elsewhere.
@@ -91,16 +99,21 @@ ConditionedFrame DepthConditioner::process(const RgbdFrame& frame) {
   out.timestamp = frame.timestamp;
   out.cameraToWorld = frame.cameraToWorld;
 
-  // 1. Depth into the colour frame.
+  // 1. Depth into the colour frame (its pinhole camera when undistorting).
   Stopwatch stage;
+  const bool undistort = mOptions.undistort && frame.colorIntrinsics.hasDistortion();
+  const CameraIntrinsics color =
+      undistort ? pinholeOf(frame.colorIntrinsics) : frame.colorIntrinsics;
+  const cv::Mat colorImage =
+      undistort ? undistortColor(frame.color, frame.colorIntrinsics) : frame.color;
   MappedDepth mapped;
   if (isRegistered(frame)) {
     requireImage(frame.depth, CV_32FC1, colorSize, who,
                  "the depth of a registered frame (of the colour image's size)");
     mapped = registeredDepth(frame.depth);
   } else if (mOptions.mapToColor) {
-    mapped = mapDepthToColor(frame.depth, frame.depthIntrinsics, frame.colorIntrinsics,
-                             frame.depthToColor, mOptions.mapping);
+    mapped = mapDepthToColor(frame.depth, frame.depthIntrinsics, color, frame.depthToColor,
+                             mOptions.mapping);
   } else {
     throw InputError("depth conditioning: frame " + std::to_string(frame.index) +
                      ": depth is not registered to colour and mapping is off");
@@ -108,7 +121,7 @@ ConditionedFrame DepthConditioner::process(const RgbdFrame& frame) {
   out.timings.mapMs = stage.lapMs();
 
   // 2. Crop to the common field of view (decided once per sequence).
-  const cv::Rect full(0, 0, frame.color.cols, frame.color.rows);
+  const cv::Rect full(0, 0, colorImage.cols, colorImage.rows);
   if (!mOptions.crop) {
     out.crop = full;
   } else {
@@ -124,8 +137,8 @@ ConditionedFrame DepthConditioner::process(const RgbdFrame& frame) {
   // of 2.4 MB of fresh memory per frame costs milliseconds in page faults).
   out.depth = mapped.depth(out.crop);
   out.label = mapped.label(out.crop);
-  out.color = frame.color(out.crop);
-  out.intrinsics = frame.colorIntrinsics.cropped(out.crop);
+  out.color = colorImage(out.crop);
+  out.intrinsics = color.cropped(out.crop);
   out.timings.cropMs = stage.lapMs();
 
   // 3. Fill small holes, guided by colour.
@@ -140,6 +153,21 @@ ConditionedFrame DepthConditioner::process(const RgbdFrame& frame) {
   }
   out.timings.filterMs = stage.lapMs();
   out.timings.totalMs = total.elapsedMs();
+  return out;
+}
+
+cv::Mat DepthConditioner::undistortColor(const cv::Mat& color, const CameraIntrinsics& distorted) {
+  if (mRemapX.empty() || !(mRemapCamera == distorted)) {
+    const cv::Matx33d k(distorted.fx, 0.0, distorted.cx, 0.0, distorted.fy, distorted.cy, 0.0, 0.0,
+                        1.0);
+    // Same camera matrix in and out: only the lens model changes, so the pinhole camera's pixel
+    // (u, v) looks along the ray the distorted camera's projectPoints sends to its table entry.
+    cv::initUndistortRectifyMap(k, distorted.distortion, cv::noArray(), k, color.size(), CV_16SC2,
+                                mRemapX, mRemapY);
+    mRemapCamera = distorted;
+  }
+  cv::Mat out;
+  cv::remap(color, out, mRemapX, mRemapY, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
   return out;
 }
 

@@ -65,9 +65,13 @@ std::unique_ptr<FrameSource> makeSingleFrameSource(const std::string& colorPath,
   }
   info.depth.width = depth.cols;
   info.depth.height = depth.rows;
+  // A single frame defines the world: its camera-to-world pose is the identity (the convention of
+  // KinectFusion's first frame), so fusion and stitching accept it like any posed source.
+  info.hasPoses = true;
   FileFrame frame;
   frame.color = colorPath;
   frame.depth = depthPath;
+  frame.pose = RigidTransform();
   return std::make_unique<FileListSource>(std::move(info), std::vector<FileFrame>{frame}, encoding);
 }
 

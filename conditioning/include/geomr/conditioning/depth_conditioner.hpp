@@ -23,6 +23,10 @@ enum class FilterGuide {
 struct DepthConditionerOptions {
   bool mapToColor = true;  ///< step 1; registered sources (identity, same camera) skip the warp
   DepthMappingOptions mapping;
+  /// Step 1: a colour camera with lens distortion is replaced by its pinhole camera (same fx, fy,
+  /// cx, cy, no distortion): depth is mapped into it and the colour image is resampled into it
+  /// (bilinear), so every later stage sees a pinhole camera (docs/design.md section 3 step 1).
+  bool undistort = true;
 
   bool crop = true;                  ///< step 2
   std::optional<cv::Rect> cropRect;  ///< explicit crop (colour pixels); automatic when unset
@@ -46,14 +50,17 @@ struct ConditioningTimings {
   ConditioningTimings operator/(double frames) const;  ///< mean over `frames` frames
 };
 
-/// A conditioned frame, everything in the cropped colour camera's pixel grid.
+/// A conditioned frame, everything in the cropped colour camera's pixel grid (the undistorted
+/// colour camera's when its lens has distortion and `undistort` is on).
 struct ConditionedFrame {
   std::size_t index = 0;
   double timestamp = 0.0;
   cv::Mat depth;  ///< CV_32FC1, metres along the colour camera's optical axis, 0 invalid
   cv::Mat label;  ///< CV_8UC1 DepthLabel (measured, filled, hole, shadow, outside)
-  cv::Mat color;  ///< CV_8UC3 RGB, cropped: a view of the input frame's colour (shares its pixels)
-  CameraIntrinsics intrinsics;  ///< of the cropped colour image
+  /// CV_8UC3 RGB, cropped: a view of the input frame's colour (shares its pixels), or of its
+  /// undistorted copy.
+  cv::Mat color;
+  CameraIntrinsics intrinsics;  ///< of the cropped (undistorted) colour image
   cv::Rect crop;                ///< the crop in the uncropped colour image
   std::optional<RigidTransform> cameraToWorld;
   ConditioningTimings timings;
@@ -82,8 +89,14 @@ class DepthConditioner {
   const std::optional<cv::Rect>& crop() const { return mCrop; }
 
  private:
+  /// The colour image of the `distorted` camera resampled into its pinhole camera (remap tables
+  /// built once per camera).
+  cv::Mat undistortColor(const cv::Mat& color, const CameraIntrinsics& distorted);
+
   DepthConditionerOptions mOptions;
   std::optional<cv::Rect> mCrop;
+  CameraIntrinsics mRemapCamera;  ///< the distorted camera the remap tables were built for
+  cv::Mat mRemapX, mRemapY;       ///< CV_16SC2 + CV_16UC1 tables of cv::initUndistortRectifyMap
 };
 
 }  // namespace geomr
