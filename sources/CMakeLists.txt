@@ -9,6 +9,7 @@ geomr_module(sources
     src/redwood_source.cpp
     src/single_frame_source.cpp
     src/openni2_source.cpp
+    src/oni_container.cpp
     src/synthetic_scene.cpp
     src/synthetic_source.cpp
   PUBLIC_DEPENDS

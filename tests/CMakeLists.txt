@@ -20,7 +20,7 @@ geomr_test(test_core core/test_camera.cpp core/test_rigid_transform.cpp)
 target_link_libraries(test_core PRIVATE opencv_calib3d)
 
 geomr_test(test_sources sources/test_sources.cpp sources/test_bad_input.cpp
-           sources/test_openni2_source.cpp)
+           sources/test_openni2_source.cpp sources/test_oni_validation.cpp)
 target_link_libraries(test_sources PRIVATE geomr::sources opencv_imgcodecs)
 
 geomr_test(test_conditioning
@@ -45,7 +45,8 @@ geomr_test(test_ibl lighting/test_ibl.cpp lighting/test_gl_ibl.cpp)
 target_link_libraries(test_ibl PRIVATE geomr::lighting)
 
 geomr_test(test_environment environment/test_environment_estimation.cpp
-           environment/test_inpainting.cpp environment/test_gl_environment.cpp)
+           environment/test_inpainting.cpp environment/test_gl_environment.cpp
+           environment/test_environment_bad_input.cpp)
 target_link_libraries(test_environment PRIVATE geomr::environment opencv_imgcodecs opencv_imgproc
                                                nlohmann_json::nlohmann_json)
 target_compile_definitions(test_environment PRIVATE
@@ -64,7 +65,7 @@ geomr_test(test_render_cli apps/test_render_cli.cpp)
 target_link_libraries(test_render_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_render_cli geomr)
 
-geomr_test(test_mesh mesh/test_mesh.cpp)
+geomr_test(test_mesh mesh/test_mesh.cpp mesh/test_mesh_malformed.cpp)
 target_link_libraries(test_mesh PRIVATE geomr::mesh)
 
 geomr_test(test_fusion fusion/test_tsdf.cpp apps/test_fuse_cli.cpp)

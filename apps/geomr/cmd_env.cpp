@@ -3,6 +3,7 @@
 // geomr env-eval PANORAMA... --out DIR: synthetic camera paths through real panoramas, every method
 // scored against the truth.
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
@@ -29,6 +30,22 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 constexpr double kPi = 3.14159265358979323846;
+
+/// The largest |coordinate| of --probe, metres: a room-scale probe, far inside the range where the
+/// single-precision stitching keeps millimetres.
+constexpr double kMaxProbeCoordinate = 1e4;
+
+/// --probe: each coordinate a finite number within +-kMaxProbeCoordinate (CLI::Range lets NaN
+/// through).
+const CLI::Validator kProbeCoordinate(
+    [](std::string& text) -> std::string {
+      double value = 0.0;
+      if (CLI::detail::lexical_cast(text, value) && std::abs(value) <= kMaxProbeCoordinate) {
+        return {};
+      }
+      return "coordinate '" + text + "' (expected a finite number of metres within +-1e4)";
+    },
+    "|X|, |Y|, |Z| <= 1e4");
 
 /// $XDG_CACHE_HOME/geomr or ~/.cache/geomr (empty when neither is set).
 std::string defaultCacheDir() {
@@ -121,10 +138,16 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
   EnvironmentEstimator est(o, context.get());
   const int width = 2 * o.faceSize;
   std::size_t done = 0;
+  std::string lutWarned;  // the last damaged-cache message printed
   const ReadSummary summary = readFrames(
       *source, read,
       [&](const RgbdFrame& frame) {
         est.add(frame);
+        const std::string& damage = est.lutCache().damage;
+        if (!damage.empty() && damage != lutWarned && !global.quiet) {
+          std::cerr << "warning: damaged LUT cache file rebuilt: " << damage << "\n";
+        }
+        lutWarned = damage;
         ++done;
         if (a.every > 0 && done % a.every == 0) {
           char suffix[32];
@@ -160,7 +183,7 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
                 {"coverage", seen / all},
                 {"inverse_tone_mapping", {{"exposure", a.exposure}, {"white", a.white}}},
                 {"probe_position_m", a.probe},
-                {"lut_from_cache", est.lutFromCache()},
+                {"lut_from_cache", est.lutCache().loaded},
                 {"backend", a.backend}};
   if (context) {
     stats["gl_renderer"] = context->renderer();
@@ -364,8 +387,9 @@ void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
                   "Single image / LUT f (default: thesis formula)");
   cmd->add_option("--lut-cache", args->lutCache, "Folder for cached LUT files ('' to disable)");
   cmd->add_option("--probe", args->probe,
-                  "Probe position X Y Z, world frame, metres (default origin)")
-      ->expected(3);
+                  "Probe position X Y Z, world frame, metres, each within +-1e4 (default origin)")
+      ->expected(3)
+      ->check(kProbeCoordinate);
   cmd->add_option("--model", args->model,
                   "stitch+nn: ONNX inpainting model (default: bundled models/inpainting.onnx)");
   cmd->add_option("--nn-every", args->nnEvery,

@@ -45,6 +45,30 @@ struct PrefilterArgs {
 
 const char* kFaceNames[6] = {"px", "nx", "py", "ny", "pz", "nz"};
 
+// Ranges of the numeric options: values outside are usage errors (exit 2) before any work. They
+// bound one run to a few GiB (a 2048 px cube map of RGB floats is 288 MiB; its panorama 384 MiB)
+// and to minutes of CPU at the largest values.
+constexpr int kMaxDfgSize = 512;          ///< DFG table texels per side
+constexpr int kMaxDfgSamples = 16384;     ///< DFG samples per texel
+constexpr int kMaxSpecularSize = 2048;    ///< specular mip 0 face texels (a power of two)
+constexpr int kMaxLevels = 12;            ///< log2(kMaxSpecularSize) + 1 mips, down to 1 texel
+constexpr int kMaxSamples = 1024;         ///< GGX samples per texel
+constexpr int kMaxIrradianceSize = 512;   ///< diffuse probe face texels
+constexpr int kMaxDiffuseSamples = 1024;  ///< cosine samples per texel
+
+/// prefilter --size: a power of two from 2 to kMaxSpecularSize.
+const CLI::Validator kSpecularSize(
+    [](std::string& text) -> std::string {
+      int value = 0;
+      if (CLI::detail::lexical_cast(text, value) && value >= 2 && value <= kMaxSpecularSize &&
+          (value & (value - 1)) == 0) {
+        return {};
+      }
+      return "face size '" + text + "' (expected a power of two, 2 to " +
+             std::to_string(kMaxSpecularSize) + ")";
+    },
+    "power of two in [2 - " + std::to_string(kMaxSpecularSize) + "]");
+
 void requireExr(const std::string& path) {
   if (fs::path(path).extension() != ".exr") {
     throw InputError("output '" + path + "': expected a .exr file name");
@@ -53,7 +77,6 @@ void requireExr(const std::string& path) {
 
 void runDfg(const DfgArgs& a, const GlobalArgs& global) {
   requireExr(a.out);
-  if (a.size < 1 || a.samples < 1) throw InputError("--size and --samples must be >= 1");
   const Stopwatch stopwatch;
   const cv::Mat dfg = computeDfg(a.size, a.samples);
   const double ms = stopwatch.elapsedMs();
@@ -75,23 +98,23 @@ void writeCube(const fs::path& dir, const std::string& stem, const Cubemap& cube
 }
 
 void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
-  if (a.format != "faces" && a.format != "panorama") {
-    throw InputError("--format '" + a.format + "': expected faces or panorama");
-  }
-  const cv::Mat pano = readPanorama(a.panorama);
   PrefilterOptions o;
   o.specular.size = a.size;
   o.specular.levels = a.levels;
   o.specular.samples = a.samples;
   o.irradianceSize = a.irradianceSize;
   o.dfgSize = 0;
+  try {
+    o.specular.validate();  // each option is in range; --levels must also fit --size
+  } catch (const PreconditionError& e) {
+    throw CLI::ValidationError("--levels, --size", e.what());  // a usage error
+  }
+  if (a.format != "faces" && a.format != "panorama") {
+    throw InputError("--format '" + a.format + "': expected faces or panorama");
+  }
+  const cv::Mat pano = readPanorama(a.panorama);
   if (a.diffuse != "sh2" && a.diffuse != "sampled") {
     throw InputError("--diffuse '" + a.diffuse + "': expected sh2 or sampled");
-  }
-  try {
-    o.specular.validate();
-  } catch (const PreconditionError& e) {
-    throw InputError(std::string("prefilter options: ") + e.what());
   }
   const fs::path out(a.out);
   fs::create_directories(out);
@@ -182,8 +205,12 @@ void addIblCommand(CLI::App& app, const GlobalArgs& global) {
       "dfg",
       "Split-sum DFG table: texel (i, j) for n.v = (i + 0.5)/N, roughness = (j + 0.5)/N; "
       "EXR R = A, G = B (E = f0 A + B), B = Burley diffuse albedo");
-  d->add_option("--size", dfg->size, "Table size N (default 128)");
-  d->add_option("--samples", dfg->samples, "Samples per texel (default 1024)");
+  d->add_option("--size", dfg->size,
+                "Table size N, 1 to " + std::to_string(kMaxDfgSize) + " (default 128)")
+      ->check(CLI::Range(1, kMaxDfgSize));
+  d->add_option("--samples", dfg->samples,
+                "Samples per texel, 1 to " + std::to_string(kMaxDfgSamples) + " (default 1024)")
+      ->check(CLI::Range(1, kMaxDfgSamples));
   d->add_option("--out", dfg->out, "Output .exr")->required();
   d->callback([dfg, &global] { runDfg(*dfg, global); });
 
@@ -195,14 +222,25 @@ void addIblCommand(CLI::App& app, const GlobalArgs& global) {
   p->add_option("PANORAMA", pre->panorama, "Equirectangular .hdr or .exr (linear)")->required();
   p->add_option("--out", pre->out, "Output folder")->required();
   p->add_option("--format", pre->format, "faces (six EXR per cube map) or panorama (one EXR)");
-  p->add_option("--size", pre->size, "Specular mip 0 face size (default 256)");
+  p->add_option("--size", pre->size,
+                "Specular mip 0 face size, a power of two, 2 to " +
+                    std::to_string(kMaxSpecularSize) + " (default 256)")
+      ->check(kSpecularSize);
   p->add_option("--levels", pre->levels,
-                "Specular mips, mip i = roughness i/(levels-1) (default 7)");
-  p->add_option("--samples", pre->samples, "GGX samples per texel (default 32)");
-  p->add_option("--irradiance-size", pre->irradianceSize, "Diffuse face size (default 128)");
+                "Specular mips, 2 to log2(--size) + 1 (at most " + std::to_string(kMaxLevels) +
+                    "); mip i = roughness i/(levels-1) (default 7)")
+      ->check(CLI::Range(2, kMaxLevels));
+  p->add_option("--samples", pre->samples,
+                "GGX samples per texel, 1 to " + std::to_string(kMaxSamples) + " (default 32)")
+      ->check(CLI::Range(1, kMaxSamples));
+  p->add_option("--irradiance-size", pre->irradianceSize,
+                "Diffuse face size, 1 to " + std::to_string(kMaxIrradianceSize) + " (default 128)")
+      ->check(CLI::Range(1, kMaxIrradianceSize));
   p->add_option("--diffuse", pre->diffuse, "sh2 (default) or sampled (cosine importance sampling)");
   p->add_option("--diffuse-samples", pre->diffuseSamples,
-                "Samples per texel for --diffuse sampled (32)");
+                "Samples per texel for --diffuse sampled, 1 to " +
+                    std::to_string(kMaxDiffuseSamples) + " (default 32)")
+      ->check(CLI::Range(1, kMaxDiffuseSamples));
   p->add_option("--backend", pre->backend,
                 "cpu (default) | gl: the GGX mips (and --diffuse sampled) on OpenGL 4.5 through "
                 "headless EGL; SH2 stays on the CPU")

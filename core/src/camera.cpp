@@ -31,14 +31,38 @@ bool CameraIntrinsics::hasDistortion() const {
   return false;
 }
 
+namespace {
+
+// Ranges of validate(). They keep the pixel and ray arithmetic finite and meaningful in float
+// (ray tables, TSDF projection, G-Buffer matrices): with them |(u - cx) / fx| stays below about
+// 1.2e6 for every pixel, and fx * x + cx is a few pixels of float rounding at worst.
+constexpr int kMaxImageSize = 16384;  ///< pixels per side (the usual GL texture limit)
+/// Focal lengths, pixels: 0.1 px is a field of view of 2 atan(w / 0.2) (over 177 degrees even
+/// 8 px wide, as `env-eval --fov 170 --width 8` asks); 1e6 px is under 1 degree over 16384 px.
+constexpr double kMinFocal = 0.1, kMaxFocal = 1e6;
+/// Principal point, pixels from the image origin: cropped cameras put it outside the image, but
+/// never farther than a few image sizes.
+constexpr double kMaxPrincipalPoint = 1e5;
+
+}  // namespace
+
 void CameraIntrinsics::validate(const std::string& what) const {
   std::ostringstream why;
   if (width <= 0 || height <= 0) {
     why << "image size " << width << " x " << height << " (expected positive)";
+  } else if (width > kMaxImageSize || height > kMaxImageSize) {
+    why << "image size " << width << " x " << height << " (expected at most " << kMaxImageSize
+        << " pixels per side)";
   } else if (!std::isfinite(fx) || !std::isfinite(fy) || fx <= 0.0 || fy <= 0.0) {
     why << "focal length fx = " << fx << ", fy = " << fy << " (expected finite and > 0)";
+  } else if (fx < kMinFocal || fy < kMinFocal || fx > kMaxFocal || fy > kMaxFocal) {
+    why << "focal length fx = " << fx << ", fy = " << fy << " (expected " << kMinFocal << " to "
+        << kMaxFocal << " pixels)";
   } else if (!std::isfinite(cx) || !std::isfinite(cy)) {
     why << "principal point cx = " << cx << ", cy = " << cy << " (expected finite)";
+  } else if (std::abs(cx) > kMaxPrincipalPoint || std::abs(cy) > kMaxPrincipalPoint) {
+    why << "principal point cx = " << cx << ", cy = " << cy
+        << " (expected |cx|, |cy| <= " << kMaxPrincipalPoint << " pixels)";
   } else {
     for (double d : distortion) {
       if (!std::isfinite(d)) why << "distortion coefficient " << d << " (expected finite)";

@@ -9,6 +9,25 @@
 
 namespace geomr {
 
+namespace {
+
+/// Largest |t_x|, |t_y|, |t_z| of a pose read by fromMatrix() or fromQuaternion(), metres.
+/// 100 km is far beyond any scene GeoMR reconstructs and keeps world coordinates finite and
+/// precise to 1 cm once they become floats (float spacing at 1e5 is 0.008); a larger value in a
+/// pose file is corrupt data (1e39 passes a finiteness check as a double but is inf as a float).
+constexpr double kMaxTranslation = 1e5;
+
+/// Throws InputError naming `what` unless every entry of `t` is within kMaxTranslation.
+void checkTranslationRange(const Eigen::Vector3d& t, const std::string& what) {
+  if (t.cwiseAbs().maxCoeff() <= kMaxTranslation) return;
+  std::ostringstream s;
+  s << what << ": translation (" << t.x() << ", " << t.y() << ", " << t.z()
+    << ") m out of range (expected |t| <= " << kMaxTranslation << " m per axis)";
+  throw InputError(s.str());
+}
+
+}  // namespace
+
 RigidTransform::RigidTransform(const Eigen::Matrix3d& rotation, const Eigen::Vector3d& translation)
     : mRotation(rotation), mTranslation(translation) {}
 
@@ -27,6 +46,7 @@ RigidTransform RigidTransform::fromMatrix(const Eigen::Matrix4d& m, const std::s
       << ", tolerance " << tolerance << ")";
     throw InputError(s.str());
   }
+  checkTranslationRange(m.topRightCorner<3, 1>(), what);
   // Re-orthonormalise so that products of many poses stay rigid.
   Eigen::JacobiSVD<Eigen::Matrix3d> svd(r, Eigen::ComputeFullU | Eigen::ComputeFullV);
   return {svd.matrixU() * svd.matrixV().transpose(), m.topRightCorner<3, 1>()};
@@ -39,6 +59,7 @@ RigidTransform RigidTransform::fromQuaternion(double qx, double qy, double qz, d
   if (!std::isfinite(n) || n < 1e-12 || !t.allFinite()) {
     throw InputError(what + ": quaternion or translation not finite or zero");
   }
+  checkTranslationRange(t, what);
   q.coeffs() /= n;
   return {q.toRotationMatrix(), t};
 }

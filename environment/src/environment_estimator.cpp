@@ -95,7 +95,7 @@ const LookupTexture& EnvironmentEstimator::lutFor(cv::Size imageSize) {
     o.faceSize = mOptions.faceSize;
     o.centreFraction = mOptions.centreFraction;
     mLut = std::make_unique<LookupTexture>(
-        LookupTexture::loadOrBuild(imageSize, o, mOptions.lutCacheDir, &mLutFromCache));
+        LookupTexture::loadOrBuild(imageSize, o, mOptions.lutCacheDir, &mLutCache));
     if (mOptions.backend == EnvironmentBackend::Gl) {
       mGlLut = std::make_unique<GlLookupTexture>(*mContext, *mLut, LutFormat::Rg32f);
     }

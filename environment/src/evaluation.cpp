@@ -80,6 +80,20 @@ cv::Mat renderCameraView(const cv::Mat& pano, const CameraIntrinsics& k, const R
                          const ReinhardCurve& camera, double radius, int supersample) {
   requireImage(pano, CV_32FC3, "renderCameraView", "the panorama");
   if (supersample < 1) throw PreconditionError("renderCameraView: supersample < 1");
+  // A non-finite ray direction would reach sampleEquirect as a NaN pixel coordinate.
+  if (k.width <= 0 || k.height <= 0 || !(k.fx > 0.0) || !(k.fy > 0.0) || !std::isfinite(k.fx) ||
+      !std::isfinite(k.fy) || !std::isfinite(k.cx) || !std::isfinite(k.cy)) {
+    throw PreconditionError(
+        "renderCameraView: intrinsics need a positive size, finite focal lengths > 0 and a finite "
+        "principal point");
+  }
+  const bool rotation =
+      (pose.rotation().transpose() * pose.rotation() - Eigen::Matrix3d::Identity()).norm() < 1e-3;
+  if (!rotation || !pose.translation().allFinite()) {  // a NaN rotation fails the first test
+    throw PreconditionError(
+        "renderCameraView: the camera pose needs a rotation (R^T R = I within 1e-3) and a finite "
+        "translation");
+  }
   const Eigen::Matrix3d& r = pose.rotation();
   const Eigen::Vector3d& c = pose.translation();
   if (std::isfinite(radius) && c.norm() >= radius) {

@@ -7,10 +7,16 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <sstream>
+#include <string>
+
+#include <unistd.h>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "bilinear_tap.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_contract.hpp"
 
@@ -29,9 +35,46 @@ struct Header {
   double centreFraction;
 };
 
+/// Image sizes a table can address: a bilinear tap needs 2 x 2 pixels, and the taps' pixel offsets
+/// (3 floats a pixel) are ints.
+bool addressable(cv::Size s) {
+  return s.width >= 2 && s.height >= 2 &&
+         3LL * s.width * s.height <= std::numeric_limits<int>::max();
+}
+
+/// Coordinates a valid file may hold: build() writes texel centres mapped inside the image, in
+/// [0, 1] (snapped to 1/32 px); a margin of one image size either side still maps to a border
+/// pixel. Anything else (NaN, inf, far outside) is damage.
+constexpr float kMinCoordinate = -1.0f, kMaxCoordinate = 2.0f;
+
+/// Throws InputError naming `path` at the first coordinate that is not finite or out of range.
+void checkCoordinates(const Cubemap& table, const std::string& path) {
+  for (int f = 0; f < 6; ++f) {
+    const cv::Mat& face = table.faces[f];
+    for (int y = 0; y < face.rows; ++y) {
+      const cv::Vec2f* st = face.ptr<cv::Vec2f>(y);
+      for (int x = 0; x < face.cols; ++x) {
+        const bool ok = st[x][0] >= kMinCoordinate && st[x][0] <= kMaxCoordinate &&
+                        st[x][1] >= kMinCoordinate && st[x][1] <= kMaxCoordinate;  // false for NaN
+        if (ok) continue;
+        std::ostringstream why;
+        why << "lookup texture '" << path << "': coordinate (" << st[x][0] << ", " << st[x][1]
+            << ") at face " << f << ", texel (" << x << ", " << y << ") (expected finite, in ["
+            << kMinCoordinate << ", " << kMaxCoordinate << "])";
+        throw InputError(why.str());
+      }
+    }
+  }
+}
+
 }  // namespace
 
 LookupTexture LookupTexture::build(cv::Size imageSize, const SingleImageOptions& o) {
+  if (!addressable(imageSize)) {
+    throw PreconditionError("LookupTexture::build: image size " + std::to_string(imageSize.width) +
+                            " x " + std::to_string(imageSize.height) +
+                            " (expected at least 2 x 2 and 3 W H < 2^31)");
+  }
   LookupTexture lut;
   lut.mImageSize = imageSize;
   lut.mCentreFraction = o.resolveCentreFraction(imageSize);
@@ -65,8 +108,9 @@ LookupTexture LookupTexture::build(cv::Size imageSize, const SingleImageOptions&
 
 void LookupTexture::prepareMaps() {
   // One tap per texel: the top-left pixel (float offset into a continuous W x H x 3 image) and the
-  // bilinear weights. Clamping the coordinates into [0, W - 1] x [0, H - 1] with x0 <= W - 2
-  // reproduces BORDER_REPLICATE for the half pixel outside the centres.
+  // bilinear weights. bilinearTap clamps the coordinates into [0, W - 1] x [0, H - 1] with
+  // x0 <= W - 2 (W, H >= 2 here), which reproduces BORDER_REPLICATE for the half pixel outside the
+  // centres and keeps every tap of apply() inside the image, whatever the table holds.
   const int w = mImageSize.width, h = mImageSize.height;
   for (int f = 0; f < 6; ++f) {
     const cv::Mat& c = mCoordinates.faces[f];
@@ -74,11 +118,8 @@ void LookupTexture::prepareMaps() {
     for (int y = 0; y < c.rows; ++y) {
       const cv::Vec2f* st = c.ptr<cv::Vec2f>(y);
       for (int x = 0; x < c.cols; ++x) {
-        const float u = std::clamp(st[x][0] * w - 0.5f, 0.0f, w - 1.0f);
-        const float v = std::clamp(st[x][1] * h - 0.5f, 0.0f, h - 1.0f);
-        const int x0 = std::min(static_cast<int>(u), w - 2),
-                  y0 = std::min(static_cast<int>(v), h - 2);
-        mTaps[f][static_cast<std::size_t>(y) * c.cols + x] = {(y0 * w + x0) * 3, u - x0, v - y0};
+        const BilinearTap t = bilinearTap(st[x][0] * w - 0.5f, st[x][1] * h - 0.5f, w, h);
+        mTaps[f][static_cast<std::size_t>(y) * c.cols + x] = {(t.y0 * w + t.x0) * 3, t.wx, t.wy};
       }
     }
   }
@@ -100,7 +141,10 @@ void LookupTexture::save(const std::string& path) const {
   h.faceSize = faceSize();
   h.centreFraction = mCentreFraction;
   const fs::path p(path);
-  const fs::path tmp = p.parent_path() / ("." + p.filename().string() + ".tmp");
+  // Unique per process: two runs rebuilding the same table never write into one file.
+  const fs::path tmp =
+      p.parent_path() / ("." + p.filename().string() + "." + std::to_string(::getpid()) + ".tmp");
+  std::error_code ec;
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     out.write(reinterpret_cast<const char*>(&h), sizeof h);
@@ -109,12 +153,18 @@ void LookupTexture::save(const std::string& path) const {
         out.write(reinterpret_cast<const char*>(face.ptr<float>(y)), face.cols * 2 * sizeof(float));
       }
     }
-    if (!out) throw InputError("cannot write lookup texture '" + path + "'");
+    out.close();
+    if (!out) {
+      fs::remove(tmp, ec);
+      throw InputError("cannot write lookup texture '" + path + "'");
+    }
   }
-  std::error_code ec;
   fs::rename(tmp, p, ec);
-  if (ec)
-    throw InputError("cannot rename '" + tmp.string() + "' to '" + path + "': " + ec.message());
+  if (ec) {
+    const std::string why = ec.message();  // before remove() overwrites ec
+    fs::remove(tmp, ec);
+    throw InputError("cannot rename '" + tmp.string() + "' to '" + path + "': " + why);
+  }
 }
 
 LookupTexture LookupTexture::load(const std::string& path) {
@@ -126,7 +176,8 @@ LookupTexture LookupTexture::load(const std::string& path) {
     throw InputError("'" + path + "' is not a GeoMR lookup texture (version " +
                      std::to_string(kVersion) + ")");
   }
-  if (h.width <= 1 || h.height <= 1 || h.faceSize <= 0 || h.faceSize > 8192) {
+  if (!addressable(cv::Size(h.width, h.height)) || h.faceSize <= 0 || h.faceSize > 8192 ||
+      !(h.centreFraction > 0.5 && h.centreFraction < 1.0)) {
     throw InputError("lookup texture '" + path + "': implausible header");
   }
   LookupTexture lut;
@@ -139,26 +190,30 @@ LookupTexture LookupTexture::load(const std::string& path) {
     }
   }
   if (!in) throw InputError("lookup texture '" + path + "' is truncated");
+  checkCoordinates(lut.mCoordinates, path);
   lut.prepareMaps();
   return lut;
 }
 
 LookupTexture LookupTexture::loadOrBuild(cv::Size imageSize, const SingleImageOptions& o,
-                                         const std::string& cacheDir, bool* loaded) {
-  if (loaded) *loaded = false;
+                                         const std::string& cacheDir, LutCacheStatus* status) {
+  LutCacheStatus ignored;
+  LutCacheStatus& st = status ? *status : ignored;
+  st = {};
   if (cacheDir.empty()) return build(imageSize, o);
   const fs::path file = fs::path(cacheDir) / cacheFileName(imageSize, o);
+  st.file = file.string();
   std::error_code ec;
   if (fs::is_regular_file(file, ec)) {
     try {
       LookupTexture lut = load(file.string());
       if (lut.imageSize() == imageSize && lut.faceSize() == o.faceSize &&
           std::abs(lut.centreFraction() - o.resolveCentreFraction(imageSize)) < 1e-9) {
-        if (loaded) *loaded = true;
+        st.loaded = true;
         return lut;
       }
-    } catch (const InputError&) {
-      // A damaged or foreign file is rebuilt and replaced below.
+    } catch (const InputError& e) {
+      st.damage = e.what();  // rebuilt and replaced below
     }
   }
   LookupTexture lut = build(imageSize, o);
@@ -170,6 +225,8 @@ LookupTexture LookupTexture::loadOrBuild(cv::Size imageSize, const SingleImageOp
 
 void LookupTexture::apply(const cv::Mat& image, Cubemap& out) const {
   requireImage(image, CV_32FC3, mImageSize, "LookupTexture::apply", "the image");
+  // Every tap reads pixels (x0, y0) to (x0 + 1, y0 + 1) with x0 <= W - 2, y0 <= H - 2
+  // (prepareMaps), so the image of mImageSize is never read outside.
   const cv::Mat src = image.isContinuous() ? image : image.clone();
   const int n = faceSize();
   if (out.empty() || out.size() != n || out.type() != CV_32FC3) out = Cubemap::create(n);

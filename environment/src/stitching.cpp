@@ -2,12 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <sstream>
 #include <string>
 
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "bilinear_tap.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_contract.hpp"
 
@@ -17,26 +20,42 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-/// Bilinear fetch of a CV_32FC3 image at pixel (u, v), border replicated.
+/// Bilinear fetch of a CV_32FC3 image at pixel (u, v), border replicated; in bounds for any
+/// (u, v), NaN included.
 inline cv::Vec3f bilinear(const cv::Mat& img, float u, float v) {
-  u = std::clamp(u, 0.0f, img.cols - 1.0f);
-  v = std::clamp(v, 0.0f, img.rows - 1.0f);
-  const int x0 = std::min(static_cast<int>(u), img.cols - 2),
-            y0 = std::min(static_cast<int>(v), img.rows - 2);
-  const float wx = u - x0, wy = v - y0;
-  const cv::Vec3f* r0 = img.ptr<cv::Vec3f>(y0);
-  const cv::Vec3f* r1 = img.ptr<cv::Vec3f>(y0 + 1);
-  return (1 - wy) * ((1 - wx) * r0[x0] + wx * r0[x0 + 1]) +
-         wy * ((1 - wx) * r1[x0] + wx * r1[x0 + 1]);
+  const BilinearTap t = bilinearTap(u, v, img.cols, img.rows);
+  const cv::Vec3f* r0 = img.ptr<cv::Vec3f>(t.y0);
+  const cv::Vec3f* r1 = img.ptr<cv::Vec3f>(t.y1);
+  return (1 - t.wy) * ((1 - t.wx) * r0[t.x0] + t.wx * r0[t.x1]) +
+         t.wy * ((1 - t.wx) * r1[t.x0] + t.wx * r1[t.x1]);
+}
+
+/// "(x, y, z)" of a vector, for messages.
+std::string describe(const Eigen::Vector3d& p) {
+  std::ostringstream s;
+  s << '(' << p[0] << ", " << p[1] << ", " << p[2] << ')';
+  return s.str();
+}
+
+/// True when every entry is finite and stays finite as a float (the CPU loop and the GL shaders
+/// work in single precision).
+template <typename Derived>
+bool finiteAsFloat(const Eigen::MatrixBase<Derived>& m) {
+  return (m.array().abs() <= double(std::numeric_limits<float>::max())).all();  // false for NaN
 }
 
 }  // namespace
 
 void StitchingOptions::validate() const {
-  if (faceSize <= 0 || !(bias > 0.0f) || !(farPlane > 0.0)) {
+  if (faceSize <= 0 || !(bias > 0.0f) || !(farPlane > 0.0) || !std::isfinite(bias) ||
+      !std::isfinite(farPlane)) {
     throw PreconditionError("StitchingOptions: faceSize " + std::to_string(faceSize) + ", bias " +
                             std::to_string(bias) + " and farPlane " + std::to_string(farPlane) +
-                            " must all be > 0");
+                            " must all be finite and > 0");
+  }
+  if (!probePosition.allFinite()) {
+    throw PreconditionError("StitchingOptions: probePosition " + describe(probePosition) +
+                            " m must be finite");
   }
 }
 
@@ -55,9 +74,17 @@ Eigen::Vector3d intersect(const Eigen::Vector4d& a, const Eigen::Vector4d& b,
 
 StitchingGeometry stitchingGeometry(const CameraIntrinsics& k, const RigidTransform& pose,
                                     const StitchingOptions& o) {
-  if (k.width <= 0 || k.height <= 0 || !(k.fx > 0.0) || !(k.fy > 0.0)) {
-    throw PreconditionError("stitchingGeometry: intrinsics need a positive size and focal length");
+  if (k.width <= 0 || k.height <= 0 || !(k.fx > 0.0) || !(k.fy > 0.0) || !std::isfinite(k.fx) ||
+      !std::isfinite(k.fy) || !std::isfinite(k.cx) || !std::isfinite(k.cy)) {
+    throw PreconditionError(
+        "stitchingGeometry: intrinsics need a positive size, finite focal lengths > 0 and a "
+        "finite principal point");
   }
+  if (!pose.rotation().allFinite() || !pose.translation().allFinite()) {
+    throw PreconditionError("stitchingGeometry: the camera pose (translation " +
+                            describe(pose.translation()) + " m) has non-finite entries");
+  }
+  o.validate();
   StitchingGeometry g;
   g.worldToCamera = pose.rotation().transpose();
   g.probeToCamera = pose.translation() - o.probePosition;
@@ -83,6 +110,15 @@ StitchingGeometry stitchingGeometry(const CameraIntrinsics& k, const RigidTransf
   g.farPlane = far / far.head<3>().norm();
   g.corners = {intersect(far, left, top), intersect(far, right, top), intersect(far, left, bottom),
                intersect(far, right, bottom)};
+  const bool cornersFinite = std::all_of(g.corners.begin(), g.corners.end(),
+                                         [](const Eigen::Vector3d& c) { return finiteAsFloat(c); });
+  if (!finiteAsFloat(g.viewProjection) || !finiteAsFloat(g.farPlane) || !cornersFinite) {
+    throw PreconditionError("stitchingGeometry: camera pose translation " +
+                            describe(pose.translation()) + " m, probe at " +
+                            describe(o.probePosition) +
+                            " m: the far plane overflows single precision (expected |camera - "
+                            "probe| well below 3.4e38 m)");
+  }
   return g;
 }
 
@@ -103,15 +139,17 @@ void Stitcher::add(const cv::Mat& input, const CameraIntrinsics& k0, const Rigid
   CameraIntrinsics k = k0;
   const int n = mOptions.faceSize;
   if (mOptions.prefilterImage) {
-    // Pixels per texel along the optical axis; area-average down to about one.
-    const double ratio = (kPi / 2.0 / n) * std::min(k.fx, k.fy);
+    // Pixels per texel along the optical axis; area-average down to about one (to no fewer than
+    // two pixels a side, whatever the focal length).
+    const double ratio =
+        std::min((kPi / 2.0 / n) * std::min(k.fx, k.fy), std::min(k.width, k.height) / 2.0);
     if (ratio > 1.5) {
       k = k0.scaled(1.0 / ratio);
       cv::resize(image, image, cv::Size(k.width, k.height), 0, 0, cv::INTER_AREA);
     }
   }
 
-  const StitchingGeometry g = stitchingGeometry(k, pose, mOptions);
+  const StitchingGeometry g = stitchingGeometry(k, pose, mOptions);  // checks pose and probe
   const Eigen::Matrix3f rt = g.worldToCamera.cast<float>();
   const Eigen::Vector3f forward = -g.farPlane.head<3>().cast<float>();
   const Eigen::Vector3f probeToCamera = g.probeToCamera.cast<float>();
@@ -136,7 +174,7 @@ void Stitcher::add(const cv::Mat& input, const CameraIntrinsics& k0, const Rigid
         const float u = fx * pc[0] / pc[2] + cx, v = fy * pc[1] / pc[2] + cy;
         const float vx = 2.0f * (u + 0.5f) / w - 1.0f, vy = 2.0f * (v + 0.5f) / h - 1.0f;
         const float a = std::clamp(std::min(1.0f - (vx * vx + vy * vy), 1.0f) * bias, 0.0f, 1.0f);
-        if (a <= 0.0f) continue;
+        if (!(a > 0.0f)) continue;  // outside the ellipse, or NaN (pc[2] = 0 in float)
         color[x] = a * bilinear(image, u, v) + (1.0f - a) * color[x];
         alpha[x] = a + (1.0f - a) * alpha[x];
       }

@@ -81,6 +81,11 @@ Eigen::Vector3f cubeTexelDirection(int face, int x, int y, int size) {
 }
 
 void cubeFaceCoords(const Eigen::Vector3f& d, int& face, float& s, float& t) {
+  // A NaN or infinite direction would become a NaN texel coordinate, and its int cast an
+  // out-of-bounds read in every caller.
+  if (!d.allFinite() || d.isZero(0.0f)) {
+    throw PreconditionError("cubeFaceCoords: direction must be finite and non-zero");
+  }
   const float ax = std::abs(d[0]), ay = std::abs(d[1]), az = std::abs(d[2]);
   float sc, tc, ma;
   if (ax >= ay && ax >= az) {
@@ -213,7 +218,14 @@ void equirectCoords(const Eigen::Vector3f& d, int width, int height, double& u, 
 }
 
 cv::Vec3f sampleEquirect(const cv::Mat& pano, double u, double v) {
+  if (!std::isfinite(u) || !std::isfinite(v)) {
+    throw PreconditionError("sampleEquirect: pixel coordinates must be finite");
+  }
   const int w = pano.cols, h = pano.rows;
+  // Far outside the panorama the pole reflection below does not bring a row back in: wrap u and
+  // clamp v first (both exact for the one or two rows beyond an edge that bilinear taps reach).
+  u = std::fmod(u, double(w));
+  v = std::clamp(v, -1.0, double(h));
   const int x0 = static_cast<int>(std::floor(u)), y0 = static_cast<int>(std::floor(v));
   const float wx = static_cast<float>(u - x0), wy = static_cast<float>(v - y0);
   auto at = [&](int x, int y) -> const cv::Vec3f& {

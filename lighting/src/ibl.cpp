@@ -168,11 +168,19 @@ cv::Vec3f sampleDfg(const cv::Mat& dfg, float NoV, float r) {
 }
 
 void SpecularOptions::validate() const {
-  if (levels < 2)
-    throw PreconditionError("SpecularOptions: levels " + std::to_string(levels) + " < 2");
-  if (!isPowerOfTwo(size) || (size >> (levels - 1)) < 1) {
+  if (size < 2 || !isPowerOfTwo(size)) {
     throw PreconditionError("SpecularOptions: size " + std::to_string(size) +
-                            " must be a power of two >= 2^(levels - 1)");
+                            " must be a power of two >= 2");
+  }
+  int log2Size = 0;
+  for (int s = size; s > 1; s >>= 1) ++log2Size;
+  // Mip i is size >> i texels: the last of log2(size) + 1 levels is 1 texel (and no shift of
+  // the size by levels - 1 may exceed its bits).
+  if (levels < 2 || levels > log2Size + 1) {
+    throw PreconditionError(
+        "SpecularOptions: levels " + std::to_string(levels) +
+        " out of range (expected 2 to log2(size) + 1 = " + std::to_string(log2Size + 1) +
+        " for size " + std::to_string(size) + ")");
   }
   if (samples < 1) throw PreconditionError("SpecularOptions: samples < 1");
 }

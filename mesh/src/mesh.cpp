@@ -66,7 +66,15 @@ void Mesh::validate(const std::string& what) const {
 }
 
 void computeVertexNormals(Mesh& mesh) {
-  mesh.normals.assign(mesh.positions.size(), Eigen::Vector3f::Zero());
+  const std::size_t n = mesh.positions.size();
+  for (std::size_t i = 0; i < mesh.indices.size(); ++i) {
+    if (mesh.indices[i] >= n) {
+      throw PreconditionError("computeVertexNormals: triangle " + std::to_string(i / 3) +
+                              " indexes vertex " + std::to_string(mesh.indices[i]) + " of " +
+                              std::to_string(n) + " (validate the mesh first)");
+    }
+  }
+  mesh.normals.assign(n, Eigen::Vector3f::Zero());
   for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
     const auto a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
     // Cross product length = twice the area: area weighting for free.

@@ -8,21 +8,19 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
-#include <filesystem>
-#include <fstream>
 #include <limits>
 #include <optional>
 #include <sstream>
 #include <string_view>
 #include <vector>
 
+#include "file_bytes.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_io.hpp"
 
 namespace geomr {
 
 namespace {
-namespace fs = std::filesystem;
 
 // --- the format's vocabulary -------------------------------------------------------------------
 
@@ -101,15 +99,6 @@ bool hostIsBigEndian() {
 }
 
 // --- header ------------------------------------------------------------------------------------
-
-std::string readFile(const std::string& path) {
-  std::error_code ec;
-  if (!fs::is_regular_file(path, ec)) throw plyError(path, "does not exist or is not a file");
-  std::ifstream in(path, std::ios::binary);
-  std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throw plyError(path, "cannot be read");
-  return data;
-}
 
 Header parseHeader(const std::string& data, const std::string& path) {
   Header h;
@@ -472,7 +461,7 @@ Mesh readBody(Reader& in, const Header& h, const std::string& path) {
       const int indexProperty = static_cast<int>(list - e.properties.data());
       mesh.indices.reserve(3 * e.count);
       forEachRow(e, path, [&] { readFace(in, e, indexProperty, vertices->count, mesh); });
-    } else {
+    } else if (!e.properties.empty()) {  // rows without properties hold no bytes
       forEachRow(e, path, [&] {
         for (const Property& p : e.properties) skipProperty(in, p);
       });
@@ -494,7 +483,7 @@ void putLittleEndian(std::string& out, T value) {
 }  // namespace
 
 Mesh readPly(const std::string& path) {
-  const std::string data = readFile(path);
+  const std::string data = readFileBytes(path, "PLY file '" + path + "'");
   const Header h = parseHeader(data, path);
   const std::size_t bodyBytes = data.size() - h.bodyOffset;
   checkCountsFitFile(h, bodyBytes, path);

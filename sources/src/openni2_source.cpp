@@ -8,11 +8,12 @@
 //  - PlaybackControl::seek() crashes the player thread (SIGSEGV in libOniFile, upstream issue
 //    OpenNI/OpenNI2#51, release builds only), and a failing seek deadlocks it. It is never called:
 //    random access reopens the recording and reads forward instead.
-//  - A recording cut anywhere before its final end record (60 cut points checked) fails in
-//    Device::open() with no extended error and no crash: the player reads the seek tables at the
-//    end of the file first. So truncation needs no check of its own here. Corrupt metadata records
-//    at the start of a file can still crash libOniFile (random byte changes in the first 30 KB
-//    did in 6 of 150 tries); catching that would mean re-implementing its parser.
+//  - libOniFile trusts the container: a byte >= 0x80 in a property name, a generator node
+//    without a codec, a frame before its node is ready and more crash it (20 random bytes at
+//    random offsets of the first 30 KB crashed 45 of 200 files, 20 contiguous ones 11 of 200).
+//    Every recording is therefore checked by validateOniContainer() (oni_container.hpp) before
+//    Device::open() sees it; one that passes can still hold corrupt compressed frames (see
+//    there). Truncated recordings fail that check too.
 //  - A frame whose JPEG or depth block is corrupt is dropped by the player without a word; the
 //    frame numbers of the stream keep the gap (see takeRecorded()).
 //  - At the end of a recording the player thread spins on a full core while streams run, and
@@ -29,7 +30,6 @@
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
-#include <fstream>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -42,6 +42,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
+#include "oni_container.hpp"
 #include "source_detail.hpp"
 
 namespace geomr::detail {
@@ -236,18 +237,10 @@ struct Origin {
   }
 };
 
-/// Why Device::open() refused a recording. OpenNI2 gives no reason for a truncated or foreign
-/// file, so the signature is checked here to tell the two apart.
-std::string openFailureReason(const std::string& path) {
+/// Why Device::open() refused a recording that passed validateOniContainer().
+std::string openFailureReason() {
   const std::string reason = extendedError();
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return "the file cannot be read";
-  char magic[4] = {};
-  if (!in.read(magic, sizeof magic) || std::string(magic, 4) != "NI10") {
-    return "not an OpenNI recording (no 'NI10' signature)";
-  }
-  if (!reason.empty()) return reason;
-  return "OpenNI2 cannot parse it (truncated or corrupt recording?)";
+  return reason.empty() ? "OpenNI2 cannot parse it (corrupt recording?)" : reason;
 }
 
 /// Recordings opened in this process stay in OpenNI2's device list (under their path), and
@@ -298,7 +291,7 @@ std::unique_ptr<Player> openPlayer(const Origin& origin) {
   if (player->device.open(target.c_str()) != openni::STATUS_OK) {
     if (origin.isFile()) {
       throw InputError("cannot open OpenNI2 recording '" + origin.path +
-                       "': " + openFailureReason(origin.path));
+                       "': " + openFailureReason());
     }
     const std::string reason = extendedError();
     throw EnvironmentError("cannot open OpenNI2 device '" + target + "'" +
@@ -672,6 +665,8 @@ class OpenNI2Source final : public FrameSource {
 }  // namespace
 
 std::unique_ptr<FrameSource> makeOpenNI2Source(const std::string& path, const std::string& uri) {
+  // Once per source: reopening for random access (moveTo()) plays the same file.
+  if (!path.empty()) validateOniContainer(path);
   Origin origin{path, uri};
   std::unique_ptr<Player> player = openPlayer(origin);
   Layout layout;

@@ -63,11 +63,12 @@ TEST(CliInfo, EveryBundledSource) {
     double depthScale;
     bool poses;
   };
+  // A single frame defines the world: it has the identity pose (docs/design.md section 2).
   const Expected cases[] = {
       {"rgbd/oni/kinect-v1-12frames.oni", "oni", 12, 576.0, 1000.0, false},
-      {"rgbd/single/tum", "tum-frame", 1, 525.0, 5000.0, false},
-      {"rgbd/single/nyu", "nyu-frame", 1, 518.8579, 0.0, false},
-      {"rgbd/single/sun", "sun-frame", 1, 525.0, 1000.0, false},
+      {"rgbd/single/tum", "tum-frame", 1, 525.0, 5000.0, true},
+      {"rgbd/single/nyu", "nyu-frame", 1, 518.8579, 0.0, true},
+      {"rgbd/single/sun", "sun-frame", 1, 525.0, 1000.0, true},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.path);
@@ -447,6 +448,40 @@ TEST(CliCondition, WritesBlendedNormalsAndPlanes) {
   EXPECT_NEAR(len, 1.0, 1e-9);
   EXPECT_GT(p["offset"].get<double>(), 0.0);
   EXPECT_GT(p["inliers"].get<int>(), 1000);
+}
+
+// Issue 20 A.5: `ibl prefilter --levels 100` shifted an int by 99. Every numeric ibl option is a
+// usage error (exit 2) out of its range, named with the range, before any file is read or written.
+TEST(CliIbl, NumericOptionsOutOfRangeAreUsageErrors) {
+  test::TempDir dir;
+  const std::string pano = dataPath("panoramas/st_fagans_interior_512.hdr");
+  const std::string out = (dir.path() / "probe").string();
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{"prefilter", pano, "--out", out, "--levels", "100"}, "--levels"},
+      {{"prefilter", pano, "--out", out, "--levels", "1"}, "--levels"},
+      {{"prefilter", pano, "--out", out, "--size", "32", "--levels", "7"}, "log2(size) + 1 = 6"},
+      {{"prefilter", pano, "--out", out, "--size", "100"}, "power of two"},
+      {{"prefilter", pano, "--out", out, "--size", "4096"}, "--size"},
+      {{"prefilter", pano, "--out", out, "--samples", "0"}, "--samples"},
+      {{"prefilter", pano, "--out", out, "--irradiance-size", "100000"}, "--irradiance-size"},
+      {{"prefilter", pano, "--out", out, "--diffuse-samples", "-1"}, "--diffuse-samples"},
+      {{"dfg", "--out", (dir.path() / "d.exr").string(), "--size", "100000"}, "--size"},
+      {{"dfg", "--out", (dir.path() / "d.exr").string(), "--samples", "2000000000"}, "--samples"},
+  };
+  for (const auto& [args, needle] : cases) {
+    std::vector<std::string> full = {"ibl"};
+    full.insert(full.end(), args.begin(), args.end());
+    const auto r = runCli(full);
+    EXPECT_EQ(r.exitCode, 2) << needle << ": " << r.err;
+    EXPECT_THAT(r.err, HasSubstr(needle));
+  }
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_FALSE(fs::exists(dir.path() / "d.exr"));
+  // --help gives the ranges.
+  const auto help = runCli({"ibl", "prefilter", "--help"});
+  EXPECT_EQ(help.exitCode, 0);
+  EXPECT_THAT(help.out, HasSubstr("2 to log2(--size) + 1"));
+  EXPECT_THAT(help.out, HasSubstr("2 to 2048"));
 }
 
 }  // namespace

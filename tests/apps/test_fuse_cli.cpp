@@ -67,8 +67,8 @@ TEST(CliFuse, ErrorsAreOneLine) {
               "voxel size");
   expectError({"fuse", test::sevenScenesDir(), "--out", dir / "m.ply", "--trunc", "0.001"},
               "truncation");
-  // A single TUM frame has no pose.
-  expectError({"fuse", test::dataPath("rgbd/single/tum"), "--out", dir / "m.ply"},
+  // An OpenNI2 recording has no poses.
+  expectError({"fuse", test::dataPath("rgbd/oni/kinect-v1-12frames.oni"), "--out", dir / "m.ply"},
               "no camera poses");
   expectError({"fuse", test::sevenScenesDir(), "--out", dir / "m.ply", "--frames", "20:30"},
               "out of range");

@@ -1,5 +1,6 @@
 #include <cmath>
 #include <limits>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <opencv2/calib3d.hpp>
@@ -88,6 +89,49 @@ TEST(CameraIntrinsics, ValidateRejectsNaNAndZeroFocal) {
   k.fx = 585;
   k.width = 0;
   EXPECT_THROW(k.validate("test"), InputError);
+}
+
+// Issue 20 A.5: fx = 1e-300 and cx = 1e300 were accepted and overflowed the TSDF's coordinates.
+TEST(CameraIntrinsics, ValidateRejectsValuesOutsideTheDocumentedRanges) {
+  auto rejected = [](const CameraIntrinsics& k, const std::string& needle) {
+    try {
+      k.validate("intrinsics file 'k.txt'");
+    } catch (const InputError& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find("intrinsics file 'k.txt'"), std::string::npos) << msg;
+      EXPECT_NE(msg.find(needle), std::string::npos) << msg;
+      return;
+    }
+    ADD_FAILURE() << "accepted " << k.width << " x " << k.height << ", fx " << k.fx << ", fy "
+                  << k.fy << ", cx " << k.cx << ", cy " << k.cy;
+  };
+  const auto good = CameraIntrinsics::fromFocal(640, 480, 585, 585, 320, 240);
+  auto k = good;
+  k.fx = 1e-300;
+  rejected(k, "focal length");
+  k = good;
+  k.fy = 2e6;
+  rejected(k, "focal length");
+  k = good;
+  k.cx = 1e300;
+  rejected(k, "principal point");
+  k = good;
+  k.cy = -1.5e5;
+  rejected(k, "principal point");
+  k = good;
+  k.width = 16385;
+  rejected(k, "image size");
+  k = good;
+  k.height = 100000;
+  rejected(k, "image size");
+
+  // Legitimate extremes stay accepted: a 170 degree field of view over 8 pixels (fx = 0.35 px,
+  // what `env-eval --fov 170 --width 8` builds), a 1 degree one over 16384 pixels
+  // (fx = 9.4e5 px), and a crop whose principal point lies outside the cropped image.
+  EXPECT_NO_THROW(CameraIntrinsics::fromHorizontalFov(8, 8, 170.0 * M_PI / 180.0).validate("a"));
+  EXPECT_NO_THROW(
+      CameraIntrinsics::fromHorizontalFov(16384, 16384, 1.0 * M_PI / 180.0).validate("b"));
+  EXPECT_NO_THROW(good.cropped(cv::Rect(400, 300, 200, 150)).validate("c"));
 }
 
 }  // namespace

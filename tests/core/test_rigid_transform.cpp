@@ -1,4 +1,5 @@
 #include <cmath>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <Eigen/Geometry>
@@ -54,6 +55,36 @@ TEST(RigidTransform, RejectsNonRigidAndNonFiniteMatrices) {
   m = Eigen::Matrix4d::Identity();
   m(2, 2) = -1;  // a reflection has det -1
   EXPECT_THROW(RigidTransform::fromMatrix(m, "test"), InputError);
+}
+
+// Issue 20 A.1: a translation of 1e39 m is finite as a double but inf as a float downstream.
+TEST(RigidTransform, RejectsTranslationsBeyondTheDocumentedRange) {
+  auto messageOf = [](auto&& f) {
+    try {
+      f();
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no InputError)");
+  };
+  Eigen::Matrix4d m = sample().matrix();
+  m(0, 3) = 1e39;
+  const std::string msg = messageOf([&] { RigidTransform::fromMatrix(m, "pose file 'p.txt'"); });
+  EXPECT_NE(msg.find("pose file 'p.txt'"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("out of range"), std::string::npos) << msg;
+  // The bound is 1e5 m on each axis, inclusive, negative values alike.
+  m(0, 3) = 1e5;
+  m(2, 3) = -1e5;
+  EXPECT_NO_THROW(RigidTransform::fromMatrix(m, "test"));
+  m(2, 3) = -1.0001e5;
+  EXPECT_THROW(RigidTransform::fromMatrix(m, "test"), InputError);
+  const double s = std::sqrt(0.5);
+  EXPECT_NO_THROW(RigidTransform::fromQuaternion(0, 0, s, s, {1e5, 0, 0}, "test"));
+  const std::string q = messageOf([&] {
+    RigidTransform::fromQuaternion(0, 0, s, s, {0, 1e30, 0}, "gt.txt:3");
+  });
+  EXPECT_NE(q.find("gt.txt:3"), std::string::npos) << q;
+  EXPECT_NE(q.find("out of range"), std::string::npos) << q;
 }
 
 }  // namespace

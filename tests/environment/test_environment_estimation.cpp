@@ -159,25 +159,25 @@ TEST(LookupTexture, CachedInAFileKeyedByItsParameters) {
   TempDir dir;
   SingleImageOptions o;
   o.faceSize = 32;
-  bool loaded = true;
-  const LookupTexture a = LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &loaded);
-  EXPECT_FALSE(loaded);
+  LutCacheStatus status;
+  const LookupTexture a = LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &status);
+  EXPECT_FALSE(status.loaded);
   const fs::path file = fs::path(dir / "cache") / LookupTexture::cacheFileName({320, 240}, o);
   ASSERT_TRUE(fs::exists(file));
-  const LookupTexture b = LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &loaded);
-  EXPECT_TRUE(loaded);
+  const LookupTexture b = LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &status);
+  EXPECT_TRUE(status.loaded);
   for (int f = 0; f < 6; ++f)
     EXPECT_EQ(cv::norm(a.coordinates().faces[f], b.coordinates().faces[f], cv::NORM_INF), 0.0);
   // Other parameters, other file.
   o.faceSize = 16;
-  LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &loaded);
-  EXPECT_FALSE(loaded);
+  LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &status);
+  EXPECT_FALSE(status.loaded);
   // A damaged file is rebuilt, not trusted.
   test::copyBytes(file.string(), file.string() + ".part", 100);
   fs::rename(file.string() + ".part", file);
   o.faceSize = 32;
-  const LookupTexture c = LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &loaded);
-  EXPECT_FALSE(loaded);
+  const LookupTexture c = LookupTexture::loadOrBuild({320, 240}, o, dir / "cache", &status);
+  EXPECT_FALSE(status.loaded);
   EXPECT_EQ(c.faceSize(), 32);
   EXPECT_THROW(LookupTexture::load(dir / "missing.geomrlut"), InputError);
 }

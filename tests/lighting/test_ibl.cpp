@@ -2,11 +2,13 @@
 
 #include <cmath>
 #include <random>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
 #include "cubemap_test_support.hpp"
+#include "geomr/core/error.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/lighting/ibl.hpp"
 #include "test_support.hpp"
@@ -72,6 +74,24 @@ TEST(Equirect, DirectionFollowsSpecSection1) {
     EXPECT_NEAR(u2, u, 1e-3);
     EXPECT_NEAR(v2, v, 1e-3);
   }
+}
+
+// Issue 20 A.1: a NaN direction or pixel coordinate used to become a NaN texel index and a wild
+// read. Both lookups now refuse it, and coordinates far outside a panorama read its edge rows.
+TEST(Cubemap, NonFiniteLookupsAreRefused) {
+  int face = 0;
+  float s = 0.0f, t = 0.0f;
+  const float nan = std::nanf("");
+  EXPECT_THROW(cubeFaceCoords({nan, 0.0f, 1.0f}, face, s, t), PreconditionError);
+  EXPECT_THROW(cubeFaceCoords({0.0f, 0.0f, 0.0f}, face, s, t), PreconditionError);
+  EXPECT_THROW(cubeFaceCoords({INFINITY, 0.0f, 1.0f}, face, s, t), PreconditionError);
+  cv::Mat pano(8, 16, CV_32FC3);
+  for (int y = 0; y < 8; ++y) pano.row(y).setTo(cv::Scalar(y, y, y));
+  EXPECT_THROW(sampleEquirect(pano, std::nan(""), 2.0), PreconditionError);
+  EXPECT_THROW(sampleEquirect(pano, 3.0, INFINITY), PreconditionError);
+  // Rows are constant, so far above (below) the panorama the sample is the top (bottom) row.
+  EXPECT_FLOAT_EQ(sampleEquirect(pano, 1e12, -1e9)[0], 0.0f);
+  EXPECT_FLOAT_EQ(sampleEquirect(pano, -1e12, 1e9)[0], 7.0f);
 }
 
 TEST(Cubemap, BilinearIsSeamCorrect) {
@@ -293,6 +313,40 @@ TEST(Specular, MipZeroIsTheInputAndLowRoughnessConverges) {
   const Cubemap nearMirror = prefilterSpecularLevel(buildMipChain(env), 0.05f, n, 32);
   for (int f = 0; f < 6; ++f)
     EXPECT_LT(cv::norm(nearMirror.faces[f], env.faces[f], cv::NORM_INF), 5e-3);
+}
+
+// Issue 20 A.5: `ibl prefilter --levels 100` shifted the size by 99 bits (undefined behaviour).
+TEST(Specular, LevelsAreBoundedByTheMipChain) {
+  auto message = [](const SpecularOptions& o) -> std::string {
+    try {
+      o.validate();
+    } catch (const PreconditionError& e) {
+      return e.what();
+    }
+    return {};
+  };
+  SpecularOptions o;
+  o.size = 256;  // mips 256, 128, ..., 1: at most log2(256) + 1 = 9 levels
+  for (const int levels : {2, 7, 9}) {
+    o.levels = levels;
+    EXPECT_EQ(message(o), "") << levels;
+  }
+  for (const int levels : {1, 0, -3, 10, 32, 100}) {
+    o.levels = levels;
+    const std::string m = message(o);
+    EXPECT_NE(m.find("levels " + std::to_string(levels)), std::string::npos) << m;
+    EXPECT_NE(m.find("2 to log2(size) + 1 = 9"), std::string::npos) << m;
+  }
+  o.levels = 2;
+  for (const int size : {0, 1, -256, 96}) {
+    o.size = size;
+    EXPECT_NE(message(o).find("power of two"), std::string::npos) << size;
+  }
+  // prefilterSpecular checks before it builds anything.
+  o.size = 8;
+  o.levels = 100;
+  EXPECT_THROW(prefilterSpecular(Cubemap::create(8, CV_32FC3, cv::Scalar::all(1)), o),
+               PreconditionError);
 }
 
 TEST(Specular, LobeMatchesBruteForceConvolution) {

@@ -29,8 +29,9 @@ struct CameraIntrinsics {
 
   bool hasDistortion() const;
 
-  /// Throws InputError naming `what` unless the size is positive and fx, fy, cx, cy and the
-  /// distortion are finite with fx, fy > 0.
+  /// Throws InputError naming `what` unless the size is in [1, 16384] pixels, fx and fy are in
+  /// [0.1, 1e6] pixels, |cx| and |cy| are at most 1e5 pixels and the distortion is finite: the
+  /// ranges in which pixel and ray arithmetic stays finite in single precision.
   void validate(const std::string& what) const;
 
   /// Projects a point in the camera frame (z > 0) to pixel coordinates, applying distortion.

@@ -18,13 +18,16 @@ class RigidTransform {
 
   static RigidTransform identity() { return {}; }
   /// From a homogeneous 4 x 4 matrix. Throws InputError naming `what` unless the matrix is finite,
-  /// its last row is (0 0 0 1) and its upper 3 x 3 block is a rotation within `tolerance`
+  /// every translation entry is within +-1e5 m (so that it stays finite and precise to 1 cm as a
+  /// float), its last row is (0 0 0 1) and its upper 3 x 3 block is a rotation
+  /// within `tolerance`
   /// (|R^T R - I| and |det R - 1|; dataset poses are orthonormal to about 1e-4 only). The
   /// rotation is re-orthonormalised (nearest rotation by SVD).
   static RigidTransform fromMatrix(const Eigen::Matrix4d& matrix, const std::string& what,
                                    double tolerance = 1e-2);
   /// From a unit quaternion (x, y, z, w order as in TUM files) and a translation. The quaternion
-  /// is normalised; throws InputError naming `what` if it is not finite or has zero norm.
+  /// is normalised; throws InputError naming `what` if it is not finite or has zero norm, or a
+  /// translation entry is beyond +-1e5 m.
   static RigidTransform fromQuaternion(double qx, double qy, double qz, double qw,
                                        const Eigen::Vector3d& translation, const std::string& what);
 

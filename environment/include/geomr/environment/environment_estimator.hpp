@@ -93,8 +93,9 @@ class EnvironmentEstimator {
   /// single / lut (which fill every texel by construction).
   Cubemap coverage() const;
   std::size_t frames() const { return mFrames; }
-  /// True when the LUT came from the cache file (lut and stitch+lut, after the first frame).
-  bool lutFromCache() const { return mLutFromCache; }
+  /// What became of the LUT's cache file (lut and stitch+lut, after the first frame of each image
+  /// size): loaded, or built, or rebuilt because it was damaged (LutCacheStatus::damage).
+  const LutCacheStatus& lutCache() const { return mLutCache; }
   /// Mean time of add() per frame (inverse tone mapping + the method; not image decoding, not
   /// environment(), so not the network of stitch+nn), milliseconds.
   double meanMillisecondsPerFrame() const;
@@ -132,7 +133,7 @@ class EnvironmentEstimator {
   Cubemap mLatest;  // single / lut / stitch+lut: camera-frame cube map of the latest frame
   std::optional<RigidTransform> mLatestPose;
   std::size_t mFrames = 0;
-  bool mLutFromCache = false;
+  LutCacheStatus mLutCache;
   double mTotalMs = 0.0;
 };
 

@@ -35,7 +35,8 @@ Eigen::Matrix3d yawPitchRotation(double yaw, double pitch);
 /// CV_32FC3 linear RGB, world frame): each pixel ray meets a sphere of `sphereRadius` metres
 /// around the origin (infinity: the panorama is at infinity, only rotation matters), which carries
 /// the panorama; `supersample`^2 rays per pixel; then ReinhardCurve::toDisplay and sRGB into
-/// CV_8UC3 RGB.
+/// CV_8UC3 RGB. Throws PreconditionError unless the intrinsics have a positive size, finite focal
+/// lengths > 0 and a finite principal point, and the pose a rotation and a finite translation.
 cv::Mat renderCameraView(const cv::Mat& panorama, const CameraIntrinsics& k,
                          const RigidTransform& cameraToWorld, const ReinhardCurve& camera,
                          double sphereRadius = std::numeric_limits<double>::infinity(),

@@ -30,7 +30,8 @@ struct StitchingOptions {
   /// Area-downsample the camera image first when its pixels are finer than the texels (what the
   /// GL version gets from mipmaps); stops aliasing.
   bool prefilterImage = true;
-  /// Throws PreconditionError unless faceSize > 0, bias > 0 and farPlane > 0.
+  /// Throws PreconditionError unless faceSize > 0, bias and farPlane are finite and > 0, and
+  /// probePosition is finite.
   void validate() const;
 };
 
@@ -54,7 +55,10 @@ struct StitchingGeometry {
 };
 
 /// The geometry of a frame of `intrinsics` and pose `cameraToWorld` for `options` (far plane,
-/// probe position). Throws PreconditionError on intrinsics without a positive size and focal.
+/// probe position). Throws PreconditionError on intrinsics without a positive size, finite focal
+/// lengths > 0 and a finite principal point, on a pose with non-finite entries, on invalid
+/// `options`, and when the geometry does not fit single precision (the CPU loop and the shaders
+/// work in float: a camera some 1e38 m from the probe).
 StitchingGeometry stitchingGeometry(const CameraIntrinsics& intrinsics,
                                     const RigidTransform& cameraToWorld,
                                     const StitchingOptions& options);
@@ -74,7 +78,7 @@ class Stitcher {
 
   /// Blends one frame in. `image`: CV_32FC3 linear radiance (srgb8ToRadiance); `intrinsics` of the
   /// image (pinhole; distortion is ignored); `cameraToWorld` its pose. Throws PreconditionError
-  /// when the image does not match the intrinsics.
+  /// when the image does not match the intrinsics, or where stitchingGeometry does.
   void add(const cv::Mat& image, const CameraIntrinsics& intrinsics,
            const RigidTransform& cameraToWorld);
   /// Forgets every frame.

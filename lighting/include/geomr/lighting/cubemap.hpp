@@ -51,7 +51,8 @@ Eigen::Vector3f cubeFaceDirection(int face, float s, float t);
 /// Unit direction through the centre of texel (x, y) of a face of `size` texels.
 Eigen::Vector3f cubeTexelDirection(int face, int x, int y, int size);
 /// The face a direction points into (largest |component|, ties as OpenGL: x before y before z)
-/// and its face coordinates (s, t) in [0, 1]. `d` must be non-zero.
+/// and its face coordinates (s, t) in [0, 1]. Throws PreconditionError unless `d` is finite and
+/// non-zero.
 void cubeFaceCoords(const Eigen::Vector3f& d, int& face, float& s, float& t);
 
 /// Solid angle (steradians) of texel (x, y) of a face of `size` texels (exact; the six faces sum
@@ -76,7 +77,8 @@ Eigen::Vector3f equirectDirection(double u, double v, int width, int height);
 /// [-0.5, H - 0.5]) of direction `d` (non-zero).
 void equirectCoords(const Eigen::Vector3f& d, int width, int height, double& u, double& v);
 /// Bilinear sample of an equirectangular CV_32FC3 panorama at continuous pixel (u, v): u wraps
-/// around, and a row above the top (below the bottom) continues over the pole (u + W/2).
+/// around, and a row above the top (below the bottom) continues over the pole (u + W/2). Throws
+/// PreconditionError unless u and v are finite.
 cv::Vec3f sampleEquirect(const cv::Mat& panorama, double u, double v);
 
 /// Resamples an equirectangular panorama (W x H, W = 2H, CV_32FC3) to a cube map of `size`

@@ -74,8 +74,8 @@ struct SpecularOptions {
   int levels = 7;    ///< mips (256 .. 4 px); level i is for perceptual roughness i / (levels - 1)
   int samples = 32;  ///< GGX samples per texel (thesis default)
   float lodBias = 1.0f;  ///< filtered importance sampling bias (Krivanek and Colbert 2008: +1)
-  /// Throws PreconditionError unless size is a power of two >= 2^(levels - 1), levels >= 2,
-  /// samples >= 1.
+  /// Throws PreconditionError unless size is a power of two >= 2, levels is in
+  /// [2, log2(size) + 1] (the last mip at least 1 texel) and samples >= 1.
   void validate() const;
 };
 
