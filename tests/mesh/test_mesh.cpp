@@ -24,6 +24,7 @@
 namespace geomr {
 namespace {
 
+using test::inputErrorOf;
 using ::testing::HasSubstr;
 
 std::string readBytes(const std::string& path) {
@@ -37,18 +38,6 @@ void putBigEndian(std::string& out, T value) {
   char b[sizeof(T)];
   std::memcpy(b, &value, sizeof(T));
   for (std::size_t i = 0; i < sizeof(T); ++i) out.push_back(b[sizeof(T) - 1 - i]);
-}
-
-/// The message of the InputError `f` throws ("" and a test failure when it throws none).
-template <typename F>
-std::string inputErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no InputError";
-  return {};
 }
 
 /// A unit square in z = 0 with every attribute: normals +z, uvs and colours per corner.

@@ -23,20 +23,9 @@
 namespace geomr {
 namespace {
 
+using test::inputErrorOf;
 using ::testing::HasSubstr;
 using ::testing::Not;
-
-/// The message of the InputError `f` throws ("" and a test failure when it throws none).
-template <typename F>
-std::string inputErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no InputError";
-  return {};
-}
 
 /// Writes `contents` to `path`, loads it with loadMesh() and expects an InputError of one line
 /// that names the file and contains `needle`.

@@ -5,7 +5,23 @@
 #include <string>
 #include <vector>
 
+#include <gtest/gtest.h>
+
+#include "geomr/core/error.hpp"
+
 namespace geomr::test {
+
+/// The message of the InputError that `f` throws ("" and a test failure when it throws none).
+template <typename F>
+std::string inputErrorOf(F&& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no InputError";
+  return {};
+}
 
 /// Absolute path of `relative` inside the repository's bundled data folder (data/).
 std::string dataPath(const std::string& relative);
