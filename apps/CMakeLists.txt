@@ -13,6 +13,7 @@ add_executable(geomr
   geomr/scene_file.cpp
   geomr/cmd_render.cpp
   geomr/cmd_fuse.cpp
+  geomr/cmd_track.cpp
   geomr/cmd_inpaint.cpp
   geomr/visualize.cpp)
 target_link_libraries(geomr PRIVATE geomr::pipeline geomr::environment geomr::lighting geomr::normals

@@ -1,6 +1,9 @@
-// TSDF fusion on the bundled 16 real 7-Scenes frames at 1 cm voxels, 4 cm truncation: integrate
-// one frame into a volume that already holds the sequence (steady state), ray cast one view,
-// extract the whole mesh. Arg 0: TBB thread count (0 = all cores).
+// TSDF fusion on the bundled real 7-Scenes frames (rgbd/7scenes-redkitchen, 100 frames) at 1 cm
+// voxels, 4 cm truncation: integrate one frame into a volume that already holds the sequence
+// (steady state), ray cast one view, extract the whole mesh. Arg 0: TBB thread count (0 = all
+// cores). BM_Integrate reports allocate_ms (copying the depth, finding and allocating the touched
+// blocks) and update_ms (the voxel update); the observation weights run beside the allocation.
+// At 1 thread the CPU column is the work per frame, less disturbed by other jobs than the wall.
 //   build/benchmarks/bench_fusion
 // The side-by-side comparison with Open3D is scripts/bench_fusion.sh.
 

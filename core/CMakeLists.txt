@@ -1,5 +1,5 @@
 # Shared vocabulary of every module: the error policy, cameras and distortion, rigid transforms,
-# RGB-D frames, image I/O, colour arithmetic and timing.
+# RGB-D frames, trajectories, image I/O, colour arithmetic and timing.
 geomr_module(core
   SOURCES
     src/camera.cpp
@@ -7,6 +7,7 @@ geomr_module(core
     src/image_io.cpp
     src/image_contract.cpp
     src/colour.cpp
+    src/trajectory.cpp
   PUBLIC_DEPENDS
     opencv_core Eigen3::Eigen
   PRIVATE_DEPENDS

@@ -1,9 +1,12 @@
-# TSDF fusion on OpenVDB: projective integration, ray casting, marching cubes. OpenVDB and TBB
-# stay private: no public header includes them.
+# TSDF fusion on OpenVDB: projective integration, ray casting, marching cubes; camera tracking on
+# the TSDF with OpenCV's RGB-D odometries as baselines. OpenVDB, TBB and OpenCV rgbd stay private:
+# no public header includes them.
 geomr_module(fusion
   SOURCES
+    src/tsdf_integration.cpp
     src/tsdf_volume.cpp
+    src/camera_tracker.cpp
   PUBLIC_DEPENDS
     geomr::mesh geomr::core
   PRIVATE_DEPENDS
-    OpenVDB::openvdb TBB::tbb)
+    OpenVDB::openvdb TBB::tbb opencv_imgproc opencv_rgbd)

@@ -15,7 +15,7 @@ function(geomr_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 endfunction()
 
-geomr_test(test_core core/test_camera.cpp core/test_rigid_transform.cpp)
+geomr_test(test_core core/test_camera.cpp core/test_rigid_transform.cpp core/test_trajectory.cpp)
 # OpenCV's projectPoints is the reference of the distortion model.
 target_link_libraries(test_core PRIVATE opencv_calib3d)
 
@@ -68,7 +68,8 @@ add_dependencies(test_render_cli geomr)
 geomr_test(test_mesh mesh/test_mesh.cpp mesh/test_mesh_malformed.cpp)
 target_link_libraries(test_mesh PRIVATE geomr::mesh)
 
-geomr_test(test_fusion fusion/test_tsdf.cpp apps/test_fuse_cli.cpp)
+geomr_test(test_fusion fusion/test_tsdf.cpp fusion/test_tsdf_bad_input.cpp apps/test_fuse_cli.cpp
+           fusion/test_camera_tracker.cpp apps/test_track_cli.cpp)
 target_link_libraries(test_fusion PRIVATE geomr::fusion geomr::sources nlohmann_json::nlohmann_json)
 add_dependencies(test_fusion geomr)
 

@@ -1,11 +1,19 @@
 // geomr fuse SOURCE --out mesh.ply [--voxel 0.01] [--trunc 0.04] [--frames A:B] [--stats FILE]
 
 #include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <condition_variable>
+#include <deque>
+#include <exception>
 #include <iostream>
 #include <memory>
+#include <mutex>
 #include <optional>
+#include <thread>
+#include <variant>
 
 #include <tbb/global_control.h>
 #include <nlohmann/json.hpp>
@@ -70,6 +78,98 @@ TsdfVolumeOptions volumeOptions(const FuseArgs& args) {
   return vo;
 }
 
+/// readFrames() on a thread of its own: hands its frames and skipped frames to the caller in
+/// order, decoding up to `ahead` frames before the caller asks for them, so that decoding the
+/// next frame overlaps the caller's work on this one. The reader runs at the lowest priority
+/// (Linux): it fills the time the caller leaves idle and never slows the caller's work down,
+/// while a caller waiting for a frame leaves it the CPU. The reader's exception, if any, is
+/// rethrown by next() in its place in the sequence; destruction stops the reader.
+class FrameReadAhead {
+ public:
+  /// A frame, or the error of a frame that readFrames() skipped.
+  using Item = std::variant<RgbdFrame, FrameError>;
+
+  FrameReadAhead(FrameSource& source, const ReadOptions& read, std::size_t ahead)
+      : mAhead(ahead), mThread([this, &source, read] { run(source, read); }) {}
+  ~FrameReadAhead() {
+    {
+      const std::lock_guard<std::mutex> lock(mMutex);
+      mCancelled = true;
+    }
+    mChanged.notify_all();
+    mThread.join();
+  }
+  FrameReadAhead(const FrameReadAhead&) = delete;
+  FrameReadAhead& operator=(const FrameReadAhead&) = delete;
+
+  /// The next item; nullopt at the end of the read.
+  std::optional<Item> next() {
+    std::unique_lock<std::mutex> lock(mMutex);
+    ++mWanted;
+    mChanged.notify_all();
+    mChanged.wait(lock, [&] { return !mItems.empty() || mDone; });
+    if (mItems.empty()) {
+      if (mError) std::rethrow_exception(mError);
+      return std::nullopt;
+    }
+    Item item = std::move(mItems.front());
+    mItems.pop_front();
+    return item;
+  }
+  /// What readFrames() returned; valid once next() returned nullopt.
+  const ReadSummary& summary() const { return mSummary; }
+
+ private:
+  struct Cancelled {};
+
+  void run(FrameSource& source, const ReadOptions& read) {
+#ifdef __linux__
+    // Linux gives each thread its own nice value; 19 is the lowest priority.
+    setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 19);
+#endif
+    ReadSummary summary;
+    std::exception_ptr error;
+    try {
+      summary = readFrames(
+          source, read, [&](const RgbdFrame& frame) { return push(frame); },
+          [&](const FrameError& e) {
+            if (!push(e)) throw Cancelled{};
+          });
+    } catch (const Cancelled&) {
+    } catch (...) {
+      error = std::current_exception();
+    }
+    {
+      const std::lock_guard<std::mutex> lock(mMutex);
+      mSummary = summary;
+      mError = error;
+      mDone = true;
+    }
+    mChanged.notify_all();
+  }
+
+  /// Queues an item, then waits until the caller wants another one (`ahead` beyond those it
+  /// asked for) before the next frame is decoded. False once cancelled.
+  bool push(Item item) {
+    std::unique_lock<std::mutex> lock(mMutex);
+    mItems.push_back(std::move(item));
+    ++mPushed;
+    mChanged.notify_all();
+    mChanged.wait(lock, [&] { return mCancelled || mPushed < mWanted + mAhead; });
+    return !mCancelled;
+  }
+
+  const std::size_t mAhead;
+  std::mutex mMutex;
+  std::condition_variable mChanged;
+  std::deque<Item> mItems;
+  std::size_t mWanted = 0, mPushed = 0;
+  bool mDone = false, mCancelled = false;
+  ReadSummary mSummary;
+  std::exception_ptr mError;
+  std::thread mThread;  // last: starts once the members above exist
+};
+
 void runFuse(const FuseArgs& args, const GlobalArgs& global) {
   const Stopwatch wall;
   std::optional<tbb::global_control> threadLimit;
@@ -99,59 +199,61 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
   double readMs = 0.0, conditionMs = 0.0, integrateMs = 0.0, allocateMs = 0.0, updateMs = 0.0;
   std::size_t done = 0, blocksTouched = 0;
   bool warnedColor = false;
+  auto fuse = [&](const RgbdFrame& frame) {
+    if (!frame.cameraToWorld) {
+      throw FrameError(frame.index, "has no camera-to-world pose");
+    }
+    cv::Mat depth, color;
+    CameraIntrinsics k;
+    RigidTransform pose;
+    if (conditioner) {
+      const Stopwatch condition;
+      const ConditionedFrame c = conditioner->process(frame);
+      conditionMs += condition.elapsedMs();
+      depth = c.depth;
+      color = c.color;
+      k = c.intrinsics;
+      pose = *c.cameraToWorld;
+    } else {
+      // Raw depth in the depth camera's grid, at the depth camera's pose (core/rgbd_frame.hpp).
+      depth = frame.depth;
+      k = frame.depthIntrinsics;
+      pose = *frame.cameraToWorld;
+      if (registered(frame)) {
+        color = frame.color;
+      } else if (!warnedColor && !global.quiet && !args.noColor) {
+        std::cerr << "warning: colour is not registered to depth; fusing without colour "
+                     "(use --condition to map depth to colour)\n";
+        warnedColor = true;
+      }
+    }
+    if (args.noColor) color.release();
+    try {
+      const IntegrationStats s = volume.integrate(depth, k, pose, color);
+      integrateMs += s.totalMs;
+      allocateMs += s.allocateMs;
+      updateMs += s.updateMs;
+      blocksTouched += s.blocks;
+    } catch (const FrameError&) {
+      throw;
+    } catch (const InputError& e) {
+      // An empty or unusable frame: a FrameError so that --skip-bad-frames can go on.
+      throw FrameError(frame.index, e.what());
+    }
+    progress.update(++done);
+  };
+  FrameReadAhead frames(*source, read, 2);
   Stopwatch reading;  // from the end of one frame's work to the next frame's arrival
-  const ReadSummary summary = readFrames(
-      *source, read,
-      [&](const RgbdFrame& frame) {
-        readMs += reading.elapsedMs();
-        if (!frame.cameraToWorld) {
-          throw FrameError(frame.index, "has no camera-to-world pose");
-        }
-        cv::Mat depth, color;
-        CameraIntrinsics k;
-        RigidTransform pose;
-        if (conditioner) {
-          const Stopwatch condition;
-          const ConditionedFrame c = conditioner->process(frame);
-          conditionMs += condition.elapsedMs();
-          depth = c.depth;
-          color = c.color;
-          k = c.intrinsics;
-          pose = *c.cameraToWorld;
-        } else {
-          // Raw depth in the depth camera's grid; the pose is the colour camera's.
-          depth = frame.depth;
-          k = frame.depthIntrinsics;
-          pose = *frame.cameraToWorld * frame.depthToColor;
-          if (registered(frame)) {
-            color = frame.color;
-          } else if (!warnedColor && !global.quiet && !args.noColor) {
-            std::cerr << "warning: colour is not registered to depth; fusing without colour "
-                         "(use --condition to map depth to colour)\n";
-            warnedColor = true;
-          }
-        }
-        if (args.noColor) color.release();
-        try {
-          const IntegrationStats s = volume.integrate(depth, k, pose, color);
-          integrateMs += s.totalMs;
-          allocateMs += s.allocateMs;
-          updateMs += s.updateMs;
-          blocksTouched += s.blocks;
-        } catch (const FrameError&) {
-          throw;
-        } catch (const InputError& e) {
-          // An empty or unusable frame: a FrameError so that --skip-bad-frames can go on.
-          throw FrameError(frame.index, e.what());
-        }
-        progress.update(++done);
-        reading.restart();
-        return true;
-      },
-      [&](const FrameError& e) {
-        if (!global.quiet) std::cerr << "warning: skipped " << e.what() << "\n";
-        reading.restart();
-      });
+  while (std::optional<FrameReadAhead::Item> item = frames.next()) {
+    if (const auto* frame = std::get_if<RgbdFrame>(&*item)) {
+      readMs += reading.elapsedMs();
+      fuse(*frame);
+    } else if (!global.quiet) {
+      std::cerr << "warning: skipped " << std::get<FrameError>(*item).what() << "\n";
+    }
+    reading.restart();
+  }
+  const ReadSummary& summary = frames.summary();
   progress.finish();
   if (done == 0) throw InputError("no frame of '" + args.source.spec + "' could be fused");
 

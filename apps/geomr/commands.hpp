@@ -19,6 +19,7 @@ void addIblCommand(CLI::App& app, const GlobalArgs& global);
 void addEnvCommand(CLI::App& app, const GlobalArgs& global);  // env and env-eval
 void addRenderCommand(CLI::App& app, const GlobalArgs& global);
 void addFuseCommand(CLI::App& app, const GlobalArgs& global);
+void addTrackCommand(CLI::App& app, const GlobalArgs& global);
 void addInpaintCommand(CLI::App& app, const GlobalArgs& global);
 
 }  // namespace geomr::cli

@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   geomr::cli::addIblCommand(app, global);
   geomr::cli::addEnvCommand(app, global);
   geomr::cli::addFuseCommand(app, global);
+  geomr::cli::addTrackCommand(app, global);
   geomr::cli::addInpaintCommand(app, global);
   try {
     app.parse(argc, argv);

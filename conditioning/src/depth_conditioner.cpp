@@ -97,7 +97,7 @@ ConditionedFrame DepthConditioner::process(const RgbdFrame& frame) {
   ConditionedFrame out;
   out.index = frame.index;
   out.timestamp = frame.timestamp;
-  out.cameraToWorld = frame.cameraToWorld;
+  out.cameraToWorld = frame.colorCameraToWorld();  // everything below is in the colour grid
 
   // 1. Depth into the colour frame (its pinhole camera when undistorting).
   Stopwatch stage;

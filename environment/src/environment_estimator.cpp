@@ -140,7 +140,7 @@ void EnvironmentEstimator::add(const cv::Mat& color, const CameraIntrinsics& k,
 }
 
 void EnvironmentEstimator::add(const RgbdFrame& frame) {
-  add(frame.color, frame.colorIntrinsics, frame.cameraToWorld);
+  add(frame.color, frame.colorIntrinsics, frame.colorCameraToWorld());
 }
 
 Cubemap EnvironmentEstimator::environment() const {

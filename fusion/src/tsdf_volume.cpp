@@ -16,8 +16,6 @@
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Prune.h>
 #include <tbb/blocked_range.h>
-#include <tbb/blocked_range2d.h>
-#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <Eigen/Geometry>
 
@@ -25,36 +23,24 @@
 #include "geomr/core/image_contract.hpp"
 #include "geomr/core/stopwatch.hpp"
 #include "marching_cubes_tables.hpp"
+#include "tsdf_integration.hpp"
 
 namespace geomr {
 
 namespace {
 
-using openvdb::Coord;
-using FloatTree = openvdb::FloatTree;
-using ColorTree = openvdb::Vec3STree;
-using FloatLeaf = FloatTree::LeafNodeType;
-using ColorLeaf = ColorTree::LeafNodeType;
-using MaskTree = openvdb::MaskTree;
-constexpr int kLeafDim = FloatLeaf::DIM;  // 8
-
-/// Weight of an observation at a grazing angle or without a neighbour to estimate its angle.
-constexpr float kMinObservationWeight = 0.05f;
+using tsdf::ColorLeaf;
+using tsdf::Coord;
+using tsdf::FloatLeaf;
+using tsdf::floorToInt;
+using tsdf::kLeafDim;
+using tsdf::kMaxIndexPoint;
+using tsdf::MaskTree;
+using tsdf::withinRange;
 
 void initOpenVdb() {
   static std::once_flag once;
   std::call_once(once, [] { openvdb::initialize(); });
-}
-
-/// floor() as an int without a libm call (the baseline x86-64 target has no SSE4.1 roundss).
-inline int floorToInt(float x) {
-  const int i = static_cast<int>(x);
-  return i - (x < static_cast<float>(i));
-}
-
-inline int floorToInt(double x) {
-  const int i = static_cast<int>(x);
-  return i - (x < static_cast<double>(i));
 }
 
 /// Nearest voxel of an index-space point.
@@ -100,332 +86,6 @@ constexpr int kCorner[8][3] = {{0, 0, 0}, {1, 0, 0}, {1, 0, 1}, {0, 0, 1},
 constexpr int kEdge[12][2] = {{0, 1}, {1, 2}, {2, 3}, {3, 0}, {4, 5}, {5, 6},
                               {6, 7}, {7, 4}, {0, 4}, {1, 5}, {2, 6}, {3, 7}};
 
-// --- integrate(), stage by stage ---------------------------------------------------------------
-
-/// Blocks (block coordinates: voxel / 8) that one frame's truncation band touches.
-struct TouchedBlocks {
-  MaskTree blocks;
-  std::size_t validPixels = 0;  ///< depth pixels in [minDepth, maxDepth]
-};
-
-/// Marks the blocks after `ca` that the segment from `ga` (in block `ca`) to `gb` (in block
-/// `cb`, != ca) passes through, block index space: a 3D DDA (Amanatides & Woo 1987).
-template <typename Mark>
-inline void walkBlocks(const Eigen::Vector3f& ga, const Eigen::Vector3f& gb,
-                       const Eigen::Vector3i& ca, const Eigen::Vector3i& cb, Mark& mark) {
-  const Eigen::Vector3f dir = gb - ga;
-  int cell[3] = {ca.x(), ca.y(), ca.z()}, step[3];
-  float tMax[3], tDelta[3];
-  for (int i = 0; i < 3; ++i) {
-    step[i] = dir[i] > 0 ? 1 : -1;
-    if (std::abs(dir[i]) < 1e-9f) {
-      tMax[i] = tDelta[i] = std::numeric_limits<float>::infinity();
-    } else {
-      const float boundary = float(cell[i]) + (dir[i] > 0 ? 1.0f : 0.0f);
-      tMax[i] = (boundary - ga[i]) / dir[i];
-      tDelta[i] = 1.0f / std::abs(dir[i]);
-    }
-  }
-  for (int guard = 0; guard < 64; ++guard) {
-    const int axis = tMax[0] < tMax[1] ? (tMax[0] < tMax[2] ? 0 : 2) : (tMax[1] < tMax[2] ? 1 : 2);
-    if (tMax[axis] > 1.0f) break;
-    cell[axis] += step[axis];
-    tMax[axis] += tDelta[axis];
-    mark(Coord(cell[0], cell[1], cell[2]));
-    if (cell[0] == cb.x() && cell[1] == cb.y() && cell[2] == cb.z()) break;
-  }
-}
-
-/// Stage 1 of integrate(): the blocks the band [d - trunc, d + trunc] along each valid pixel's
-/// ray passes through. Block b holds voxels 8b .. 8b + 7, whose cells cover the index-space
-/// interval [8b - 0.5, 8b + 7.5). Neighbouring pixels almost always share the blocks of both
-/// ends of their segment: those skip the walk. `rays` holds (x / z, y / z) per pixel.
-TouchedBlocks findTouchedBlocks(const cv::Mat& depth, const Eigen::Vector2f* rays,
-                                const RigidTransform& cameraToWorld, float minD, float maxD,
-                                float trunc, double voxelSize) {
-  const Eigen::Matrix3f rwcF = cameraToWorld.rotation().cast<float>();
-  const Eigen::Vector3f twcF = cameraToWorld.translation().cast<float>();
-  const float toBlock = float(1.0 / voxelSize) / kLeafDim, halfVoxelInBlocks = 0.5f / kLeafDim;
-  tbb::enumerable_thread_specific<MaskTree> masks;
-  std::atomic<std::size_t> validPixels{0};
-  tbb::parallel_for(
-      tbb::blocked_range<int>(0, depth.rows, 8), [&](const tbb::blocked_range<int>& r) {
-        // Locals, not references into the closure (see ProjectiveUpdate::updateBlocks()).
-        const float minD_ = minD, maxD_ = maxD, trunc_ = trunc, toBlock_ = toBlock;
-        const float halfVoxelInBlocks_ = halfVoxelInBlocks;
-        const Eigen::Matrix3f rwcF_ = rwcF;
-        const Eigen::Vector3f twcF_ = twcF;
-        const Eigen::Vector2f* const rays_ = rays;
-        const int cols = depth.cols;
-        MaskTree& mask = masks.local();
-        openvdb::tree::ValueAccessor<MaskTree> acc(mask);
-        std::size_t valid = 0;
-        Coord lastMarked(std::numeric_limits<int>::max());
-        auto mark = [&](const Coord& c) {
-          if (c != lastMarked) {
-            acc.setValueOn(c);
-            lastMarked = c;
-          }
-        };
-        for (int v = r.begin(); v < r.end(); ++v) {
-          const float* row = depth.ptr<float>(v);
-          const Eigen::Vector2f* rayRow = rays_ + std::size_t(v) * cols;
-          Eigen::Vector3i lastA(std::numeric_limits<int>::max(), 0, 0), lastB = lastA;
-          for (int u = 0; u < cols; ++u) {
-            const float d = row[u];
-            if (!(d >= minD_ && d <= maxD_)) continue;
-            ++valid;
-            const Eigen::Vector3f ray(rayRow[u].x(), rayRow[u].y(), 1.0f);
-            const float halfBand = trunc_ / ray.norm();  // truncation in units of z along this ray
-            const Eigen::Vector3f dirWorld = rwcF_ * ray;
-            const float zNear = std::max(0.0f, d - halfBand), zFar = d + halfBand;
-            const Eigen::Vector3f ga = (twcF_ + dirWorld * zNear) * toBlock_ +
-                                       Eigen::Vector3f::Constant(halfVoxelInBlocks_);
-            const Eigen::Vector3f gb = (twcF_ + dirWorld * zFar) * toBlock_ +
-                                       Eigen::Vector3f::Constant(halfVoxelInBlocks_);
-            const Eigen::Vector3i ca(floorToInt(ga.x()), floorToInt(ga.y()), floorToInt(ga.z()));
-            const Eigen::Vector3i cb(floorToInt(gb.x()), floorToInt(gb.y()), floorToInt(gb.z()));
-            if (ca == lastA && cb == lastB) continue;
-            lastA = ca;
-            lastB = cb;
-            mark(Coord(ca.x(), ca.y(), ca.z()));
-            if (ca != cb) walkBlocks(ga, gb, ca, cb, mark);
-          }
-        }
-        validPixels += valid;
-      });
-  TouchedBlocks touched;
-  touched.validPixels = validPixels.load();
-  for (MaskTree& mask : masks) touched.blocks.topologyUnion(mask);
-  return touched;
-}
-
-/// Stage 3 of integrate(): observation weights, cos^2 of the angle between the pixel's ray and
-/// the measured surface (normal from central differences of the back-projected depth), at
-/// least kMinObservationWeight. The error of a projective distance grows as 1 / cos (a depth
-/// error, or half a pixel of lateral error, seen along a slanted ray), so cos^2 is its inverse
-/// variance (KinectFusion weights by cos). Grazing rays also write negative distances just
-/// outside a convex surface near its silhouette (behind the far end of a short chord); with unit
-/// weights that pulls an analytic sphere outwards by up to 0.3 voxels, with cos^2 by about 0.1
-/// (tests/fusion/test_tsdf.cpp). CV_32FC1 of the depth's size.
-cv::Mat observationWeights(const cv::Mat& depth, const Eigen::Vector2f* rays, float minD,
-                           float maxD, float trunc) {
-  cv::Mat weights(depth.size(), CV_32FC1, cv::Scalar(kMinObservationWeight));
-  const float jump = 0.5f * trunc;
-  const int cols = depth.cols, rows = depth.rows;
-  tbb::parallel_for(tbb::blocked_range<int>(0, rows, 8), [&](const tbb::blocked_range<int>& r) {
-    for (int v = r.begin(); v < r.end(); ++v) {
-      const float* row = depth.ptr<float>(v);
-      const float* up = v > 0 ? depth.ptr<float>(v - 1) : nullptr;
-      const float* down = v + 1 < rows ? depth.ptr<float>(v + 1) : nullptr;
-      const Eigen::Vector2f* rayRow = rays + std::size_t(v) * cols;
-      const Eigen::Vector2f* rayUp = v > 0 ? rayRow - cols : nullptr;
-      const Eigen::Vector2f* rayDown = down ? rayRow + cols : nullptr;
-      float* out = weights.ptr<float>(v);
-      auto usable = [&](float dn, float d) {
-        return dn >= minD && dn <= maxD && std::abs(dn - d) <= jump;
-      };
-      auto point = [](const Eigen::Vector2f& ray, float d) {
-        return Eigen::Vector3f(ray.x() * d, ray.y() * d, d);
-      };
-      for (int u = 0; u < cols; ++u) {
-        const float d = row[u];
-        if (!(d >= minD && d <= maxD)) continue;
-        const Eigen::Vector3f c = point(rayRow[u], d);
-        // Central differences, one-sided where a neighbour is missing or across a depth jump.
-        const bool right = u + 1 < cols && usable(row[u + 1], d);
-        const bool left = u > 0 && usable(row[u - 1], d);
-        const bool below = down && usable(down[u], d);
-        const bool above = up && usable(up[u], d);
-        if (!(right || left) || !(below || above)) continue;
-        const Eigen::Vector3f tu = (right ? point(rayRow[u + 1], row[u + 1]) : c) -
-                                   (left ? point(rayRow[u - 1], row[u - 1]) : c);
-        const Eigen::Vector3f tv =
-            (below ? point(rayDown[u], down[u]) : c) - (above ? point(rayUp[u], up[u]) : c);
-        const Eigen::Vector3f nrm = tu.cross(tv);
-        const float len2 = nrm.squaredNorm() * c.squaredNorm();
-        if (len2 <= 0.0f) continue;
-        const float dot = nrm.dot(c);
-        out[u] = std::max(kMinObservationWeight, dot * dot / len2);  // cos^2
-      }
-    }
-  });
-  return weights;
-}
-
-/// The leaves of the three grids for the touched blocks, in one order (stage 2 of integrate()).
-struct BlockLeaves {
-  std::vector<FloatLeaf*> tsdf, weight;
-  std::vector<ColorLeaf*> color;  // empty without a colour grid
-  std::size_t allocated = 0;      // blocks new to the volume
-};
-
-/// Stage 4 of integrate(): the projective update of every voxel of a block, with the frame's
-/// constants (camera frame: x right, y down, z forward; pixels; metres).
-struct ProjectiveUpdate {
-  Eigen::Matrix3f rcw;                  ///< world-to-camera rotation
-  Eigen::Vector3f tcw;                  ///< world-to-camera translation
-  Eigen::Vector3f stepX, stepY, stepZ;  ///< camera-frame offset of one voxel along world x, y, z
-  float voxel = 0.0f, fx = 0.0f, fy = 0.0f, cx = 0.0f, cy = 0.0f;
-  float uMax = 0.0f, vMax = 0.0f;  ///< projections at or beyond these miss the image
-  float minD = 0.0f, maxD = 0.0f, trunc = 0.0f, maxW = 0.0f;
-  float zSkip = 0.0f;     ///< voxels nearer than this cannot be in front of a valid depth's band
-  float edgeJump = 0.0f;  ///< largest depth step inside a patch that is interpolated
-  bool bilinear = false;
-  const std::array<double, 5>* distortion = nullptr;  ///< null without lens distortion
-  const float* depth = nullptr;
-  std::size_t depthStride = 0;
-  const float* weights = nullptr;  ///< observation weights; null: weight 1
-  std::size_t weightStride = 0;
-  const std::uint8_t* color = nullptr;  ///< RGB; null: no colour update
-  std::size_t colorStride = 0;
-
-  static ProjectiveUpdate forFrame(const cv::Mat& depth, const cv::Mat& weights,
-                                   const cv::Mat& color, const CameraIntrinsics& k,
-                                   const RigidTransform& cameraToWorld,
-                                   const TsdfVolumeOptions& o) {
-    ProjectiveUpdate p;
-    const Eigen::Matrix3d rwc = cameraToWorld.rotation();
-    p.rcw = rwc.transpose().cast<float>();
-    p.tcw = (-(rwc.transpose() * cameraToWorld.translation())).cast<float>();
-    p.voxel = float(o.voxelSize);
-    p.stepX = p.rcw.col(0) * p.voxel;
-    p.stepY = p.rcw.col(1) * p.voxel;
-    p.stepZ = p.rcw.col(2) * p.voxel;
-    p.fx = float(k.fx), p.fy = float(k.fy), p.cx = float(k.cx), p.cy = float(k.cy);
-    p.uMax = float(depth.cols) - 0.5f;
-    p.vMax = float(depth.rows) - 0.5f;
-    p.minD = float(o.minDepth), p.maxD = float(o.maxDepth), p.trunc = float(o.truncation);
-    p.maxW = o.maxWeight;
-    p.zSkip = std::max(p.minD - p.trunc, 1e-6f);
-    p.edgeJump = 0.5f * p.trunc;
-    p.bilinear = o.interpolateDepth && depth.cols >= 2 && depth.rows >= 2;
-    if (k.hasDistortion()) p.distortion = &k.distortion;
-    p.depth = depth.ptr<float>();
-    p.depthStride = depth.step1();
-    if (!weights.empty()) {
-      p.weights = weights.ptr<float>();
-      p.weightStride = weights.step1();
-    }
-    if (!color.empty()) {
-      p.color = color.ptr<std::uint8_t>();
-      p.colorStride = color.step1();
-    }
-    return p;
-  }
-
-  /// Projects the 8 voxels of a row along z starting at camera-frame point `p0`: their depth
-  /// `z`, pixel (u, v) and ray length per unit z `scale`.
-  void projectRow(const Eigen::Vector3f& p0, float* zs, float* us, float* vs, float* scale) const {
-    for (int kk = 0; kk < kLeafDim; ++kk) {
-      const float x = p0.x() + stepZ.x() * float(kk), y = p0.y() + stepZ.y() * float(kk);
-      const float z = p0.z() + stepZ.z() * float(kk);
-      const float invZ = 1.0f / std::max(z, 1e-6f);
-      const float xn = x * invZ, yn = y * invZ;
-      zs[kk] = z;
-      us[kk] = fx * xn + cx;
-      vs[kk] = fy * yn + cy;
-      scale[kk] = std::sqrt(1.0f + xn * xn + yn * yn);
-    }
-    if (distortion) {
-      for (int kk = 0; kk < kLeafDim; ++kk) {
-        double xd = (us[kk] - cx) / fx, yd = (vs[kk] - cy) / fy;
-        distortNormalised(*distortion, xd, yd);
-        us[kk] = fx * float(xd) + cx;
-        vs[kk] = fy * float(yd) + cy;
-      }
-    }
-  }
-
-  /// Measured depth at pixel (u, v) (nearest pixel (iu, iv)) for a voxel at depth z, or -1
-  /// when the voxel is to be left alone (no valid depth, or farther than the band behind it);
-  /// a valid depth is >= minDepth >= 0. Bilinear depth moves d by less than edgeJump: "far behind"
-  /// is decided on the nearest pixel, and depth is interpolated only near the band.
-  float measuredDepth(float u, float v, int iu, int iv, float z, float scale) const {
-    float d = depth[std::size_t(iv) * depthStride + iu];
-    if (!(d >= minD && d <= maxD)) return -1.0f;
-    const float sdfNearest = (d - z) * scale;
-    const float margin = edgeJump * scale;
-    if (sdfNearest < -trunc - margin) return -1.0f;
-    if (bilinear && sdfNearest < trunc + margin && u >= 0.0f && v >= 0.0f && u < uMax - 0.5f &&
-        v < vMax - 0.5f) {
-      // Bilinear depth inside a continuous 2 x 2 patch: the measured surface between pixel
-      // centres, not the staircase of the nearest pixel.
-      const int u0 = int(u), v0 = int(v);
-      const float au = u - float(u0), av = v - float(v0);
-      const float* r0 = depth + std::size_t(v0) * depthStride + u0;
-      const float* r1 = r0 + depthStride;
-      const float d00 = r0[0], d01 = r0[1], d10 = r1[0], d11 = r1[1];
-      const float lo = std::min(std::min(d00, d01), std::min(d10, d11));
-      const float hi = std::max(std::max(d00, d01), std::max(d10, d11));
-      // Written so that a NaN among the four fails the test.
-      if (d00 >= minD && d01 >= minD && d10 >= minD && d11 >= minD && hi - lo < edgeJump) {
-        const float top = d00 + au * (d01 - d00), bottom = d10 + au * (d11 - d10);
-        d = top + av * (bottom - top);
-      }
-    }
-    return d;
-  }
-
-  /// Updates the observed voxels of blocks [begin, end) of `leaves`: running weighted averages
-  /// of the truncated distance and (when the frame has colour) of the colour.
-  void updateBlocks(const BlockLeaves& leaves, std::size_t begin, std::size_t end) const {
-    // A local copy, not `this`: the compiler must otherwise reload every constant after each
-    // store through a float pointer (it may alias them).
-    const ProjectiveUpdate c = *this;
-    for (std::size_t l = begin; l < end; ++l) {
-      FloatLeaf& tLeaf = *leaves.tsdf[l];
-      FloatLeaf& wLeaf = *leaves.weight[l];
-      ColorLeaf* cLeaf = c.color ? leaves.color[l] : nullptr;
-      float* tBuf = tLeaf.buffer().data();
-      float* wBuf = wLeaf.buffer().data();
-      openvdb::Vec3s* cBuf = cLeaf ? cLeaf->buffer().data() : nullptr;
-      const Coord& origin = tLeaf.origin();
-      const Eigen::Vector3f base =
-          c.rcw *
-              (Eigen::Vector3f(float(origin.x()), float(origin.y()), float(origin.z())) * c.voxel) +
-          c.tcw;
-      for (int i = 0; i < kLeafDim; ++i) {
-        for (int j = 0; j < kLeafDim; ++j) {
-          // One row of 8 voxels along z (contiguous in the leaf buffer): project, then update.
-          float zs[kLeafDim], us[kLeafDim], vs[kLeafDim], scale[kLeafDim];
-          c.projectRow(base + c.stepX * float(i) + c.stepY * float(j), zs, us, vs, scale);
-          const openvdb::Index rowStart = openvdb::Index((i << 6) | (j << 3));
-          for (int kk = 0; kk < kLeafDim; ++kk) {
-            const float z = zs[kk], u = us[kk], v = vs[kk];
-            if (z < c.zSkip || !(u >= -0.5f && u < c.uMax && v >= -0.5f && v < c.vMax)) continue;
-            const int iu = int(u + 0.5f), iv = int(v + 0.5f);
-            const float d = c.measuredDepth(u, v, iu, iv, z, scale[kk]);
-            if (d < 0.0f) continue;
-            const float sdf = (d - z) * scale[kk];
-            if (sdf < -c.trunc) continue;
-            const openvdb::Index n = rowStart + openvdb::Index(kk);
-            const float obs = std::min(sdf, c.trunc);
-            const float wObs = c.weights ? c.weights[std::size_t(iv) * c.weightStride + iu] : 1.0f;
-            const float w = wBuf[n];
-            const float wNew = w + wObs;
-            const float inv = 1.0f / wNew;
-            tBuf[n] = (tBuf[n] * w + obs * wObs) * inv;
-            // Colour only from observations inside the band: free space in front says nothing
-            // about the surface's colour (and skipping it saves much of the colour traffic).
-            if (cBuf && sdf < c.trunc) {
-              const std::uint8_t* rgb = c.color + std::size_t(iv) * c.colorStride + 3 * iu;
-              openvdb::Vec3s& avg = cBuf[n];
-              avg = openvdb::Vec3s((avg.x() * w + float(rgb[0]) * wObs) * inv,
-                                   (avg.y() * w + float(rgb[1]) * wObs) * inv,
-                                   (avg.z() * w + float(rgb[2]) * wObs) * inv);
-            }
-            wBuf[n] = std::min(wNew, c.maxW);
-            tLeaf.setValueOn(n);
-            wLeaf.setValueOn(n);
-            if (cLeaf) cLeaf->setValueOn(n);
-          }
-        }
-      }
-    }
-  }
-};
-
 // --- rayCast() ---------------------------------------------------------------------------------
 
 /// Read accessors of the grids, one set per TBB task.
@@ -441,6 +101,25 @@ struct IndexRay {
   Eigen::Vector3d origin, dir;
 };
 
+/// The depths [first, second] of `ray` within [zMin, zMax] whose points are inside the volume's
+/// index range (|p| <= kMaxIndexPoint on each axis: slab clipping); nullopt when there are none.
+/// Beyond it there is no voxel to hit, and no coordinate there may become an int.
+std::optional<std::pair<double, double>> clipToIndexRange(const IndexRay& ray, double zMin,
+                                                          double zMax) {
+  for (int a = 0; a < 3; ++a) {
+    const double o = ray.origin[a], d = ray.dir[a];
+    if (d == 0.0) {
+      if (!(std::abs(o) <= kMaxIndexPoint)) return std::nullopt;
+      continue;
+    }
+    const double t0 = (-kMaxIndexPoint - o) / d, t1 = (kMaxIndexPoint - o) / d;
+    zMin = std::max(zMin, std::min(t0, t1));
+    zMax = std::min(zMax, std::max(t0, t1));
+  }
+  if (!(zMin <= zMax)) return std::nullopt;  // also a NaN from an infinite origin
+  return std::make_pair(zMin, zMax);
+}
+
 /// A hit of rayCast(): camera-frame unit normal facing the camera, and RGB.
 struct SurfaceSample {
   Eigen::Vector3f normal, rgb;
@@ -452,6 +131,15 @@ void TsdfVolumeOptions::validate() const {
   auto fail = [](const std::string& m) { throw PreconditionError("TsdfVolumeOptions: " + m); };
   if (!(std::isfinite(voxelSize) && voxelSize > 0.0)) {
     fail("voxel size " + std::to_string(voxelSize) + " m must be finite and > 0");
+  }
+  // 0.1 mm is finer than any depth sensor resolves (and OpenVDB's transform needs the cube of
+  // the voxel size well above 1e-15); 10 m voxels hold no indoor or street-scale scene.
+  constexpr double kMinVoxel = 1e-4, kMaxVoxel = 10.0;
+  if (voxelSize < kMinVoxel || voxelSize > kMaxVoxel) {
+    std::ostringstream s;
+    s << "voxel size " << voxelSize << " m out of range (expected " << kMinVoxel << " to "
+      << kMaxVoxel << " m)";
+    fail(s.str());
   }
   if (!(std::isfinite(truncation) && truncation >= 2.0 * voxelSize)) {
     fail("truncation " + std::to_string(truncation) + " m must be at least 2 voxels (" +
@@ -572,49 +260,6 @@ struct TsdfVolume::Impl {
 
   MeshChunk meshBlock(const Coord& origin) const;
 
-  /// Stage 2 of integrate(): allocates the touched blocks in the three grids (serial: OpenVDB
-  /// trees are not safe to grow concurrently) and marks them dirty for extractMesh().
-  BlockLeaves allocateBlocks(const MaskTree& touched) {
-    BlockLeaves leaves;
-    openvdb::tree::ValueAccessor<FloatTree> tAcc(tsdf->tree()), wAcc(weight->tree());
-    std::optional<openvdb::tree::ValueAccessor<ColorTree>> cAcc;
-    if (color) cAcc.emplace(color->tree());
-    openvdb::tree::ValueAccessor<MaskTree> dirtyAcc(dirtyBlocks);
-    const std::size_t count = touched.activeVoxelCount();
-    leaves.tsdf.reserve(count);
-    leaves.weight.reserve(count);
-    if (color) leaves.color.reserve(count);
-    for (auto it = touched.cbeginValueOn(); it; ++it) {
-      const Coord b = it.getCoord();  // block coordinates -> voxel coordinates of its origin
-      const Coord origin(b.x() * kLeafDim, b.y() * kLeafDim, b.z() * kLeafDim);
-      FloatLeaf* t = tAcc.probeLeaf(origin);
-      if (!t) {
-        t = tAcc.touchLeaf(origin);
-        ++leaves.allocated;
-      }
-      leaves.tsdf.push_back(t);
-      leaves.weight.push_back(wAcc.touchLeaf(origin));
-      if (cAcc) leaves.color.push_back(cAcc->touchLeaf(origin));
-      dirtyAcc.setValueOn(b);
-    }
-    return leaves;
-  }
-
-  /// Stage 4 of integrate(): `update` of every touched block, one block per task item.
-  void updateBlocks(const BlockLeaves& leaves, const ProjectiveUpdate& update) {
-    const bool useColor = update.color != nullptr;
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.tsdf.size(), 4),
-                      [&](const tbb::blocked_range<std::size_t>& r) {
-                        update.updateBlocks(leaves, r.begin(), r.end());
-                      });
-    // Blocks touched by a colourless frame still need the colour grid's topology.
-    if (color && !useColor) {
-      for (std::size_t l = 0; l < leaves.tsdf.size(); ++l) {
-        leaves.color[l]->setValueMask(leaves.tsdf[l]->getValueMask());
-      }
-    }
-  }
-
   GridReaders readers(bool withColor) const {
     GridReaders r{tsdf->getConstAccessor(), weight->getConstAccessor(), std::nullopt};
     if (withColor) r.color.emplace(color->getConstAccessor());
@@ -681,15 +326,19 @@ struct TsdfVolume::Impl {
   }
 
   /// Depth of the first crossing from positive to negative distance along `ray` in
-  /// [minDepth, maxDepth]: sphere tracing through observed voxels, steps of `unknownStep`
-  /// metres (or to the end of an absent block) through unknown space.
+  /// [minDepth, maxDepth] (clipped to the volume's index range): sphere tracing through observed
+  /// voxels, steps of `unknownStep` metres (or to the end of an absent block) through unknown
+  /// space.
   std::optional<double> firstCrossing(GridReaders& acc, const IndexRay& ray,
                                       const RayCastOptions& ro, double unknownStep) const {
+    const auto span = clipToIndexRange(ray, ro.minDepth, ro.maxDepth);
+    if (!span) return std::nullopt;
+    const auto [zStart, zEnd] = *span;
     const double voxel = options.voxelSize;
-    double z = ro.minDepth, zPrev = z;
+    double z = zStart, zPrev = z;
     float fPrev = 0.0f;
     bool prevValid = false;
-    while (z <= ro.maxDepth) {
+    while (z <= zEnd) {
       float f = 0.0f;
       double skipTo = z;
       if (!sampleRay(acc, ray, z, f, &skipTo)) {
@@ -701,7 +350,7 @@ struct TsdfVolume::Impl {
       if (f < 0.0f) {
         // A crossing, or the back of a surface seen only from behind.
         if (prevValid && fPrev > 0.0f) return regulaFalsi(acc, ray, zPrev, fPrev, z, f);
-        return crossingFromUnknown(acc, ray, ro.minDepth, zPrev, z, f);
+        return crossingFromUnknown(acc, ray, zStart, zPrev, z, f);
       }
       prevValid = true;
       fPrev = f;
@@ -739,22 +388,7 @@ struct TsdfVolume::Impl {
     return s;
   }
 
-  /// Undistorted (x / z, y / z) of every pixel of `k`, row-major; cached for the last intrinsics.
-  const std::vector<Eigen::Vector2f>& rayTable(const CameraIntrinsics& k) {
-    if (rays.empty() || !(raysFor == k)) {
-      rays.resize(std::size_t(k.width) * k.height);
-      tbb::parallel_for(0, k.height, [&](int v) {
-        for (int u = 0; u < k.width; ++u) {
-          const Eigen::Vector3d r = k.backproject(u, v, 1.0);
-          rays[std::size_t(v) * k.width + u] = Eigen::Vector2f(float(r.x()), float(r.y()));
-        }
-      });
-      raysFor = k;
-    }
-    return rays;
-  }
-  std::vector<Eigen::Vector2f> rays;
-  CameraIntrinsics raysFor;
+  tsdf::Integrator integrator;  // integrate(): its stages and per-frame tables
 };
 
 TsdfVolume::TsdfVolume(const TsdfVolumeOptions& options) : mImpl(std::make_unique<Impl>()) {
@@ -793,29 +427,9 @@ IntegrationStats TsdfVolume::integrate(const cv::Mat& depth, const CameraIntrins
   requireImage(depth, CV_32FC1, size, "TsdfVolume::integrate", "the depth (metres)");
   requireOptionalImage(color, CV_8UC3, size, "TsdfVolume::integrate", "the colour (RGB)");
   checkPose(cameraToWorld, "TSDF integrate");
-  const bool useColor = m.color && !color.empty();
-  const float minD = float(o.minDepth), maxD = float(o.maxDepth), trunc = m.trunc();
-  const Eigen::Vector2f* rays = m.rayTable(k).data();  // (x / z, y / z) per pixel
-
-  IntegrationStats stats;
-  const TouchedBlocks touched =
-      findTouchedBlocks(depth, rays, cameraToWorld, minD, maxD, trunc, o.voxelSize);
-  stats.validPixels = touched.validPixels;
-  if (stats.validPixels == 0) {
-    throw InputError("TSDF integrate: the depth image has no valid pixel in [" +
-                     std::to_string(o.minDepth) + ", " + std::to_string(o.maxDepth) + "] m");
-  }
-  const BlockLeaves leaves = m.allocateBlocks(touched.blocks);
-  stats.blocks = leaves.tsdf.size();
-  stats.newBlocks = leaves.allocated;
-  stats.allocateMs = total.elapsedMs();
-
-  const cv::Mat weights =
-      o.angleWeighting ? observationWeights(depth, rays, minD, maxD, trunc) : cv::Mat();
-  const Stopwatch update;
-  m.updateBlocks(leaves, ProjectiveUpdate::forFrame(depth, weights, useColor ? color : cv::Mat(), k,
-                                                    cameraToWorld, o));
-  stats.updateMs = update.elapsedMs();
+  const tsdf::IntegrationTarget target{m.tsdf->tree(), m.weight->tree(),
+                                       m.color ? &m.color->tree() : nullptr, m.dirtyBlocks};
+  IntegrationStats stats = m.integrator.integrate(target, o, depth, k, cameraToWorld, color);
   stats.totalMs = total.elapsedMs();
   ++m.frames;
   return stats;
@@ -879,6 +493,7 @@ TsdfMemoryStats TsdfVolume::memoryStats() const {
 
 std::optional<std::pair<float, float>> TsdfVolume::voxel(const Eigen::Vector3d& world) const {
   const Eigen::Vector3d p = world / mImpl->options.voxelSize;
+  if (!withinRange(p, kMaxIndexPoint)) return std::nullopt;  // never observed, not an int
   const Coord c = nearestVoxel(p);
   float value = 0.0f;
   if (!mImpl->tsdf->tree().probeValue(c, value)) return std::nullopt;
@@ -890,8 +505,9 @@ std::optional<float> TsdfVolume::sampleDistance(const Eigen::Vector3d& world) co
   auto wAcc = mImpl->weight->getConstAccessor();
   float f = 0.0f;
   using ColorAcc = openvdb::Vec3SGrid::ConstAccessor;
-  if (!mImpl->trilinear(tAcc, wAcc, static_cast<ColorAcc*>(nullptr),
-                        world / mImpl->options.voxelSize, f, nullptr, nullptr)) {
+  const Eigen::Vector3d p = world / mImpl->options.voxelSize;
+  if (!withinRange(p, kMaxIndexPoint)) return std::nullopt;  // never observed, not an int
+  if (!mImpl->trilinear(tAcc, wAcc, static_cast<ColorAcc*>(nullptr), p, f, nullptr, nullptr)) {
     return std::nullopt;
   }
   return f;

@@ -53,6 +53,11 @@ TEST(DepthConditioner, NyuFrameIsMappedAndCropped) {
   EXPECT_GT(cv::countNonZero(out.depth > 0.0f), out.crop.area() * 8 / 10);
   ASSERT_TRUE(conditioner.crop());
   EXPECT_EQ(*conditioner.crop(), out.crop);  // kept for the next frames
+  // The single frame's pose is the depth camera's (identity); the conditioned frame, in the colour
+  // grid, carries the colour camera's: depthToColor^-1.
+  ASSERT_TRUE(out.cameraToWorld);
+  EXPECT_TRUE(out.cameraToWorld->matrix().isApprox(frame.depthToColor.inverse().matrix(), 1e-12));
+  EXPECT_GT(out.cameraToWorld->translation().norm(), 0.01);  // metres: NYU's real baseline
 }
 
 // A colour camera with NYU-like lens distortion looking at the plane z - 0.3 x = 2 m (depth camera

@@ -62,6 +62,7 @@ struct ConditionedFrame {
   cv::Mat color;
   CameraIntrinsics intrinsics;  ///< of the cropped (undistorted) colour image
   cv::Rect crop;                ///< the crop in the uncropped colour image
+  /// The colour camera's pose (RgbdFrame::colorCameraToWorld()).
   std::optional<RigidTransform> cameraToWorld;
   ConditioningTimings timings;
 

@@ -17,7 +17,10 @@ namespace geomr {
 ///   grid; 0 marks an invalid pixel (never NaN). Empty for colour-only sources.
 /// - `depthToColor` maps depth-camera points into the colour camera frame (identity for
 ///   registered sources, where `depthIntrinsics == colorIntrinsics`).
-/// - `cameraToWorld`: pose of the colour camera, if the source has one for this frame.
+/// - `cameraToWorld`: pose of the depth camera (what the TSDF integrates and trajectories hold),
+///   if the source has one for this frame; the colour camera's pose is
+///   cameraToWorld * depthToColor^-1, the same for registered sources (docs/design.md section 5,
+///   "Tracking").
 struct RgbdFrame {
   std::size_t index = 0;   ///< position in the source, 0-based
   double timestamp = 0.0;  ///< seconds (source clock; frame index / 30 where none is stored)
@@ -29,6 +32,12 @@ struct RgbdFrame {
   std::optional<RigidTransform> cameraToWorld;
 
   bool hasDepth() const { return !depth.empty(); }
+  /// The colour camera's camera-to-world pose, cameraToWorld * depthToColor^-1 (nullopt without
+  /// a pose).
+  std::optional<RigidTransform> colorCameraToWorld() const {
+    if (!cameraToWorld) return std::nullopt;
+    return *cameraToWorld * depthToColor.inverse();
+  }
   /// Share of depth pixels that are valid (> 0), 0 when there is no depth.
   double validDepthFraction() const;
 };

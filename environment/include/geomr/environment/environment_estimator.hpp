@@ -77,6 +77,7 @@ class EnvironmentEstimator {
   /// world frame). Throws InputError when a stitching method gets no pose.
   void add(const cv::Mat& colorRgb8, const CameraIntrinsics& intrinsics,
            const std::optional<RigidTransform>& cameraToWorld);
+  /// The frame's colour image at the colour camera's pose (RgbdFrame::colorCameraToWorld()).
   void add(const RgbdFrame& frame);
 
   /// The current estimate: world-frame linear radiance, CV_32FC3, faceSize texels per face.

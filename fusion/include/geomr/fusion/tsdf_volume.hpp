@@ -5,7 +5,10 @@
 // signed distance (float, metres, positive in front of the surface), weight (float) and,
 // optionally, colour (float RGB). Voxel (i, j, k) has its centre at world (i, j, k) * voxelSize.
 // A voxel is *observed* when it is active in the grids (weight > 0). Memory grows with the
-// observed surface band, not with the bounding box of the scene.
+// observed surface band, not with the bounding box of the scene. The volume covers voxel indices
+// up to about 2^20 (1048544, tsdf_volume.cpp) from the origin on each axis, i.e. 1048544 *
+// voxelSize metres (10.5 km at 1 cm voxels): depth beyond it is skipped and nothing is observed
+// there.
 //
 // Integration is projective (Curless & Levoy 1996; Newcombe et al., KinectFusion 2011): every
 // voxel of every block that the truncation band around the measured surface touches is projected
@@ -50,8 +53,8 @@ struct TsdfVolumeOptions {
   bool angleWeighting = true;
 
   /// Throws PreconditionError naming the option unless every value is finite and in range:
-  /// voxelSize > 0, truncation >= 2 voxels, maxWeight > 0, 0 <= minWeight <= maxWeight,
-  /// 0 <= minDepth < maxDepth.
+  /// voxelSize in [1e-4, 10] m, 2 voxels <= truncation <= 64 voxels, maxWeight > 0,
+  /// 0 <= minWeight <= maxWeight, 0 <= minDepth < maxDepth.
   void validate() const;
 };
 
@@ -107,8 +110,9 @@ class TsdfVolume {
   /// - `color`: empty, or CV_8UC3 RGB of the same size registered to the depth (same camera).
   /// Throws PreconditionError when the depth is empty or of the wrong type or size, or the
   /// colour does not match (requireImage); InputError when the depth has no valid pixel in
-  /// [minDepth, maxDepth], when the intrinsics are invalid, or when the pose is not finite or not
-  /// rigid (|R^T R - I| or |det R - 1| above 1e-3).
+  /// [minDepth, maxDepth] or none whose band lies inside the volume's range (a pixel's band
+  /// outside it is skipped), when the intrinsics are invalid, or when the pose is not finite or
+  /// not rigid (|R^T R - I| or |det R - 1| above 1e-3).
   IntegrationStats integrate(const cv::Mat& depth, const CameraIntrinsics& intrinsics,
                              const RigidTransform& cameraToWorld, const cv::Mat& color = {});
 
@@ -119,8 +123,8 @@ class TsdfVolume {
   /// Ray casts the zero crossing of the distance field into a camera with `intrinsics` at
   /// pose `cameraToWorld`: the first crossing from positive to negative along each pixel's
   /// ray through voxels of weight >= minWeight, refined by linear interpolation of trilinear
-  /// samples. Normals are the normalised gradient of the trilinear field. Throws InputError for
-  /// invalid intrinsics or pose.
+  /// samples. Normals are the normalised gradient of the trilinear field. Rays are clipped to
+  /// the volume's range. Throws InputError for invalid intrinsics or pose.
   RayCastResult rayCast(const CameraIntrinsics& intrinsics, const RigidTransform& cameraToWorld,
                         const RayCastOptions& options = {}) const;
 
@@ -138,7 +142,7 @@ class TsdfVolume {
   Mesh extractMesh();
 
   /// Signed distance (metres) and weight of the voxel nearest to `world` (metres); nullopt when
-  /// that voxel is not observed.
+  /// that voxel is not observed (always outside the volume's range, or for a non-finite point).
   std::optional<std::pair<float, float>> voxel(const Eigen::Vector3d& world) const;
   /// Trilinear signed distance at `world`; nullopt unless all 8 surrounding voxels are observed
   /// with weight >= minWeight.
