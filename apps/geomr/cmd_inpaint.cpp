@@ -39,7 +39,12 @@ cv::Mat readMask(const std::string& path) {
   if (!fs::is_regular_file(path, ec)) {
     throw InputError("mask '" + path + "' does not exist or is not a file");
   }
-  cv::Mat m = cv::imread(path, cv::IMREAD_GRAYSCALE);
+  cv::Mat m;
+  try {
+    m = cv::imread(path, cv::IMREAD_GRAYSCALE);
+  } catch (const cv::Exception& e) {  // a header above OpenCV's size limits, a decoder's error
+    throw InputError("mask '" + path + "' cannot be decoded (OpenCV: " + e.err + ")");
+  }
   if (m.empty()) throw InputError("mask '" + path + "' cannot be read as an image");
   return m;
 }

@@ -99,7 +99,11 @@ bool YamlMap::vec2(const char* key, Eigen::Vector2f& out) {
 
 void YamlMap::finish() const {
   for (const auto& kv : mNode) {
-    const std::string key = kv.first.as<std::string>();
+    // YAML allows any node as a key ("{a: 1}: 2", "[1, 2]: 3", "~: 4"); GeoMR's keys are names.
+    if (!kv.first.IsScalar()) {
+      fail(kv.first, mWhat + ": a key must be a name, not a list, a mapping or empty");
+    }
+    const std::string key = kv.first.Scalar();
     if (!mKnown.count(key)) fail(kv.first, mWhat + ": unknown key '" + key + "'");
   }
 }

@@ -33,6 +33,7 @@ std::vector<uchar> readEncodedImage(const std::string& path, const char* what) {
   std::vector<uchar> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (!in.good() && !in.eof())
     throw InputError(std::string(what) + " '" + path + "' cannot be read");
+  if (bytes.empty()) throw InputError(std::string(what) + " '" + path + "' is empty (0 bytes)");
   auto tailHas = [&](std::initializer_list<uchar> marker) {
     const std::size_t window = std::min<std::size_t>(bytes.size(), 64);
     return std::search(bytes.end() - window, bytes.end(), marker.begin(), marker.end()) !=
@@ -45,6 +46,25 @@ std::vector<uchar> readEncodedImage(const std::string& path, const char* what) {
                      (jpeg ? "JPEG EOI" : "PNG IEND") + " marker at its end)");
   }
   return bytes;
+}
+
+/// The image decoded from `path` (imdecode `flags`). OpenCV throws for a header above its size
+/// limits (2^30 pixels, sides of 2^20) and for a decoder's internal errors: InputErrors naming the
+/// file here, as is a file no decoder reads.
+cv::Mat decodeImage(const std::string& path, const char* what, int flags) {
+  const std::vector<uchar> bytes = readEncodedImage(path, what);
+  cv::Mat image;
+  try {
+    image = cv::imdecode(bytes, flags);
+  } catch (const cv::Exception& e) {
+    throw InputError(std::string(what) + " '" + path + "' cannot be decoded (OpenCV: " + e.err +
+                     ")");
+  }
+  if (image.empty()) {
+    throw InputError(std::string(what) + " '" + path +
+                     "' cannot be decoded (unreadable or truncated)");
+  }
+  return image;
 }
 
 std::string temporaryPath(const std::string& path) {
@@ -65,20 +85,14 @@ void commit(const std::string& tmp, const std::string& path) {
 }  // namespace
 
 cv::Mat readColorImage(const std::string& path) {
-  cv::Mat bgr = cv::imdecode(readEncodedImage(path, "colour image"), cv::IMREAD_COLOR);
-  if (bgr.empty()) {
-    throw InputError("colour image '" + path + "' cannot be decoded (unreadable or truncated)");
-  }
+  const cv::Mat bgr = decodeImage(path, "colour image", cv::IMREAD_COLOR);
   cv::Mat rgb;
   cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
   return rgb;
 }
 
 cv::Mat readDepthImage16(const std::string& path) {
-  cv::Mat raw = cv::imdecode(readEncodedImage(path, "depth image"), cv::IMREAD_UNCHANGED);
-  if (raw.empty()) {
-    throw InputError("depth image '" + path + "' cannot be decoded (unreadable or truncated)");
-  }
+  cv::Mat raw = decodeImage(path, "depth image", cv::IMREAD_UNCHANGED);
   if (raw.type() != CV_16UC1) {
     throw InputError("depth image '" + path + "' is " + cv::typeToString(raw.type()) +
                      "; expected one 16-bit channel (CV_16UC1)");
@@ -89,10 +103,7 @@ cv::Mat readDepthImage16(const std::string& path) {
 cv::Mat readFloatImage(const std::string& path) {
   // OpenCV reads EXR only when this is set before its first EXR read (docs/design.md section 1).
   ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
-  cv::Mat raw = cv::imdecode(readEncodedImage(path, "float image"), cv::IMREAD_UNCHANGED);
-  if (raw.empty()) {
-    throw InputError("float image '" + path + "' cannot be decoded (unreadable or truncated)");
-  }
+  cv::Mat raw = decodeImage(path, "float image", cv::IMREAD_UNCHANGED);
   if (raw.depth() != CV_32F || (raw.channels() != 1 && raw.channels() != 3)) {
     throw InputError("float image '" + path + "' is " + cv::typeToString(raw.type()) +
                      "; expected CV_32FC1 or CV_32FC3");

@@ -38,8 +38,9 @@ struct Header {
 /// Image sizes a table can address: a bilinear tap needs 2 x 2 pixels, and the taps' pixel offsets
 /// (3 floats a pixel) are ints.
 bool addressable(cv::Size s) {
+  // width * height < 2^62 (both < 2^31): no overflow, unlike 3 * width * height.
   return s.width >= 2 && s.height >= 2 &&
-         3LL * s.width * s.height <= std::numeric_limits<int>::max();
+         static_cast<long long>(s.width) * s.height <= std::numeric_limits<int>::max() / 3;
 }
 
 /// Coordinates a valid file may hold: build() writes texel centres mapped inside the image, in
@@ -179,6 +180,14 @@ LookupTexture LookupTexture::load(const std::string& path) {
   if (!addressable(cv::Size(h.width, h.height)) || h.faceSize <= 0 || h.faceSize > 8192 ||
       !(h.centreFraction > 0.5 && h.centreFraction < 1.0)) {
     throw InputError("lookup texture '" + path + "': implausible header");
+  }
+  // The payload the header announces must be there before it is allocated (up to 3.2 GB).
+  const std::uintmax_t expected = sizeof h + 6ull * h.faceSize * h.faceSize * 2 * sizeof(float);
+  std::error_code ec;
+  const std::uintmax_t size = fs::file_size(path, ec);
+  if (ec || size < expected) {
+    throw InputError("lookup texture '" + path + "' is truncated (" + std::to_string(size) +
+                     " bytes, its header announces " + std::to_string(expected) + ")");
   }
   LookupTexture lut;
   lut.mImageSize = cv::Size(h.width, h.height);

@@ -1,5 +1,6 @@
 // The geomr binary end to end: exit codes, one-line errors, `info --json` on every bundled source.
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
@@ -270,6 +271,29 @@ TEST(CliCondition, ConfigErrorsNameTheKey) {
   EXPECT_THAT(
       runCli({"condition", test::sevenScenesDir(), "--out", dir / "o", "--frames", "5:2"}).err,
       HasSubstr("end before start"));
+}
+
+TEST(CliCondition, ConfigKeysThatAreNotNamesAreInputErrors) {
+  // Found by fuzz/fuzz_condition_config: YAML allows a mapping, a list or nothing as a key, and
+  // the check for unknown keys converted every key to a string, so yaml-cpp's BadConversion
+  // escaped as an internal error. The first file is the fuzzer's input, a JSON config with ':'
+  // appended (the whole mapping became a key).
+  test::TempDir dir;
+  const std::string fuzzed =
+      R"({"map_=to_color": false, "holes": {"enabled": false}, "filter": {"radius": 4, "eps": )"
+      R"(0.001, "guide": "color"}, "crop": {"coverage": 0.9}}:)"
+      "\n";
+  for (const std::string& config :
+       {fuzzed, std::string("[1, 2]: 3\n"), std::string("filter:\n  ~: 4\n")}) {
+    test::writeText(dir / "c.yaml", config);
+    const auto r = runCli(
+        {"condition", test::sevenScenesDir(), "--out", dir / "o", "--config", dir / "c.yaml"});
+    EXPECT_EQ(r.exitCode, 1) << config;
+    EXPECT_THAT(r.err, HasSubstr(dir / "c.yaml")) << config;
+    EXPECT_THAT(r.err, HasSubstr(": a key must be a name, not a list, a mapping or empty"))
+        << config;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  }
 }
 
 TEST(CliCondition, ConfigIsReadAlikeFromJsonAndYaml) {

@@ -3,10 +3,12 @@
 // with a valid header and a damaged payload (prepareMaps overflowed, apply read wild).
 
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -284,6 +286,44 @@ TEST(LookupTextureBadInput, BorderCoordinatesReadTheBorderPixels) {
                 1e-6)
           << value;
   }
+}
+
+/// Overwrites the int32 at byte `offset` of the file `path` (a LUT header field: width at 12,
+/// height at 16, face size at 20).
+void patchInt32(const std::string& path, std::streamoff offset, std::int32_t value) {
+  std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+  f.seekp(offset);
+  f.write(reinterpret_cast<const char*>(&value), sizeof value);
+  ASSERT_TRUE(f.good());
+}
+
+TEST(LookupTextureBadInput, HeaderSizesThatOverflowOrExceedTheFileAreRefused) {
+  // Found by fuzz/fuzz_lut_cache: the image-size check computed 3 * width * height in 64 bits,
+  // which overflows for sides near 2^31 (undefined behaviour; the wrapped product passed as
+  // addressable and later tap offsets would wrap). A valid table with its image size patched
+  // to 2^31 - 1 squared must be refused as implausible.
+  TempDir dir;
+  SingleImageOptions o;
+  o.faceSize = 8;
+  const std::string path = dir / "lut.geomrlut";
+  for (const auto& [width, height] : {std::pair{std::numeric_limits<std::int32_t>::max(),
+                                                std::numeric_limits<std::int32_t>::max()},
+                                      std::pair{1987444744, 1987475062}}) {
+    LookupTexture::build(cv::Size(8, 6), o).save(path);
+    patchInt32(path, 12, width);
+    patchInt32(path, 16, height);
+    const std::string msg = test::inputErrorOf([&] { LookupTexture::load(path); });
+    EXPECT_NE(msg.find("'" + path + "': implausible header"), std::string::npos) << msg;
+  }
+  // A header announcing the largest face (8192: 3.2 GB of coordinates) in a file of 3 KB is
+  // refused before anything is allocated, with the sizes in the message.
+  LookupTexture::build(cv::Size(8, 6), o).save(path);
+  patchInt32(path, 20, 8192);
+  const std::string msg = test::inputErrorOf([&] { LookupTexture::load(path); });
+  EXPECT_NE(msg.find("'" + path + "' is truncated (" + std::to_string(fs::file_size(path)) +
+                     " bytes, its header announces 3221225504)"),
+            std::string::npos)
+      << msg;
 }
 
 // --- geomr env

@@ -1,6 +1,7 @@
 // Neural panorama completion and the pull-push baseline (docs/design.md section 9.4).
 
 #include <cmath>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -372,6 +373,24 @@ TEST(InpaintCli, FillsAFileAndReportsBadInputClearly) {
                                       "--out", dir / "x.exr", "--method", "pullpush"});
   EXPECT_EQ(allHoles.exitCode, 1);
   EXPECT_NE(allHoles.err.find("holes.png"), std::string::npos) << allHoles.err;
+}
+
+TEST(InpaintCli, MaskHeaderBeyondOpenCVsLimitsIsAnInputError) {
+  // OpenCV throws cv::Exception for an image header above 2^30 pixels; readMask() let it escape
+  // as an internal error. A 23-byte PGM mask claiming 60000 x 60000 pixels (also a seed of
+  // fuzz/fuzz_mask).
+  test::TempDir dir;
+  cv::Mat bgr;
+  cv::cvtColor(syntheticPanorama(64), bgr, cv::COLOR_RGB2BGR);
+  ASSERT_TRUE(cv::imwrite(dir / "pano.hdr", bgr));
+  test::writeText(dir / "big.pgm", "P5\n60000 60000\n65535\n\x01\x02");
+  const auto r = test::runCli({"inpaint", dir / "pano.hdr", "--mask", dir / "big.pgm", "--out",
+                               dir / "x.exr", "--method", "pullpush"});
+  EXPECT_EQ(r.exitCode, 1) << r.err;
+  EXPECT_NE(r.err.find("mask '" + (dir / "big.pgm") + "' cannot be decoded (OpenCV: "),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "x.exr"));
 }
 
 }  // namespace

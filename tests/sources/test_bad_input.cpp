@@ -1,14 +1,18 @@
 // Bad input: each case gives a typed error whose message names the file and what was expected.
 
+#include <algorithm>
+#include <array>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_io.hpp"
 #include "geomr/sources/frame_source.hpp"
 #include "test_support.hpp"
 
@@ -36,6 +40,8 @@ std::string messageOf(F&& f) {
 }
 
 using ::testing::HasSubstr;
+
+constexpr std::array<uchar, 2> kSof0 = {0xFF, 0xC0};
 
 TEST(BadInput, MissingSource) {
   const std::string msg = messageOf<InputError>([] { openSource("/nonexistent/geomr/seq"); });
@@ -96,6 +102,53 @@ TEST(BadInput, TruncatedDepthPng) {
   test::copyBytes(test::sevenScenesDir() + "/" + frameName(1, "depth.png"), depth, 5000);
   auto source = openSource(dir.path().string());
   EXPECT_THAT(messageOf<FrameError>([&] { source->read(1); }), HasSubstr(depth));
+}
+
+TEST(BadInput, EmptyImagesAreInputErrors) {
+  // Found by fuzz/fuzz_depth_png and the other image harnesses: a 0-byte file reached
+  // cv::imdecode, whose cv::Exception (!buf.empty()) escaped every image reader as an internal
+  // error, and no frame with such an image could be skipped.
+  TempDir dir;
+  for (const char* name : {"empty.png", "empty.pgm", "empty.jpg", "empty.exr", "empty.hdr"}) {
+    writeText(dir / name, "");
+    for (const std::string& msg : {test::inputErrorOf([&] { readColorImage(dir / name); }),
+                                   test::inputErrorOf([&] { readDepthImage16(dir / name); }),
+                                   test::inputErrorOf([&] { readFloatImage(dir / name); })}) {
+      EXPECT_THAT(msg, HasSubstr("'" + (dir / name) + "' is empty (0 bytes)"));
+    }
+  }
+  copySevenScenes(dir / "seq", 3);
+  writeText(dir / ("seq/" + frameName(1, "color.jpg")), "");
+  auto source = openSource(dir / "seq");
+  EXPECT_THAT(messageOf<FrameError>([&] { source->read(1); }), HasSubstr("is empty (0 bytes)"));
+  ReadOptions skip;
+  skip.skipBadFrames = true;
+  source->seek(0);
+  EXPECT_EQ(readFrames(*source, skip, [](const RgbdFrame&) { return true; }).framesSkipped, 1u);
+}
+
+TEST(BadInput, ImageHeadersBeyondOpenCVsLimitsAreInputErrors) {
+  // OpenCV refuses images above 2^30 pixels by throwing cv::Exception after reading the header;
+  // it escaped the image readers. A PGM header of 60000 x 60000 (3.6e9 pixels) and a JPEG whose
+  // frame header claims the same: the file is 20 bytes or a few hundred.
+  TempDir dir;
+  const std::string pgm = dir / "big.pgm";
+  writeText(pgm, "P5\n60000 60000\n65535\n\x01\x02");
+  EXPECT_THAT(test::inputErrorOf([&] { readDepthImage16(pgm); }),
+              HasSubstr("depth image '" + pgm + "' cannot be decoded (OpenCV: "));
+  std::vector<uchar> jpeg;
+  ASSERT_TRUE(cv::imencode(".jpg", cv::Mat(8, 8, CV_8UC3, cv::Scalar(1, 2, 3)), jpeg));
+  // Baseline frame header FF C0: length (2 bytes), precision (1), height (2), width (2).
+  const auto sof = std::search(jpeg.begin(), jpeg.end(), kSof0.begin(), kSof0.end());
+  ASSERT_NE(sof, jpeg.end());
+  for (int i : {5, 7}) {
+    sof[i] = 0xEA;  // 60000 = 0xEA60, big-endian
+    sof[i + 1] = 0x60;
+  }
+  const std::string big = dir / "big.jpg";
+  writeText(big, std::string(jpeg.begin(), jpeg.end()));
+  EXPECT_THAT(test::inputErrorOf([&] { readColorImage(big); }),
+              HasSubstr("colour image '" + big + "' cannot be decoded (OpenCV: "));
 }
 
 TEST(BadInput, DepthOfWrongTypeAndSize) {

@@ -1,0 +1,12 @@
+// OpenEXR float image (synthetic ground truth, environment outputs read back), decoded with GeoMR's
+// checks by readFloatImage() (core/image_io.hpp). The file name's extension is only a name: OpenCV
+// picks the decoder from the bytes.
+
+#include "fuzz_support.hpp"
+#include "geomr/core/image_io.hpp"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string path = geomr::fuzz::inputFile("image.exr", data, size);
+  geomr::fuzz::expectOnlyGeomrErrors("fuzz_float_exr", [&] { geomr::readFloatImage(path); });
+  return 0;
+}

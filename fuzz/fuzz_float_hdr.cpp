@@ -1,0 +1,11 @@
+// Radiance .hdr float image, decoded with GeoMR's checks by readFloatImage() (core/image_io.hpp).
+// The file name's extension is only a name: OpenCV picks the decoder from the bytes.
+
+#include "fuzz_support.hpp"
+#include "geomr/core/image_io.hpp"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string path = geomr::fuzz::inputFile("image.hdr", data, size);
+  geomr::fuzz::expectOnlyGeomrErrors("fuzz_float_hdr", [&] { geomr::readFloatImage(path); });
+  return 0;
+}
