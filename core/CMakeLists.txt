@@ -5,6 +5,7 @@ geomr_module(core
     src/camera.cpp
     src/rigid_transform.cpp
     src/image_io.cpp
+    src/atomic_file.cpp
     src/image_contract.cpp
     src/colour.cpp
     src/trajectory.cpp

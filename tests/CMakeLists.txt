@@ -15,7 +15,8 @@ function(geomr_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 endfunction()
 
-geomr_test(test_core core/test_camera.cpp core/test_rigid_transform.cpp core/test_trajectory.cpp)
+geomr_test(test_core core/test_camera.cpp core/test_rigid_transform.cpp core/test_trajectory.cpp
+           core/test_atomic_file.cpp)
 # OpenCV's projectPoints is the reference of the distortion model.
 target_link_libraries(test_core PRIVATE opencv_calib3d)
 

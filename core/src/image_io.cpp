@@ -5,11 +5,13 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <string_view>
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "geomr/core/atomic_file.hpp"
 #include "geomr/core/error.hpp"
 
 namespace geomr {
@@ -67,21 +69,6 @@ cv::Mat decodeImage(const std::string& path, const char* what, int flags) {
   return image;
 }
 
-std::string temporaryPath(const std::string& path) {
-  // Keep the extension last: OpenCV picks the encoder from it.
-  fs::path p(path);
-  return (p.parent_path() / ("." + p.stem().string() + ".tmp" + p.extension().string())).string();
-}
-
-void commit(const std::string& tmp, const std::string& path) {
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    throw InputError("cannot rename '" + tmp + "' to '" + path + "': " + ec.message());
-  }
-}
-
 }  // namespace
 
 cv::Mat readColorImage(const std::string& path) {
@@ -116,36 +103,22 @@ void writeImageAtomic(const std::string& path, const cv::Mat& image, bool rgb) {
   if (image.empty()) throw PreconditionError("writeImageAtomic: empty image for '" + path + "'");
   cv::Mat out = image;
   if (rgb && image.channels() == 3) cv::cvtColor(image, out, cv::COLOR_RGB2BGR);
-  const std::string tmp = temporaryPath(path);
+  // Encoded in memory, so that every byte reaches the file through writeFileAtomic()'s checked
+  // writes (OpenCV's file encoders do not all report a full disk).
+  std::vector<uchar> encoded;
   bool ok = false;
   try {
-    ok = cv::imwrite(tmp, out);
+    ok = cv::imencode(fs::path(path).extension().string(), out, encoded);
   } catch (const cv::Exception& e) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw InputError("cannot write image '" + path + "': " + e.what());
+    throw InputError("cannot write image '" + path + "': " + e.err);
   }
-  if (!ok) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw InputError("cannot write image '" + path + "'");
-  }
-  commit(tmp, path);
+  if (!ok) throw InputError("cannot write image '" + path + "': OpenCV cannot encode it");
+  writeFileAtomic(path,
+                  std::string_view(reinterpret_cast<const char*>(encoded.data()), encoded.size()));
 }
 
 void writeTextAtomic(const std::string& path, const std::string& text) {
-  const std::string tmp = temporaryPath(path);
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    out << text;
-    out.close();
-    if (!out) {
-      std::error_code ec;
-      fs::remove(tmp, ec);
-      throw InputError("cannot write '" + path + "'");
-    }
-  }
-  commit(tmp, path);
+  writeFileAtomic(path, text);
 }
 
 }  // namespace geomr

@@ -11,12 +11,11 @@
 #include <sstream>
 #include <string>
 
-#include <unistd.h>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "bilinear_tap.hpp"
+#include "geomr/core/atomic_file.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_contract.hpp"
 
@@ -141,13 +140,9 @@ void LookupTexture::save(const std::string& path) const {
   h.height = mImageSize.height;
   h.faceSize = faceSize();
   h.centreFraction = mCentreFraction;
-  const fs::path p(path);
-  // Unique per process: two runs rebuilding the same table never write into one file.
-  const fs::path tmp =
-      p.parent_path() / ("." + p.filename().string() + "." + std::to_string(::getpid()) + ".tmp");
-  std::error_code ec;
+  const std::string partial = partialPath(path);
   {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    std::ofstream out(partial, std::ios::binary | std::ios::trunc);
     out.write(reinterpret_cast<const char*>(&h), sizeof h);
     for (const cv::Mat& face : mCoordinates.faces) {
       for (int y = 0; y < face.rows; ++y) {
@@ -156,16 +151,12 @@ void LookupTexture::save(const std::string& path) const {
     }
     out.close();
     if (!out) {
-      fs::remove(tmp, ec);
+      std::error_code ec;
+      fs::remove(partial, ec);
       throw InputError("cannot write lookup texture '" + path + "'");
     }
   }
-  fs::rename(tmp, p, ec);
-  if (ec) {
-    const std::string why = ec.message();  // before remove() overwrites ec
-    fs::remove(tmp, ec);
-    throw InputError("cannot rename '" + tmp.string() + "' to '" + path + "': " + why);
-  }
+  commitPartial(partial, path);
 }
 
 LookupTexture LookupTexture::load(const std::string& path) {
