@@ -308,7 +308,35 @@ Cubemap rotateCubemap(const Cubemap& cube, const Eigen::Matrix3f& sourceFromResu
   return out;
 }
 
-cv::Mat readPanorama(const std::string& path) {
+namespace {
+
+/// Refuses non-finite values of the CV_32FC3 `rgb` read from `path` and clamps negative ones to
+/// 0, returning their count.
+std::size_t checkPanoramaValues(cv::Mat& rgb, const std::string& path) {
+  std::size_t nonFinite = 0, negative = 0;
+  cv::Point first(-1, -1);
+  for (int y = 0; y < rgb.rows; ++y) {
+    float* row = rgb.ptr<float>(y);
+    for (int i = 0; i < rgb.cols * 3; ++i) {
+      if (!std::isfinite(row[i])) {
+        if (nonFinite++ == 0) first = cv::Point(i / 3, y);
+      } else if (row[i] < 0.0f) {
+        row[i] = 0.0f;
+        ++negative;
+      }
+    }
+  }
+  if (nonFinite > 0) {
+    throw InputError("panorama '" + path + "' has " + std::to_string(nonFinite) +
+                     " NaN or infinite values (the first at pixel x = " + std::to_string(first.x) +
+                     ", y = " + std::to_string(first.y) + "); expected finite radiance");
+  }
+  return negative;
+}
+
+}  // namespace
+
+cv::Mat readPanorama(const std::string& path, PanoramaReadStats* stats) {
   if (!std::filesystem::is_regular_file(path)) {
     throw InputError("panorama '" + path + "' does not exist or is not a file");
   }
@@ -333,6 +361,8 @@ cv::Mat readPanorama(const std::string& path) {
     channels.forEach<float>([](float& c, const int*) { c = srgbToLinear(c); });
   } else {
     bgr.convertTo(rgb, CV_32F);
+    const std::size_t clamped = checkPanoramaValues(rgb, path);
+    if (stats) stats->negativeClamped = clamped;
   }
   cv::cvtColor(rgb, rgb, cv::COLOR_BGR2RGB);
   return rgb;

@@ -15,6 +15,7 @@
 #include <opencv2/core.hpp>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/image_io.hpp"
 #include "geomr/environment/environment_estimator.hpp"
 #include "geomr/environment/evaluation.hpp"
 #include "geomr/environment/lookup_texture.hpp"
@@ -324,6 +325,40 @@ TEST(LookupTextureBadInput, HeaderSizesThatOverflowOrExceedTheFileAreRefused) {
                      " bytes, its header announces 3221225504)"),
             std::string::npos)
       << msg;
+}
+
+// --- panoramas
+
+TEST(PanoramaBadInput, NonFiniteRadianceIsAnInputErrorWithItsCountAndFirstPixel) {
+  // Issue 20 C: a NaN or infinite texel would spread through every prefiltered level and
+  // every SH coefficient of the probe; GeoMR refuses the file and says where to look.
+  TempDir dir;
+  cv::Mat rgb(16, 32, CV_32FC3, cv::Scalar(0.5, 0.25, 1.0));
+  rgb.at<cv::Vec3f>(3, 5)[0] = std::numeric_limits<float>::quiet_NaN();
+  rgb.at<cv::Vec3f>(3, 5)[2] = std::numeric_limits<float>::quiet_NaN();
+  rgb.at<cv::Vec3f>(9, 20)[1] = std::numeric_limits<float>::infinity();
+  const std::string path = dir / "nan.exr";
+  writeImageAtomic(path, rgb);
+  const std::string msg = test::inputErrorOf([&] { readPanorama(path); });
+  EXPECT_NE(msg.find("panorama '" + path +
+                     "' has 3 NaN or infinite values (the first at pixel x = 5, y = 3)"),
+            std::string::npos)
+      << msg;
+}
+
+TEST(PanoramaBadInput, NegativeRadianceIsClampedToZeroAndCounted) {
+  TempDir dir;
+  cv::Mat rgb(16, 32, CV_32FC3, cv::Scalar(0.5, 0.25, 1.0));
+  rgb.at<cv::Vec3f>(0, 0) = cv::Vec3f(-0.5f, 0.25f, -2.0f);
+  rgb.at<cv::Vec3f>(15, 31)[1] = -1.0f;
+  const std::string path = dir / "negative.exr";
+  writeImageAtomic(path, rgb);
+  PanoramaReadStats stats;
+  const cv::Mat read = readPanorama(path, &stats);
+  EXPECT_EQ(stats.negativeClamped, 3u);
+  EXPECT_EQ(read.at<cv::Vec3f>(0, 0), cv::Vec3f(0.0f, 0.25f, 0.0f));
+  EXPECT_EQ(read.at<cv::Vec3f>(15, 31), cv::Vec3f(0.5f, 0.0f, 1.0f));
+  EXPECT_EQ(read.at<cv::Vec3f>(7, 7), cv::Vec3f(0.5f, 0.25f, 1.0f));  // untouched
 }
 
 // --- geomr env

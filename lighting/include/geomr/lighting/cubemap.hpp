@@ -16,6 +16,7 @@
 // Upload each face's rows as stored (row 0 first, t near 0) to GL_TEXTURE_CUBE_MAP_POSITIVE_X + f.
 
 #include <array>
+#include <cstddef>
 #include <string>
 
 #include <Eigen/Core>
@@ -94,10 +95,17 @@ cv::Mat cubemapToEquirect(const Cubemap& cube, int width);
 /// with rotation R (camera-to-world), pass R^T to get the world-frame cube map.
 Cubemap rotateCubemap(const Cubemap& cube, const Eigen::Matrix3f& sourceFromResult);
 
+/// What readPanorama() changed in a file's pixels.
+struct PanoramaReadStats {
+  std::size_t negativeClamped = 0;  ///< channel values below 0 set to 0 (float files only)
+};
+
 /// Reads an equirectangular panorama (Radiance .hdr or OpenEXR .exr; EXR reading is enabled
 /// in-process, docs/design.md section 1; 8-bit files are decoded from sRGB to linear) as CV_32FC3
-/// linear RGB (channel 0 = R). Throws InputError naming the file when it is missing, unreadable or
-/// not 2H x H.
-cv::Mat readPanorama(const std::string& path);
+/// linear RGB (channel 0 = R). Radiance is never negative: negative values (EXR) are clamped to
+/// 0 and counted in `stats` (the caller says so). Throws InputError naming the file when it is
+/// missing, unreadable, not 2H x H, or holds NaN or infinite values (their count and the first
+/// pixel in the message).
+cv::Mat readPanorama(const std::string& path, PanoramaReadStats* stats = nullptr);
 
 }  // namespace geomr
