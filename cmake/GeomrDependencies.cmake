@@ -43,6 +43,8 @@ find_package(PkgConfig QUIET)
 geomr_require(PKG_CONFIG_FOUND "pkg-config" "pkg-config")
 pkg_check_modules(OPENNI2 QUIET IMPORTED_TARGET libopenni2)
 geomr_require(OPENNI2_FOUND "OpenNI2" "libopenni2-dev")
+pkg_check_modules(TURBOJPEG QUIET IMPORTED_TARGET libturbojpeg)
+geomr_require(TURBOJPEG_FOUND "TurboJPEG (JPEG decoding with libjpeg's warnings)" "libturbojpeg0-dev")
 
 find_package(CLI11 QUIET CONFIG)
 geomr_require(CLI11_FOUND "CLI11" "libcli11-dev")

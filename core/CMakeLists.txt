@@ -1,5 +1,6 @@
 # Shared vocabulary of every module: the error policy, cameras and distortion, rigid transforms,
-# RGB-D frames, trajectories, image I/O, colour arithmetic and timing.
+# RGB-D frames, trajectories, image I/O (colour JPEGs through TurboJPEG, which reports libjpeg's
+# warnings), atomic outputs, colour arithmetic and timing.
 geomr_module(core
   SOURCES
     src/camera.cpp
@@ -12,4 +13,4 @@ geomr_module(core
   PUBLIC_DEPENDS
     opencv_core Eigen3::Eigen
   PRIVATE_DEPENDS
-    opencv_imgproc opencv_imgcodecs)
+    opencv_imgproc opencv_imgcodecs PkgConfig::TURBOJPEG)

@@ -19,6 +19,7 @@ packages=(
   libceres-dev libeigen3-dev            # robust fits, light estimation
   libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri  # headless OpenGL 4.5
   libopenni2-dev                        # sensors and .oni recordings
+  libturbojpeg0-dev                     # colour JPEGs with libjpeg's corruption warnings
   libyaml-cpp-dev libtinygltf-dev libtinyobjloader-dev  # scene files, glTF / OBJ meshes
   libcli11-dev nlohmann-json3-dev       # command line, JSON reports
   libgtest-dev libgmock-dev libbenchmark-dev  # tests and benchmarks

@@ -22,7 +22,7 @@ target_link_libraries(test_core PRIVATE opencv_calib3d)
 
 geomr_test(test_sources sources/test_sources.cpp sources/test_bad_input.cpp
            sources/test_openni2_source.cpp sources/test_oni_validation.cpp)
-target_link_libraries(test_sources PRIVATE geomr::sources opencv_imgcodecs)
+target_link_libraries(test_sources PRIVATE geomr::sources opencv_imgcodecs opencv_imgproc)
 
 geomr_test(test_conditioning
   conditioning/test_depth_mapping.cpp

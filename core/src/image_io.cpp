@@ -5,9 +5,11 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <memory>
 #include <string_view>
 #include <vector>
 
+#include <turbojpeg.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -50,11 +52,11 @@ std::vector<uchar> readEncodedImage(const std::string& path, const char* what) {
   return bytes;
 }
 
-/// The image decoded from `path` (imdecode `flags`). OpenCV throws for a header above its size
-/// limits (2^30 pixels, sides of 2^20) and for a decoder's internal errors: InputErrors naming the
-/// file here, as is a file no decoder reads.
-cv::Mat decodeImage(const std::string& path, const char* what, int flags) {
-  const std::vector<uchar> bytes = readEncodedImage(path, what);
+/// The image decoded from `bytes`, the contents of `path` (imdecode `flags`). OpenCV throws for a
+/// header above its size limits (2^30 pixels, sides of 2^20) and for a decoder's internal errors:
+/// InputErrors naming the file here, as is a file no decoder reads.
+cv::Mat decodeImage(const std::vector<uchar>& bytes, const std::string& path, const char* what,
+                    int flags) {
   cv::Mat image;
   try {
     image = cv::imdecode(bytes, flags);
@@ -69,17 +71,54 @@ cv::Mat decodeImage(const std::string& path, const char* what, int flags) {
   return image;
 }
 
+bool isJpeg(const std::vector<uchar>& bytes) {
+  return bytes.size() >= 3 && bytes[0] == 0xFF && bytes[1] == 0xD8 && bytes[2] == 0xFF;
+}
+
+/// A JPEG decoded by TurboJPEG into CV_8UC3 RGB. libjpeg recovers from corrupt data (a bad
+/// Huffman code, a missing marker, data past the end) with a *warning* and a partly garbage
+/// image; OpenCV only prints it. Here a warning stops decoding and is an InputError, so that a
+/// corrupt frame is a bad frame (skippable with --skip-bad-frames), never silent garbage.
+cv::Mat decodeJpegRgb(const std::vector<uchar>& bytes, const std::string& path, const char* what) {
+  const std::unique_ptr<void, int (*)(tjhandle)> tj(tjInitDecompress(), tjDestroy);
+  if (!tj)
+    throw EnvironmentError(std::string("TurboJPEG cannot start: ") + tjGetErrorStr2(nullptr));
+  const std::string name = std::string(what) + " '" + path + "'";
+  int width = 0, height = 0, subsampling = 0, colorspace = 0;
+  if (tjDecompressHeader3(tj.get(), bytes.data(), bytes.size(), &width, &height, &subsampling,
+                          &colorspace) != 0) {
+    throw InputError(name + " cannot be decoded (JPEG: " + tjGetErrorStr2(tj.get()) + ")");
+  }
+  constexpr int kMaxSide = 16384;  // as CameraIntrinsics::validate: no camera has more
+  if (width < 1 || height < 1 || width > kMaxSide || height > kMaxSide) {
+    throw InputError(name + " is " + std::to_string(width) + " x " + std::to_string(height) +
+                     " px; expected at most " + std::to_string(kMaxSide) + " px a side");
+  }
+  cv::Mat rgb(height, width, CV_8UC3);
+  if (tjDecompress2(tj.get(), bytes.data(), bytes.size(), rgb.data, width,
+                    static_cast<int>(rgb.step), height, TJPF_RGB, TJFLAG_STOPONWARNING) != 0) {
+    const bool warning = tjGetErrorCode(tj.get()) == TJERR_WARNING;
+    throw InputError(
+        name + (warning ? " is corrupt (JPEG decoder warning: " : " cannot be decoded (JPEG: ") +
+        tjGetErrorStr2(tj.get()) + ")");
+  }
+  return rgb;
+}
+
 }  // namespace
 
 cv::Mat readColorImage(const std::string& path) {
-  const cv::Mat bgr = decodeImage(path, "colour image", cv::IMREAD_COLOR);
+  const std::vector<uchar> bytes = readEncodedImage(path, "colour image");
+  if (isJpeg(bytes)) return decodeJpegRgb(bytes, path, "colour image");
+  const cv::Mat bgr = decodeImage(bytes, path, "colour image", cv::IMREAD_COLOR);
   cv::Mat rgb;
   cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
   return rgb;
 }
 
 cv::Mat readDepthImage16(const std::string& path) {
-  cv::Mat raw = decodeImage(path, "depth image", cv::IMREAD_UNCHANGED);
+  cv::Mat raw =
+      decodeImage(readEncodedImage(path, "depth image"), path, "depth image", cv::IMREAD_UNCHANGED);
   if (raw.type() != CV_16UC1) {
     throw InputError("depth image '" + path + "' is " + cv::typeToString(raw.type()) +
                      "; expected one 16-bit channel (CV_16UC1)");
@@ -90,7 +129,8 @@ cv::Mat readDepthImage16(const std::string& path) {
 cv::Mat readFloatImage(const std::string& path) {
   // OpenCV reads EXR only when this is set before its first EXR read (docs/design.md section 1).
   ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
-  cv::Mat raw = decodeImage(path, "float image", cv::IMREAD_UNCHANGED);
+  cv::Mat raw =
+      decodeImage(readEncodedImage(path, "float image"), path, "float image", cv::IMREAD_UNCHANGED);
   if (raw.depth() != CV_32F || (raw.channels() != 1 && raw.channels() != 3)) {
     throw InputError("float image '" + path + "' is " + cv::typeToString(raw.type()) +
                      "; expected CV_32FC1 or CV_32FC3");

@@ -1,6 +1,7 @@
 #include "geomr/lighting/cubemap.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -12,6 +13,7 @@
 #include "geomr/core/colour.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_contract.hpp"
+#include "geomr/core/image_io.hpp"
 
 namespace geomr {
 
@@ -343,10 +345,18 @@ cv::Mat readPanorama(const std::string& path, PanoramaReadStats* stats) {
   // Debian's OpenCV decodes EXR only when this is set before the first read.
   ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
   cv::Mat bgr;
-  try {
-    bgr = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_COLOR);
-  } catch (const cv::Exception& e) {
-    throw InputError("panorama '" + path + "' cannot be decoded: " + e.what());
+  std::string extension = std::filesystem::path(path).extension().string();
+  std::transform(extension.begin(), extension.end(), extension.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (extension == ".jpg" || extension == ".jpeg") {
+    // GeoMR's JPEG reader refuses corrupt data that libjpeg would decode into a partly grey image.
+    cv::cvtColor(readColorImage(path), bgr, cv::COLOR_RGB2BGR);
+  } else {
+    try {
+      bgr = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_COLOR);
+    } catch (const cv::Exception& e) {
+      throw InputError("panorama '" + path + "' cannot be decoded: " + e.what());
+    }
   }
   if (bgr.empty()) throw InputError("panorama '" + path + "' cannot be decoded");
   if (bgr.cols != 2 * bgr.rows) {

@@ -4,12 +4,14 @@
 #include <array>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_io.hpp"
@@ -129,8 +131,9 @@ TEST(BadInput, EmptyImagesAreInputErrors) {
 
 TEST(BadInput, ImageHeadersBeyondOpenCVsLimitsAreInputErrors) {
   // OpenCV refuses images above 2^30 pixels by throwing cv::Exception after reading the header;
-  // it escaped the image readers. A PGM header of 60000 x 60000 (3.6e9 pixels) and a JPEG whose
-  // frame header claims the same: the file is 20 bytes or a few hundred.
+  // it escaped the image readers. JPEGs go through TurboJPEG, which GeoMR bounds itself. A PGM
+  // header of 60000 x 60000 (3.6e9 pixels) and a JPEG whose frame header claims the same: the file
+  // is 20 bytes or a few hundred.
   TempDir dir;
   const std::string pgm = dir / "big.pgm";
   writeText(pgm, "P5\n60000 60000\n65535\n\x01\x02");
@@ -148,7 +151,45 @@ TEST(BadInput, ImageHeadersBeyondOpenCVsLimitsAreInputErrors) {
   const std::string big = dir / "big.jpg";
   writeText(big, std::string(jpeg.begin(), jpeg.end()));
   EXPECT_THAT(test::inputErrorOf([&] { readColorImage(big); }),
-              HasSubstr("colour image '" + big + "' cannot be decoded (OpenCV: "));
+              HasSubstr("colour image '" + big +
+                        "' is 60000 x 60000 px; expected at most 16384 px a side"));
+}
+
+TEST(BadInput, CorruptJpegDataIsABadFrame) {
+  // libjpeg recovers from corrupt entropy-coded data with a warning and returns an image whose
+  // rest is garbage; OpenCV printed the warning and GeoMR used the image. A marker written into
+  // the middle of the scan of a real 7-Scenes frame: OpenCV still decodes it, GeoMR's reader
+  // (TurboJPEG, stop on warning) refuses it, and the source skips it as a bad frame.
+  TempDir dir;
+  copySevenScenes(dir / "seq", 3);
+  const std::string color = dir / ("seq/" + frameName(1, "color.jpg"));
+  std::ifstream in(color, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  in.close();
+  bytes[bytes.size() / 2] = '\xFF';
+  bytes[bytes.size() / 2 + 1] = '\xD3';  // RST3, out of sequence (the file has no restarts)
+  writeText(color, bytes);
+  const std::vector<uchar> encoded(bytes.begin(), bytes.end());
+  EXPECT_FALSE(cv::imdecode(encoded, cv::IMREAD_COLOR).empty()) << "OpenCV accepts it";
+  EXPECT_THAT(test::inputErrorOf([&] { readColorImage(color); }),
+              HasSubstr("colour image '" + color + "' is corrupt (JPEG decoder warning: "));
+  auto source = openSource(dir / "seq");
+  EXPECT_THAT(messageOf<FrameError>([&] { source->read(1); }), HasSubstr("is corrupt"));
+  ReadOptions skip;
+  skip.skipBadFrames = true;
+  source->seek(0);
+  EXPECT_EQ(readFrames(*source, skip, [](const RgbdFrame&) { return true; }).framesSkipped, 1u);
+}
+
+TEST(BadInput, JpegDecodingMatchesOpenCV) {
+  // The TurboJPEG path decodes a valid frame exactly as OpenCV's libjpeg path did (same
+  // library, same IDCT and upsampling): no change to any result computed from colour.
+  const std::string path = test::sevenScenesDir() + "/" + frameName(0, "color.jpg");
+  cv::Mat reference;
+  cv::cvtColor(cv::imread(path, cv::IMREAD_COLOR), reference, cv::COLOR_BGR2RGB);
+  const cv::Mat rgb = readColorImage(path);
+  ASSERT_EQ(rgb.size(), reference.size());
+  EXPECT_EQ(cv::norm(rgb, reference, cv::NORM_INF), 0.0);
 }
 
 TEST(BadInput, DepthOfWrongTypeAndSize) {
