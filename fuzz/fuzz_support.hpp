@@ -31,19 +31,22 @@
 namespace geomr::fuzz {
 
 /// This process's scratch folder, /tmp/geomr-fuzz-PID, created on first use and removed at
-/// exit.
+/// exit. The path is never destroyed: its exit handler is registered before the static is fully
+/// constructed, and exit() runs handlers and static destructors in reverse order of
+/// registration, so a static path object would be freed before the handler reads it (an ASan
+/// heap-use-after-free at the end of a fuzzing run).
 inline const std::filesystem::path& scratchDir() {
-  static const std::filesystem::path dir = [] {
-    std::filesystem::path d =
-        std::filesystem::temp_directory_path() / ("geomr-fuzz-" + std::to_string(::getpid()));
-    std::filesystem::create_directories(d);
+  static const std::filesystem::path* const dir = [] {
+    auto* d = new std::filesystem::path(std::filesystem::temp_directory_path() /
+                                        ("geomr-fuzz-" + std::to_string(::getpid())));
+    std::filesystem::create_directories(*d);
     std::atexit([] {
       std::error_code ec;
       std::filesystem::remove_all(scratchDir(), ec);
     });
     return d;
   }();
-  return dir;
+  return *dir;
 }
 
 /// Writes `size` bytes to `path`, replacing the file (folders above it are created).

@@ -9,6 +9,7 @@
 #include <cctype>
 #include <cstdlib>
 #include <cstring>
+#include <exception>
 #include <filesystem>
 #include <limits>
 #include <map>
@@ -554,8 +555,16 @@ Mesh loadGltf(const std::string& path, bool binary) {
   tinygltf::TinyGLTF loader;
   tinygltf::Model model;
   std::string err, warn;
-  const bool ok = binary ? loader.LoadBinaryFromFile(&model, &err, &warn, path)
-                         : loader.LoadASCIIFromFile(&model, &err, &warn, path);
+  bool ok = false;
+  try {
+    ok = binary ? loader.LoadBinaryFromFile(&model, &err, &warn, path)
+                : loader.LoadASCIIFromFile(&model, &err, &warn, path);
+  } catch (const std::exception& e) {
+    // tinygltf itself throws on some malformed files (a GLB buffer of byteLength 0 reads
+    // data.at(0) of an empty vector): bad bytes, so an input error like any other.
+    throw InputError(meshFile(path) +
+                     " is not a readable glTF file (tinygltf: " + oneLine(e.what()) + ")");
+  }
   if (!ok) throw InputError(meshFile(path) + " is not a readable glTF file: " + oneLine(err));
   return GltfReader(model, path).read();
 }

@@ -384,5 +384,21 @@ TEST(MalformedGltf, TexturesAndMaterialsOutOfRange) {
   expectLoadError(path, g.text(), "texture 0 refers to image 4, which does not exist");
 }
 
+TEST(MalformedGltf, GlbBufferOfLengthZeroIsAnInputError) {
+  // Found by fuzz/fuzz_mesh_glb: for a GLB whose buffer 0 has byteLength 0, tinygltf reads
+  // data.at(0) of the empty buffer and throws std::out_of_range, which escaped as an internal
+  // error. A GLB: 12-byte header, a JSON chunk, a 4-byte BIN chunk.
+  std::string json = R"({"asset": {"version": "2.0"}, "buffers": [{"byteLength": 0}]})";
+  json.resize((json.size() + 3) / 4 * 4, ' ');
+  auto u32 = [](std::uint32_t v) { return std::string(reinterpret_cast<const char*>(&v), 4); };
+  const std::string bin(4, '\0');
+  const std::string body = u32(static_cast<std::uint32_t>(json.size())) + "JSON" + json +
+                           u32(static_cast<std::uint32_t>(bin.size())) + "BIN" + '\0' + bin;
+  const std::string glb =
+      "glTF" + u32(2) + u32(static_cast<std::uint32_t>(12 + body.size())) + body;
+  test::TempDir dir;
+  expectLoadError(dir / "empty-buffer.glb", glb, "is not a readable glTF file (tinygltf: vector");
+}
+
 }  // namespace
 }  // namespace geomr
