@@ -1,6 +1,7 @@
 add_executable(geomr
   geomr/main.cpp
   geomr/cli_common.cpp
+  geomr/report_meta.cpp
   geomr/progress.cpp
   geomr/cmd_info.cpp
   geomr/cmd_condition.cpp

@@ -5,6 +5,7 @@ geomr_module(mesh
     src/mesh.cpp
     src/mesh_io.cpp
     src/ply.cpp
+    src/mesh_writers.cpp
   PUBLIC_DEPENDS
     geomr::core
   PRIVATE_DEPENDS

@@ -38,7 +38,7 @@ geomr_test(test_normals normals/test_normal_estimation.cpp normals/test_planes.c
            normals/test_normal_evaluation.cpp)
 target_link_libraries(test_normals PRIVATE geomr::normals geomr::conditioning geomr::sources)
 
-geomr_test(test_cli apps/test_cli.cpp apps/test_bundled_sources_cli.cpp)
+geomr_test(test_cli apps/test_cli.cpp apps/test_bundled_sources_cli.cpp apps/test_exit_codes.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_cli geomr)
 

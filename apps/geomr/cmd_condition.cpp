@@ -15,6 +15,7 @@
 #include "geomr/core/image_io.hpp"
 #include "geomr/normals/plane_blended_normals.hpp"
 #include "progress.hpp"
+#include "report_meta.hpp"
 
 namespace geomr::cli {
 
@@ -101,6 +102,7 @@ void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
                 {"frames_skipped", summary.framesSkipped},
                 {"ms_per_frame", toJson(mean)},
                 {"normals_ms_per_frame", normalsMs / static_cast<double>(summary.framesRead)}};
+  addReportMeta(stats);
   writeTextAtomic((out / "stats.json").string(), stats.dump(2) + "\n");
   if (!global.quiet) {
     std::cerr << "condition: " << summary.framesRead << " frames, " << mean.totalMs

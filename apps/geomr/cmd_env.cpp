@@ -22,6 +22,8 @@
 #include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "progress.hpp"
+#include "report_meta.hpp"
+#include "usage.hpp"
 
 namespace geomr::cli {
 
@@ -46,6 +48,15 @@ const CLI::Validator kProbeCoordinate(
       return "coordinate '" + text + "' (expected a finite number of metres within +-1e4)";
     },
     "|X|, |Y|, |Z| <= 1e4");
+
+/// Largest cube face of env and env-eval: 6 x 2048^2 float RGB + coverage is 400 MiB per cube,
+/// and the estimators keep a few (issue 20: --size 8192 took 5.5 GB).
+constexpr int kMaxFaceSize = 2048;
+/// Largest env-eval camera image side, pixels, and frames per camera path (each path is
+/// rendered and estimated frame by frame, for every method).
+constexpr int kMaxEvalImageSize = 4096, kMaxEvalFrames = 10000;
+/// Largest --every / --nn-every: a million frames, far beyond any recording.
+constexpr int kMaxEvery = 1000000;
 
 /// $XDG_CACHE_HOME/geomr or ~/.cache/geomr (empty when neither is set).
 std::string defaultCacheDir() {
@@ -104,17 +115,13 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
       a.model.empty() ? (fs::path(bundledDataDir()) / "models/inpainting.onnx").string() : a.model;
   o.nnEvery = a.nnEvery;
   o.backend = parseEnvironmentBackend(a.backend);
-  if (a.nnEvery < 1) throw InputError("--nn-every must be >= 1");
-  try {
-    o.validate();
-  } catch (const PreconditionError& e) {
-    throw InputError(std::string("env options: ") + e.what());
-  }
-  if (a.every < 0) throw InputError("--every must be >= 0");
+  // --nn-every and --every are checked by their ranges; these depend on each other or --method.
+  validateFlags("--size, --exposure, --white, --centre-fraction", [&] { o.validate(); });
   std::unique_ptr<FrameSource> source = a.source.open();
   ReadOptions read;
   read.skipBadFrames = a.source.skipBadFrames;
   if (!a.frames.empty()) parseFrameRange(a.frames, read);
+  checkFrameRange(source->info(), read, a.source.spec);
   const bool stitching = !lutOnly;
   if (stitching && !source->info().hasPoses) {
     throw InputError("source '" + a.source.spec + "' has no camera poses; method '" + a.method +
@@ -191,6 +198,7 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
     stats["gl_draw_wall_ms_per_frame"] = est.meanGlDrawWallMillisecondsPerFrame();
   }
   if (o.method == EnvironmentMethod::StitchNn) stats["inpaint_model"] = o.inpaintModel;
+  addReportMeta(stats);
   writeTextAtomic((out / "stats.json").string(), stats.dump(2) + "\n");
   if (!global.quiet) {
     std::cerr << "env: " << summary.framesRead << " frames, " << est.meanMillisecondsPerFrame()
@@ -245,12 +253,8 @@ std::vector<std::string> expandPanoramas(const std::vector<std::string>& in) {
 }
 
 void runEval(const EvalArgs& a, const GlobalArgs& global) {
-  if (a.size < 4 || a.size % 2 || a.frames < 1 || a.width < 8 || a.height < 8 ||
-      !(a.fovDegrees > 1 && a.fovDegrees < 170)) {
-    throw InputError(
-        "env-eval: --size (even, >= 4), --frames, --width, --height and --fov (1..170) out of "
-        "range");
-  }
+  // The ranges of --size, --frames, --width, --height and --fov are their checks.
+  if (a.size % 2) usageError("--size", std::to_string(a.size) + " is odd (expected even)");
   const std::vector<std::string> files = expandPanoramas(a.panoramas);
   const fs::path out(a.out);
   fs::create_directories(out);
@@ -355,6 +359,7 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
     }
   }
   report["mean"] = summary;
+  addReportMeta(report);
   writeTextAtomic((out / "report.json").string(), report.dump(2) + "\n");
   writeTextAtomic((out / "index.html").string(),
                   html + "<h2>Means</h2><pre>" + summary.dump(2) + "</pre></body>\n");
@@ -377,14 +382,17 @@ void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_option("--frames", args->frames, "Half-open 0-based frame range A:B (default: all)");
   cmd->add_option("--size", args->size,
-                  "Cube face size N (default 512 for single/lut, 256 otherwise)");
-  cmd->add_option("--every", args->every, "Also write snapshots/ every K frames");
+                  "Cube face size N, even, 2 to " + std::to_string(kMaxFaceSize) +
+                      " (default 512 for single/lut, 256 otherwise)")
+      ->check(CLI::Range(0, kMaxFaceSize));
+  cmd->add_option("--every", args->every, "Also write snapshots/ every K frames (0: none)")
+      ->check(CLI::Range(0, kMaxEvery));
   cmd->add_option("--exposure", args->exposure,
-                  "Inverse tone mapping: radiance = T^-1(c) / exposure");
+                  "Inverse tone mapping: radiance = T^-1(c) / exposure, > 0 (default 1)");
   cmd->add_option("--white", args->white,
-                  "Inverse tone mapping: radiance of a saturated pixel (default 8)");
+                  "Inverse tone mapping: radiance of a saturated pixel, > 0 (default 8)");
   cmd->add_option("--centre-fraction", args->centreFraction,
-                  "Single image / LUT f (default: thesis formula)");
+                  "Single image / LUT f, between 0.5 and 1 exclusive (default: thesis formula)");
   cmd->add_option("--lut-cache", args->lutCache, "Folder for cached LUT files ('' to disable)");
   cmd->add_option("--probe", args->probe,
                   "Probe position X Y Z, world frame, metres, each within +-1e4 (default origin)")
@@ -393,7 +401,8 @@ void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
   cmd->add_option("--model", args->model,
                   "stitch+nn: ONNX inpainting model (default: bundled models/inpainting.onnx)");
   cmd->add_option("--nn-every", args->nnEvery,
-                  "stitch+nn: run the network every K frames, reuse it in between (default 1)");
+                  "stitch+nn: run the network every K frames, reuse it in between (default 1)")
+      ->check(CLI::Range(1, kMaxEvery));
   cmd->add_option("--backend", args->backend,
                   "cpu (default) | gl: the LUT and stitching on OpenGL 4.5 through headless EGL "
                   "(llvmpipe without a GPU); single image and the network stay on the CPU; "
@@ -410,13 +419,20 @@ void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
   ev->add_option("PANORAMA", eval->panoramas, "Equirectangular .hdr/.exr files or folders")
       ->required();
   ev->add_option("--out", eval->out, "Output folder")->required();
-  ev->add_option("--fov", eval->fovDegrees, "Horizontal field of view, degrees (default 60)");
-  ev->add_option("--width", eval->width, "Camera width, pixels (default 320)");
-  ev->add_option("--height", eval->height, "Camera height, pixels (default 240)");
-  ev->add_option("--size", eval->size, "Cube face size (default 128)");
-  ev->add_option("--frames", eval->frames, "Frames per path (default 40)");
+  ev->add_option("--fov", eval->fovDegrees, "Horizontal field of view, degrees (default 60)")
+      ->check(inRange(1.0, 170.0, "degrees"));
+  ev->add_option("--width", eval->width, "Camera width, pixels (default 320)")
+      ->check(CLI::Range(8, kMaxEvalImageSize));
+  ev->add_option("--height", eval->height, "Camera height, pixels (default 240)")
+      ->check(CLI::Range(8, kMaxEvalImageSize));
+  ev->add_option("--size", eval->size, "Cube face size, even (default 128)")
+      ->check(CLI::Range(4, kMaxFaceSize));
+  ev->add_option("--frames", eval->frames, "Frames per path (default 40)")
+      ->check(CLI::Range(1, kMaxEvalFrames));
+  // The camera paths stay within 0.5 m of the centre: the sphere must hold them.
   ev->add_option("--room-radius", eval->roomRadius,
-                 "Radius of the sphere carrying the panorama, m (default 3)");
+                 "Radius of the sphere carrying the panorama, m (default 3)")
+      ->check(inRange(1.0, 1e4, "m"));
   ev->callback([eval, &global] { runEval(*eval, global); });
 }
 

@@ -1,4 +1,5 @@
-// geomr fuse SOURCE --out mesh.ply [--voxel 0.01] [--trunc 0.04] [--frames A:B] [--stats FILE]
+// geomr fuse SOURCE --out mesh.ply|.obj|.glb [--voxel 0.01] [--trunc 0.04] [--frames A:B] [--stats
+// FILE]
 
 #include <sys/resource.h>
 #include <sys/syscall.h>
@@ -25,8 +26,10 @@
 #include "geomr/core/image_io.hpp"
 #include "geomr/core/stopwatch.hpp"
 #include "geomr/fusion/tsdf_volume.hpp"
-#include "geomr/mesh/ply.hpp"
+#include "geomr/mesh/mesh_writers.hpp"
 #include "progress.hpp"
+#include "report_meta.hpp"
+#include "usage.hpp"
 
 namespace geomr::cli {
 
@@ -56,12 +59,20 @@ std::size_t peakRssBytes() {
   return static_cast<std::size_t>(usage.ru_maxrss) * 1024;
 }
 
+/// --out: a mesh format GeoMR writes, chosen by the extension.
+const CLI::Validator kMeshOutput(
+    [](std::string& path) -> std::string {
+      if (meshFileFormatOf(path)) return {};
+      return "'" + path + "' has an unknown mesh extension (expected .ply, .obj or .glb)";
+    },
+    ".ply|.obj|.glb");
+
 bool registered(const RgbdFrame& f) {
   return f.depthToColor.matrix().isIdentity(1e-9) && f.colorIntrinsics == f.depthIntrinsics &&
          f.color.size() == f.depth.size();
 }
 
-/// The volume the flags ask for; InputError naming the option when one is out of range.
+/// The volume the flags ask for; a usage error naming the flags when one is out of range.
 TsdfVolumeOptions volumeOptions(const FuseArgs& args) {
   TsdfVolumeOptions vo;
   vo.voxelSize = args.voxel;
@@ -70,11 +81,8 @@ TsdfVolumeOptions volumeOptions(const FuseArgs& args) {
   vo.maxWeight = args.maxWeight;
   vo.minWeight = args.minWeight;
   vo.color = !args.noColor;
-  try {
-    vo.validate();
-  } catch (const PreconditionError& e) {
-    throw InputError(std::string("fuse options: ") + e.what());
-  }
+  validateFlags("--voxel, --trunc, --max-depth, --max-weight, --min-weight",
+                [&] { vo.validate(); });
   return vo;
 }
 
@@ -191,6 +199,7 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
   ReadOptions read;
   read.skipBadFrames = args.source.skipBadFrames;
   if (!args.frames.empty()) parseFrameRange(args.frames, read);
+  checkFrameRange(info, read, args.source.spec);
   const std::optional<std::size_t> total = framesToRead(info, read);
 
   std::optional<DepthConditioner> conditioner;
@@ -259,9 +268,10 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
 
   const TsdfMemoryStats memory = volume.memoryStats();
   Stopwatch stage;
-  const Mesh mesh = volume.extractMesh();
+  Mesh mesh = volume.extractMesh();
+  computeVertexNormals(mesh);  // area-weighted
   const double meshMs = stage.lapMs();
-  writePly(args.out, mesh, "GeoMR TSDF mesh, metres, world frame");
+  writeMesh(args.out, mesh, "GeoMR TSDF mesh, metres, world frame");
   const double writeMs = stage.lapMs();
   if (!args.vdb.empty()) volume.writeVdb(args.vdb);
 
@@ -300,6 +310,7 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
         {"peak_rss_bytes", peakRssBytes()}}},
       {"wall_ms", wallMs},
   };
+  addReportMeta(stats);
   if (!args.stats.empty()) writeTextAtomic(args.stats, stats.dump(2) + "\n");
   if (!global.quiet) {
     std::cerr << "fuse: " << done << " frames, integrate " << integrateMs / n << " ms per frame, "
@@ -316,19 +327,27 @@ void addFuseCommand(CLI::App& app, const GlobalArgs& global) {
   CLI::App* cmd = app.add_subcommand(
       "fuse",
       "Fuse posed depth frames into a sparse TSDF (OpenVDB) and write its marching-cubes mesh "
-      "as a binary PLY with vertex colours. Uses the raw depth in the depth camera's grid by "
+      "with vertex colours and normals, in the format of --out's extension: .ply (binary), .obj or "
+      ".glb (glTF 2.0). Uses the raw depth in the depth camera's grid by "
       "default (right for registered datasets such as 7-Scenes); --condition runs the depth "
       "conditioner (map to colour, crop, fill, smooth) first. The source must provide poses.");
   args->source.addTo(*cmd);
-  cmd->add_option("--out", args->out, "Output mesh (.ply)")->required();
-  cmd->add_option("--voxel", args->voxel, "Voxel size in metres")->capture_default_str();
-  cmd->add_option("--trunc", args->trunc, "Truncation distance in metres (default: 4 voxels)");
-  cmd->add_option("--max-depth", args->maxDepth, "Ignore depth beyond this many metres")
-      ->capture_default_str();
-  cmd->add_option("--max-weight", args->maxWeight, "Cap of the per-voxel weight (frames)")
+  cmd->add_option("--out", args->out, "Output mesh: .ply, .obj or .glb")
+      ->required()
+      ->check(kMeshOutput);
+  cmd->add_option("--voxel", args->voxel, "Voxel size in metres")
+      ->capture_default_str()
+      ->check(inRange(1e-4, 10.0, "m"));
+  cmd->add_option("--trunc", args->trunc,
+                  "Truncation distance in metres, 2 to 64 voxels (default: 4 voxels)");
+  cmd->add_option("--max-depth", args->maxDepth,
+                  "Ignore depth beyond this many metres (more than the 0.1 m minimum depth)")
+      ->capture_default_str()
+      ->check(inRange(0.1, 1000.0, "m"));
+  cmd->add_option("--max-weight", args->maxWeight, "Cap of the per-voxel weight (frames), > 0")
       ->capture_default_str();
   cmd->add_option("--min-weight", args->minWeight,
-                  "Mesh only voxels seen at least this often (weight)")
+                  "Mesh only voxels seen at least this often (weight), 0 to --max-weight")
       ->capture_default_str();
   cmd->add_option("--frames", args->frames, "Half-open 0-based frame range A:B (default: all)");
   cmd->add_option("--stats", args->stats,

@@ -18,6 +18,8 @@
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/lighting/gl_ibl.hpp"
 #include "geomr/lighting/ibl.hpp"
+#include "report_meta.hpp"
+#include "usage.hpp"
 
 namespace geomr::cli {
 
@@ -104,18 +106,9 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
   o.specular.samples = a.samples;
   o.irradianceSize = a.irradianceSize;
   o.dfgSize = 0;
-  try {
-    o.specular.validate();  // each option is in range; --levels must also fit --size
-  } catch (const PreconditionError& e) {
-    throw CLI::ValidationError("--levels, --size", e.what());  // a usage error
-  }
-  if (a.format != "faces" && a.format != "panorama") {
-    throw InputError("--format '" + a.format + "': expected faces or panorama");
-  }
+  // Each option is in range (its check); --levels must also fit --size.
+  validateFlags("--levels, --size", [&] { o.specular.validate(); });
   const cv::Mat pano = readPanorama(a.panorama);
-  if (a.diffuse != "sh2" && a.diffuse != "sampled") {
-    throw InputError("--diffuse '" + a.diffuse + "': expected sh2 or sampled");
-  }
   const fs::path out(a.out);
   fs::create_directories(out);
   Stopwatch stopwatch;
@@ -187,6 +180,7 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
   cv::Mat preview;
   cv::vconcat(rows, preview);
   writeImageAtomic((out / "preview.png").string(), preview);
+  addReportMeta(j);
   writeTextAtomic((out / "probe.json").string(), j.dump(2) + "\n");
   if (!global.quiet) {
     std::cerr << "ibl prefilter: " << specular.size() << " specular mips (" << specularMs
@@ -221,7 +215,8 @@ void addIblCommand(CLI::App& app, const GlobalArgs& global) {
                           "specular_mI*.exr, irradiance*.exr, probe.json, preview.png");
   p->add_option("PANORAMA", pre->panorama, "Equirectangular .hdr or .exr (linear)")->required();
   p->add_option("--out", pre->out, "Output folder")->required();
-  p->add_option("--format", pre->format, "faces (six EXR per cube map) or panorama (one EXR)");
+  p->add_option("--format", pre->format, "faces (six EXR per cube map) or panorama (one EXR)")
+      ->check(CLI::IsMember({"faces", "panorama"}));
   p->add_option("--size", pre->size,
                 "Specular mip 0 face size, a power of two, 2 to " +
                     std::to_string(kMaxSpecularSize) + " (default 256)")
@@ -236,7 +231,8 @@ void addIblCommand(CLI::App& app, const GlobalArgs& global) {
   p->add_option("--irradiance-size", pre->irradianceSize,
                 "Diffuse face size, 1 to " + std::to_string(kMaxIrradianceSize) + " (default 128)")
       ->check(CLI::Range(1, kMaxIrradianceSize));
-  p->add_option("--diffuse", pre->diffuse, "sh2 (default) or sampled (cosine importance sampling)");
+  p->add_option("--diffuse", pre->diffuse, "sh2 (default) or sampled (cosine importance sampling)")
+      ->check(CLI::IsMember({"sh2", "sampled"}));
   p->add_option("--diffuse-samples", pre->diffuseSamples,
                 "Samples per texel for --diffuse sampled, 1 to " +
                     std::to_string(kMaxDiffuseSamples) + " (default 32)")

@@ -9,6 +9,7 @@
 #include "commands.hpp"
 #include "geomr/core/error.hpp"
 #include "progress.hpp"
+#include "report_meta.hpp"
 
 namespace geomr::cli {
 
@@ -86,11 +87,13 @@ void addInfoCommand(CLI::App& app, const GlobalArgs& global) {
   args->source.addTo(*cmd);
   cmd->add_flag("--json", args->json, "Print one JSON object to stdout");
   cmd->add_option("--max-frames", args->maxFrames,
-                  "Scan at most N frames for valid_depth_fraction (default: all)");
+                  "Scan at most N frames for valid_depth_fraction, 1 to 10^9 (default: all)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{1000000000}));
   cmd->callback([args, &global] {
     std::unique_ptr<FrameSource> source = args->source.open();
-    const nlohmann::json j = describe(*source, *args, global);
+    nlohmann::json j = describe(*source, *args, global);
     if (args->json) {
+      addReportMeta(j);
       std::cout << j.dump(2) << std::endl;
     } else {
       printText(j);

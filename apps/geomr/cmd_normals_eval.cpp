@@ -17,6 +17,8 @@
 #include "geomr/normals/normal_evaluation.hpp"
 #include "geomr/sources/synthetic_source.hpp"
 #include "progress.hpp"
+#include "report_meta.hpp"
+#include "usage.hpp"
 
 namespace geomr::cli {
 
@@ -131,22 +133,16 @@ void runNormalsEval(const NormalsEvalArgs& args, const GlobalArgs& global) {
   if (args.baselineInput != "conditioned" && args.baselineInput != "raw") {
     throw InputError("--baseline-input '" + args.baselineInput + "' (expected conditioned or raw)");
   }
-  if (!(args.maxDeg > 0.0) || !std::isfinite(args.maxDeg)) {
-    throw InputError("--max-deg must be > 0");
-  }
   options.baselinesOnRawDepth = args.baselineInput == "raw";
   options.planes.detectEvery = args.detectEvery;
   options.blending.exponent = args.exponent;
   options.blending.snapNearEdges = args.snapNearEdges;
   options.normals.radius = args.normalRadius;
   options.normals.smoothing = args.normalSmoothing;
-  try {
-    options.normals.validate();
-    options.planes.validate();
-    options.blending.validate();
-  } catch (const PreconditionError& e) {
-    throw InputError(e.what());
-  }
+  // The options' own checks, behind the ranges of the flags (a usage error either way).
+  validateFlags("--normal-radius, --normal-smoothing", [&] { options.normals.validate(); });
+  validateFlags("--detect-every", [&] { options.planes.validate(); });
+  validateFlags("--blend-exponent, --snap-edges", [&] { options.blending.validate(); });
 
   std::unique_ptr<FrameSource> source = args.source.open();
   if (!source->info().hasDepth) {
@@ -155,6 +151,7 @@ void runNormalsEval(const NormalsEvalArgs& args, const GlobalArgs& global) {
   ReadOptions read;
   read.skipBadFrames = args.source.skipBadFrames;
   if (!args.frames.empty()) parseFrameRange(args.frames, read);
+  checkFrameRange(source->info(), read, args.source.spec);
   const std::optional<std::size_t> total = framesToRead(source->info(), read);
   // Heatmaps of about five frames unless asked otherwise.
   const std::size_t every = args.heatmapEvery > 0
@@ -238,6 +235,7 @@ void runNormalsEval(const NormalsEvalArgs& args, const GlobalArgs& global) {
                      renderErrorHistogram(
                          r.plane, evaluator.hasGroundTruth() ? &r.structure : nullptr, 30, name));
   }
+  addReportMeta(report);
   writeTextAtomic((out / "report.json").string(), report.dump(2) + "\n");
   writeTextAtomic((out / "report.csv").string(), csv.str());
   writeTextAtomic((out / "index.html").string(), indexHtml(report, names, heatmapFrames));
@@ -278,25 +276,31 @@ void addNormalsEvalCommand(CLI::App& app, const GlobalArgs& global) {
                   "Depth the PCL/OpenCV baselines run on: conditioned (as gif) or raw")
       ->capture_default_str();
   cmd->add_option("--heatmap-every", args->heatmapEvery,
-                  "Write heatmaps every K frames (default: about five frames)");
+                  "Write heatmaps every K frames (default: about five frames)")
+      ->check(CLI::Range(0, 1000000));
   cmd->add_option("--max-deg", args->maxDeg, "Top of the heatmap colour scale (degrees)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(inRange(0.1, 180.0, "degrees"));
   cmd->add_option("--detect-every", args->detectEvery,
                   "Full plane detection every N frames, tracking in between")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000000));
   cmd->add_option("--normal-radius", args->normalRadius,
                   "Step in pixels of the central differences of raw, gif and blended")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::Range(1, 15));
   cmd->add_option("--normal-smoothing", args->normalSmoothing,
                   "Box half-size in pixels over which points are averaged before differencing")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::Range(0, 15));
   cmd->add_option("--blend-exponent", args->exponent,
-                  "Exponent of the angle-weighted blending weight dot(n, n_plane)^k")
+                  "Exponent of the angle-weighted blending weight dot(n, n_plane)^k, > 0")
       ->capture_default_str();
   cmd->add_option("--snap-edges", args->snapNearEdges,
                   "Plane pixels within this many pixels of a depth edge take the plane normal "
                   "(-1: the normals' support; 0: off)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::Range(-1, 64));
   cmd->callback([args, &global] { runNormalsEval(*args, global); });
 }
 

@@ -22,6 +22,8 @@
 #include "geomr/pipeline/mixed_reality_pipeline.hpp"
 #include "progress.hpp"
 #include "render_run.hpp"
+#include "report_meta.hpp"
+#include "usage.hpp"
 
 namespace geomr::cli {
 
@@ -210,6 +212,7 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
   std::unique_ptr<FrameSource> source = openSource(spec);
   if (!source->info().hasDepth) throw InputError("source '" + spec + "' has no depth");
   const ReadOptions read = frameRange(file, args);
+  checkFrameRange(source->info(), read, spec);
 
   GlContext context;  // throws EnvironmentError without EGL
   RenderFiles files(args);
@@ -234,7 +237,8 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
   progress.finish();
   files.finish();
   if (stats.frames() == 0) throw InputError("no frame of '" + spec + "' in the requested range");
-  const json j = stats.toJson(context, *intrinsics);
+  json j = stats.toJson(context, *intrinsics);
+  addReportMeta(j);
   if (!args.stats.empty()) writeTextAtomic(args.stats, j.dump(2) + "\n");
   if (!global.quiet) {
     std::cerr << "render: " << stats.frames() << " frames at " << intrinsics->width << " x "

@@ -18,6 +18,8 @@
 #include "geomr/core/trajectory.hpp"
 #include "geomr/fusion/camera_tracker.hpp"
 #include "progress.hpp"
+#include "report_meta.hpp"
+#include "usage.hpp"
 
 namespace geomr::cli {
 
@@ -58,11 +60,8 @@ CameraTrackerOptions trackerOptions(const TrackArgs& args) {
   if (args.icpDistance) o.maxPointDistance = *args.icpDistance;
   if (args.icpAngle) o.maxNormalAngleDeg = *args.icpAngle;
   if (args.huber) o.huberDelta = *args.huber;
-  try {
-    o.validate();
-  } catch (const PreconditionError& e) {
-    throw InputError(std::string("track options: ") + e.what());
-  }
+  validateFlags("--voxel, --trunc, --max-depth, --icp-distance, --icp-angle, --huber",
+                [&] { o.validate(); });
   return o;
 }
 
@@ -118,6 +117,7 @@ void runTrack(const TrackArgs& args, const GlobalArgs& global) {
   ReadOptions read;
   read.skipBadFrames = args.source.skipBadFrames;
   if (!args.frames.empty()) parseFrameRange(args.frames, read);
+  checkFrameRange(info, read, args.source.spec);
   const TrajectoryTime time = trajectoryTime(info);
 
   Progress progress("track", framesToRead(info, read), global.quiet);
@@ -179,6 +179,7 @@ void runTrack(const TrackArgs& args, const GlobalArgs& global) {
     stats["eval"] = errorsJson(*errors);
   }
   stats["wall_ms"] = wall.elapsedMs();
+  addReportMeta(stats);
   if (!args.stats.empty()) writeTextAtomic(args.stats, stats.dump(2) + "\n");
   if (errors) {
     std::ostringstream s;
@@ -213,17 +214,22 @@ void addTrackCommand(CLI::App& app, const GlobalArgs& global) {
       ->check(CLI::IsMember({"geomr", "cv-icp", "cv-rgbd", "cv-rgbd-icp"}))
       ->capture_default_str();
   cmd->add_option("--voxel", args->voxel, "Voxel size of the fused volume in metres")
-      ->capture_default_str();
-  cmd->add_option("--trunc", args->trunc, "Truncation distance in metres (default: 4 voxels)");
-  cmd->add_option("--max-depth", args->maxDepth, "Ignore depth beyond this many metres")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(inRange(1e-4, 10.0, "m"));
+  cmd->add_option("--trunc", args->trunc,
+                  "Truncation distance in metres, 2 to 64 voxels (default: 4 voxels)");
+  cmd->add_option("--max-depth", args->maxDepth,
+                  "Ignore depth beyond this many metres (more than the minimum depth)")
+      ->capture_default_str()
+      ->check(inRange(0.1, 1000.0, "m"));
   cmd->add_option("--depth-filter", args->depthFilter, "Depth the tracker aligns")
       ->check(CLI::IsMember({"bilateral", "none"}))
       ->capture_default_str();
   cmd->add_option("--icp-distance", args->icpDistance,
-                  "Correspondence distance gate in metres (geomr)");
-  cmd->add_option("--icp-angle", args->icpAngle, "Correspondence normal angle gate, degrees");
-  cmd->add_option("--huber", args->huber, "Huber threshold of the residual in metres (geomr)");
+                  "Correspondence distance gate in metres (geomr), > 0");
+  cmd->add_option("--icp-angle", args->icpAngle, "Correspondence normal angle gate, degrees")
+      ->check(inRange(1e-3, 90.0, "degrees"));
+  cmd->add_option("--huber", args->huber, "Huber threshold of the residual in metres (geomr), > 0");
   cmd->add_option("--stats", args->stats,
                   "Write a JSON summary: frames, lost_frames, ms_per_frame, settings, eval");
   cmd->add_flag("--eval", args->eval,

@@ -164,10 +164,10 @@ TEST(CliErrors, BadFrameStopsUnlessSkipped) {
 }
 
 TEST(CliErrors, UsageErrors) {
-  EXPECT_NE(runCli({}).exitCode, 0);
-  EXPECT_NE(runCli({"frobnicate"}).exitCode, 0);
-  EXPECT_NE(runCli({"info"}).exitCode, 0);  // SOURCE is required
-  EXPECT_NE(runCli({"info", dataPath("rgbd/single/tum"), "--depth-scale", "abc"}).exitCode, 0);
+  EXPECT_EQ(runCli({}).exitCode, 2);
+  EXPECT_EQ(runCli({"frobnicate"}).exitCode, 2);
+  EXPECT_EQ(runCli({"info"}).exitCode, 2);  // SOURCE is required
+  EXPECT_EQ(runCli({"info", dataPath("rgbd/single/tum"), "--depth-scale", "abc"}).exitCode, 2);
 }
 
 TEST(CliHelp, EverySubcommandHasHelp) {

@@ -92,15 +92,17 @@ TEST(CliTrack, ErrorsAreOneLine) {
     const auto r = runCli(args);
     EXPECT_EQ(r.exitCode, code) << r.err;
     EXPECT_THAT(r.err, HasSubstr(needle));
-    // Usage errors (exit code 2) come from CLI11 with a second line pointing to --help.
-    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), code == 2 ? 2 : 1) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
     EXPECT_FALSE(fs::exists(dir / "t.txt"));
   };
   const std::string kitchen = test::sevenScenesDir();
   expectError({"track", kitchen, "--out", dir / "t.txt", "--method", "kinfu"}, 2, "--method");
-  expectError({"track", kitchen, "--out", dir / "t.txt", "--voxel", "-0.01"}, 1, "voxel size");
-  expectError({"track", kitchen, "--out", dir / "t.txt", "--icp-angle", "120"}, 1,
-              "maxNormalAngleDeg");
+  // Out-of-range options are usage errors naming the flag and its range (issue 18 item 8).
+  expectError({"track", kitchen, "--out", dir / "t.txt", "--voxel", "-0.01"}, 2,
+              "--voxel: -0.01 is out of range (expected 0.0001 to 10 m)");
+  expectError({"track", kitchen, "--out", dir / "t.txt", "--icp-angle", "120"}, 2,
+              "--icp-angle: 120 is out of range (expected 0.001 to 90 degrees)");
+  expectError({"track", kitchen, "--out", dir / "t.txt", "--huber", "0"}, 2, "huberDelta");
   expectError({"track", kitchen, "--out", dir / "t.txt", "--frames", "20:30"}, 1, "out of range");
   // An OpenNI2 recording has no ground truth to evaluate against.
   expectError({"track", test::dataPath("rgbd/oni/kinect-v1-12frames.oni"), "--out", dir / "t.txt",
