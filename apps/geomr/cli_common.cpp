@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <iostream>
 
 #include "geomr/core/error.hpp"
+#include "geomr/lighting/cubemap.hpp"
 
 namespace geomr::cli {
 
@@ -114,6 +116,16 @@ nlohmann::json toJson(const SourceInfo& info) {
 std::string bundledDataDir() {
   if (const char* env = std::getenv("GEOMR_DATA_DIR"); env && *env) return env;
   return GEOMR_DATA_DIR;
+}
+
+cv::Mat readPanoramaFile(const std::string& path, bool quiet) {
+  PanoramaReadStats stats;
+  cv::Mat panorama = readPanorama(path, &stats);
+  if (stats.negativeClamped > 0 && !quiet) {
+    std::cerr << "warning: panorama '" << path << "': " << stats.negativeClamped
+              << " negative values clamped to 0\n";
+  }
+  return panorama;
 }
 
 }  // namespace geomr::cli

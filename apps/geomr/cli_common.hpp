@@ -45,4 +45,8 @@ nlohmann::json toJson(const SourceInfo& info);
 /// The directory of bundled data (compiled-in default, or $GEOMR_DATA_DIR).
 std::string bundledDataDir();
 
+/// readPanorama() of `path`, with one warning on stderr (unless `quiet`) when negative values
+/// were clamped to 0.
+cv::Mat readPanoramaFile(const std::string& path, bool quiet);
+
 }  // namespace geomr::cli

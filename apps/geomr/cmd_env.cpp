@@ -281,7 +281,7 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
       "<h1>Environment estimation against real panoramas</h1><p>Tiles: truth, "
       "stitch, stitch+lut, lut, single, stitching coverage.</p>";
   for (const std::string& file : files) {
-    const cv::Mat pano = readPanorama(file);
+    const cv::Mat pano = readPanoramaFile(file, global.quiet);
     const std::string name = fs::path(file).stem().string();
     const ReinhardCurve curve{autoExposure(pano), 8.0f};  // camera and display: one exposure
     cv::Mat truth;
@@ -378,7 +378,8 @@ void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
   args->source.addTo(*cmd);
   cmd->add_option("--method", args->method,
                   "single | lut | stitch | stitch+lut (default) | stitch+nn (stitching "
-                  "alpha-blended over the neural completion, docs/design.md section 9.4)");
+                  "alpha-blended over the neural completion, docs/design.md section 9.4)")
+      ->check(CLI::IsMember({"single", "lut", "stitch", "stitch+lut", "stitch+nn"}));
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_option("--frames", args->frames, "Half-open 0-based frame range A:B (default: all)");
   cmd->add_option("--size", args->size,

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
+#include "cli_common.hpp"
 #include "commands.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_io.hpp"
@@ -108,7 +109,7 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
   o.dfgSize = 0;
   // Each option is in range (its check); --levels must also fit --size.
   validateFlags("--levels, --size", [&] { o.specular.validate(); });
-  const cv::Mat pano = readPanorama(a.panorama);
+  const cv::Mat pano = readPanoramaFile(a.panorama, global.quiet);
   const fs::path out(a.out);
   fs::create_directories(out);
   Stopwatch stopwatch;

@@ -54,7 +54,7 @@ std::string defaultModel() {
 }
 
 void runInpaint(const InpaintArgs& args, const GlobalArgs& global) {
-  const cv::Mat panorama = readPanorama(args.panorama);
+  const cv::Mat panorama = readPanoramaFile(args.panorama, global.quiet);
   const cv::Mat mask = readMask(args.mask);
   if (mask.size() != panorama.size()) {
     throw InputError("mask '" + args.mask + "' is " + std::to_string(mask.cols) + "x" +

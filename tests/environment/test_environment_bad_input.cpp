@@ -361,6 +361,29 @@ TEST(PanoramaBadInput, NegativeRadianceIsClampedToZeroAndCounted) {
   EXPECT_EQ(read.at<cv::Vec3f>(7, 7), cv::Vec3f(0.5f, 0.25f, 1.0f));  // untouched
 }
 
+TEST(PanoramaBadInput, TheCommandsWarnAboutClampedValuesAndRefuseNaN) {
+  TempDir dir;
+  cv::Mat rgb(16, 32, CV_32FC3, cv::Scalar(0.5, 0.25, 1.0));
+  rgb.at<cv::Vec3f>(2, 3) = cv::Vec3f(-0.5f, 0.25f, -2.0f);
+  writeImageAtomic(dir / "negative.exr", rgb);
+  const test::CliResult ok = test::runCli({"ibl", "prefilter", dir / "negative.exr", "--out",
+                                           dir / "probe", "--size", "8", "--levels", "2"});
+  EXPECT_EQ(ok.exitCode, 0) << ok.err;
+  EXPECT_NE(ok.err.find("warning: panorama '" + (dir / "negative.exr") +
+                        "': 2 negative values clamped to 0"),
+            std::string::npos)
+      << ok.err;
+  rgb.at<cv::Vec3f>(4, 5)[1] = std::numeric_limits<float>::quiet_NaN();
+  writeImageAtomic(dir / "nan.exr", rgb);
+  const test::CliResult bad =
+      test::runCli({"ibl", "prefilter", dir / "nan.exr", "--out", dir / "probe2"});
+  EXPECT_EQ(bad.exitCode, 1);
+  EXPECT_NE(bad.err.find("has 1 NaN or infinite values (the first at pixel x = 5, y = 4)"),
+            std::string::npos)
+      << bad.err;
+  EXPECT_FALSE(fs::exists(dir / "probe2"));
+}
+
 // --- geomr env
 
 /// A 7-Scenes copy of 2 frames in `dir`/seq.

@@ -505,7 +505,7 @@ TEST(GeomrEnv, SnapshotsAndErrors) {
   EXPECT_EQ(cv::imread(dir / "out/coverage.png", cv::IMREAD_UNCHANGED).size(), cv::Size(32, 16));
   const test::CliResult bad =
       test::runCli({"env", dir / "seq", "--method", "nn", "--out", dir / "o2"});
-  EXPECT_EQ(bad.exitCode, 1);
+  EXPECT_EQ(bad.exitCode, 2);  // a usage error: not one of the methods
   EXPECT_NE(bad.err.find("stitch+lut"), std::string::npos) << bad.err;
 }
 
