@@ -4,7 +4,6 @@
 #include <array>
 #include <atomic>
 #include <cmath>
-#include <filesystem>
 #include <limits>
 #include <mutex>
 #include <sstream>
@@ -12,13 +11,14 @@
 #include <unordered_set>
 #include <vector>
 
-#include <openvdb/io/File.h>
+#include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Prune.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <Eigen/Geometry>
 
+#include "geomr/core/atomic_file.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_contract.hpp"
 #include "geomr/core/stopwatch.hpp"
@@ -739,26 +739,17 @@ Mesh TsdfVolume::extractMesh() {
 }
 
 void TsdfVolume::writeVdb(const std::string& path) const {
-  namespace fs = std::filesystem;
-  const fs::path p(path);
-  const std::string tmp = (p.parent_path() / ("." + p.stem().string() + ".tmp.vdb")).string();
   openvdb::GridPtrVec grids{mImpl->tsdf, mImpl->weight};
   if (mImpl->color) grids.push_back(mImpl->color);
+  // Serialised in memory, then written through writeFileAtomic()'s checked writes: io::File
+  // does not report a short write (a full disk left a truncated file and exit 0).
+  std::ostringstream bytes(std::ios::binary);
   try {
-    openvdb::io::File file(tmp);
-    file.write(grids);
-    file.close();
+    openvdb::io::Stream(bytes).write(grids);
   } catch (const openvdb::Exception& e) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
     throw InputError("cannot write VDB '" + path + "': " + e.what());
   }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    throw InputError("cannot rename '" + tmp + "' to '" + path + "': " + ec.message());
-  }
+  writeFileAtomic(path, bytes.str());
 }
 
 }  // namespace geomr

@@ -1,10 +1,8 @@
 // Atomic outputs (core/atomic_file.hpp): complete files or none, per-run temporary names, a full
 // disk reported with the operating system's reason (issue 20, item 4).
 
-#include <sys/resource.h>
 #include <unistd.h>
 
-#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -14,6 +12,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "file_size_limit.hpp"
 #include "geomr/core/atomic_file.hpp"
 #include "geomr/core/image_io.hpp"
 #include "test_support.hpp"
@@ -32,29 +31,6 @@ std::size_t entriesIn(const fs::path& dir) {
   return static_cast<std::size_t>(
       std::distance(fs::directory_iterator(dir), fs::directory_iterator()));
 }
-
-/// Limits the size of files this process writes to `bytes` (RLIMIT_FSIZE: a write beyond it
-/// fails with EFBIG, as a full disk fails with ENOSPC) while in scope; SIGXFSZ is ignored.
-class FileSizeLimit {
- public:
-  explicit FileSizeLimit(rlim_t bytes) {
-    ::getrlimit(RLIMIT_FSIZE, &mOld);
-    mOldHandler = std::signal(SIGXFSZ, SIG_IGN);
-    rlimit limited = mOld;
-    limited.rlim_cur = bytes;
-    ::setrlimit(RLIMIT_FSIZE, &limited);
-  }
-  ~FileSizeLimit() {
-    ::setrlimit(RLIMIT_FSIZE, &mOld);
-    std::signal(SIGXFSZ, mOldHandler);
-  }
-  FileSizeLimit(const FileSizeLimit&) = delete;
-  FileSizeLimit& operator=(const FileSizeLimit&) = delete;
-
- private:
-  rlimit mOld{};
-  void (*mOldHandler)(int) = nullptr;
-};
 
 TEST(AtomicFile, PartialPathIsPerProcessBesideTheTargetWithItsExtension) {
   EXPECT_EQ(partialPath("/out/dir/frame-000001.depth.png"),
@@ -80,7 +56,7 @@ TEST(AtomicFile, AFullDiskIsAnErrorWithItsReasonAndKeepsTheOldFile) {
   writeFileAtomic(dir / "keep.txt", "old content");
   std::string msg;
   {
-    const FileSizeLimit limit(1000);
+    const test::FileSizeLimit limit(1000);
     msg = test::inputErrorOf([&] { writeFileAtomic(dir / "keep.txt", std::string(5000, 'x')); });
   }
   EXPECT_THAT(msg, HasSubstr("cannot write '" + (dir / "keep.txt") + "': File too large"));
@@ -94,7 +70,7 @@ TEST(AtomicFile, ImagesToAFullDiskAreErrorsAndLeaveNothing) {
   cv::randu(noise, 0, 255);  // incompressible: the PNG is about 200 KB
   std::string msg;
   {
-    const FileSizeLimit limit(4096);
+    const test::FileSizeLimit limit(4096);
     msg = test::inputErrorOf([&] { writeImageAtomic(dir / "noise.png", noise); });
   }
   EXPECT_THAT(msg, HasSubstr("'" + (dir / "noise.png") + "': File too large"));

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <functional>
 #include <map>
 #include <numeric>
@@ -11,10 +12,13 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <openvdb/io/File.h>
+#include <openvdb/openvdb.h>
 
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
+#include "file_size_limit.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/fusion/tsdf_volume.hpp"
 #include "geomr/mesh/mesh.hpp"
@@ -349,6 +353,53 @@ TEST_F(TsdfSphere, RayCastDepthAndNormalsFromANewView) {
 
 // ---------------------------------------------------------------------------------------------
 // Analytic plane seen from a few poses
+
+TEST_F(TsdfSphere, VdbFileIsReadByOpenVdbWithTheSameVoxels) {
+  // OpenVDB's own reader is the reference: the grids, their names and the voxels GeoMR fused.
+  // Voxel (i, j, k) is centred at (i, j, k) * voxel size: OpenVDB's worldToIndexCellCentered()
+  // rounds to it (its NodeCentered variant floors).
+  test::TempDir dir;
+  const std::string path = dir / "sphere.vdb";
+  volume->writeVdb(path);
+  openvdb::initialize();
+  openvdb::io::File file(path);
+  file.open();
+  const openvdb::FloatGrid::Ptr tsdf =
+      openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid("tsdf"));
+  const openvdb::FloatGrid::Ptr weight =
+      openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid("weight"));
+  file.close();
+  ASSERT_TRUE(tsdf && weight);
+  EXPECT_NEAR(tsdf->voxelSize()[0], kVoxel, 1e-12);
+  int compared = 0;
+  for (const Eigen::Vector3d& d : directions(200)) {
+    for (double offset : {-0.02, 0.0, 0.015}) {  // metres from the surface, inside the band
+      const Eigen::Vector3d p = kCentre + (kRadius + offset) * d;
+      const auto expected = volume->voxel(p);
+      if (!expected) continue;
+      const openvdb::Coord c =
+          tsdf->transform().worldToIndexCellCentered(openvdb::Vec3d(p.x(), p.y(), p.z()));
+      EXPECT_EQ(tsdf->tree().getValue(c), expected->first);
+      EXPECT_EQ(weight->tree().getValue(c), expected->second);
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 500);
+}
+
+TEST_F(TsdfSphere, VdbWriteToAFullDiskIsAnErrorAndLeavesNoFile) {
+  // io::File did not report short writes: a full disk left a truncated .vdb and exit 0.
+  test::TempDir dir;
+  std::string msg;
+  {
+    const test::FileSizeLimit limit(64 * 1024);
+    msg = test::inputErrorOf([&] { volume->writeVdb(dir / "full.vdb"); });
+  }
+  EXPECT_NE(msg.find("cannot write '" + (dir / "full.vdb") + "': File too large"),
+            std::string::npos)
+      << msg;
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
 
 TEST(TsdfPlane, ZeroCrossingAndRayCastMatchThePlane) {
   const double voxel = 0.01;
