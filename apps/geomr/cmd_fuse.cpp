@@ -27,6 +27,7 @@
 #include "geomr/core/stopwatch.hpp"
 #include "geomr/fusion/tsdf_volume.hpp"
 #include "geomr/mesh/mesh_writers.hpp"
+#include "output_paths.hpp"
 #include "progress.hpp"
 #include "report_meta.hpp"
 #include "usage.hpp"
@@ -187,6 +188,8 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
   }
   const TsdfVolumeOptions vo = volumeOptions(args);
   TsdfVolume volume(vo);
+  checkOutputFiles(
+      {{"--out", args.out}, {"--stats", args.stats}, {"--vdb", args.vdb}});  // before any work
 
   std::unique_ptr<FrameSource> source = args.source.open();
   const SourceInfo& info = source->info();

@@ -17,6 +17,7 @@
 #include "geomr/core/stopwatch.hpp"
 #include "geomr/core/trajectory.hpp"
 #include "geomr/fusion/camera_tracker.hpp"
+#include "output_paths.hpp"
 #include "progress.hpp"
 #include "report_meta.hpp"
 #include "usage.hpp"
@@ -107,6 +108,7 @@ void runTrack(const TrackArgs& args, const GlobalArgs& global) {
                         static_cast<std::size_t>(args.threads));
   }
   CameraTracker tracker(trackerOptions(args));
+  checkOutputFiles({{"--out", args.out}, {"--stats", args.stats}});  // before any work
 
   std::unique_ptr<FrameSource> source = args.source.open();
   const SourceInfo& info = source->info();

@@ -78,6 +78,15 @@ TEST(CliFuse, ErrorsAreOneLine) {
               1, "no camera poses");
   expectError({"fuse", test::sevenScenesDir(), "--out", dir / "m.ply", "--frames", "20:30"}, 1,
               "out of range");
+  // Output paths are checked before fusing (issue 20 item 4): a --stats or --vdb that cannot be
+  // written used to fail after the mesh was written, leaving it behind.
+  expectError(
+      {"fuse", test::sevenScenesDir(), "--out", dir / "m.ply", "--stats", dir / "no/such/s.json"},
+      1,
+      "--stats '" + (dir / "no/such/s.json") + "': folder '" + (dir / "no/such") +
+          "' does not exist");
+  expectError({"fuse", test::sevenScenesDir(), "--out", dir / "m.ply", "--vdb", dir.path()}, 1,
+              "--vdb '" + dir.path().string() + "' is a folder; expected a file name");
 }
 
 TEST(CliFuse, BadPoseStopsUnlessSkipped) {

@@ -108,6 +108,9 @@ TEST(CliTrack, ErrorsAreOneLine) {
   expectError({"track", test::dataPath("rgbd/oni/kinect-v1-12frames.oni"), "--out", dir / "t.txt",
                "--eval"},
               1, "no ground-truth poses");
+  expectError(
+      {"track", kitchen, "--out", dir / "t.txt", "--stats", dir / "no/s.json"}, 1,
+      "--stats '" + (dir / "no/s.json") + "': folder '" + (dir / "no") + "' does not exist");
 }
 
 }  // namespace
