@@ -16,6 +16,7 @@ add_executable(geomr
   geomr/cmd_fuse.cpp
   geomr/cmd_track.cpp
   geomr/cmd_inpaint.cpp
+  geomr/cmd_calibrate.cpp
   geomr/visualize.cpp)
 target_link_libraries(geomr PRIVATE geomr::pipeline geomr::environment geomr::lighting geomr::normals
                                     geomr::fusion geomr::conditioning geomr::sources CLI11::CLI11

@@ -1,9 +1,11 @@
-# Depth conditioning: depth-to-colour mapping, edge alignment, crop, hole filling, guided filter
-# and the DepthConditioner that runs them in order.
+# Depth conditioning: depth-to-colour mapping, edge alignment and edge self-calibration, crop,
+# hole filling, guided filter and the DepthConditioner that runs them in order. Ceres stays
+# private: no public header includes it.
 geomr_module(conditioning
   SOURCES
     src/depth_mapping.cpp
     src/edge_alignment.cpp
+    src/edge_calibration.cpp
     src/hole_filling.cpp
     src/guided_filter.cpp
     src/depth_conditioner.cpp
@@ -11,4 +13,5 @@ geomr_module(conditioning
     geomr::core
   PRIVATE_DEPENDS
     opencv_imgproc
-    opencv_calib3d)
+    opencv_calib3d
+    Ceres::ceres)

@@ -28,7 +28,8 @@ geomr_test(test_conditioning
   conditioning/test_depth_mapping.cpp
   conditioning/test_hole_filling.cpp
   conditioning/test_guided_filter.cpp
-  conditioning/test_depth_conditioner.cpp)
+  conditioning/test_depth_conditioner.cpp
+  conditioning/test_edge_calibration.cpp)
 # ximgproc is the reference the guided filter is checked against.
 target_link_libraries(test_conditioning PRIVATE geomr::conditioning geomr::sources
                                                 opencv_imgcodecs opencv_imgproc opencv_calib3d
@@ -38,7 +39,8 @@ geomr_test(test_normals normals/test_normal_estimation.cpp normals/test_planes.c
            normals/test_normal_evaluation.cpp)
 target_link_libraries(test_normals PRIVATE geomr::normals geomr::conditioning geomr::sources)
 
-geomr_test(test_cli apps/test_cli.cpp apps/test_bundled_sources_cli.cpp apps/test_exit_codes.cpp)
+geomr_test(test_cli apps/test_cli.cpp apps/test_bundled_sources_cli.cpp apps/test_exit_codes.cpp
+           apps/test_calibrate_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_cli geomr)
 

@@ -2,12 +2,86 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <fstream>
 #include <iostream>
+#include <utility>
 
 #include "geomr/core/error.hpp"
 #include "geomr/lighting/cubemap.hpp"
 
 namespace geomr::cli {
+
+namespace {
+
+/// The intrinsics under `key` of a calibration file, for an image of `width` x `height` (the
+/// source's; the file's width and height, where given, must match it).
+CameraIntrinsics calibrationIntrinsics(const nlohmann::json& j, const std::string& key,
+                                       const std::string& what, int width, int height) {
+  if (!j.contains(key) || !j[key].is_object()) {
+    throw InputError(what + ": no object '" + key + "'");
+  }
+  const nlohmann::json& k = j[key];
+  const auto number = [&](const char* name) {
+    if (!k.contains(name) || !k[name].is_number()) {
+      throw InputError(what + ": '" + key + "." + name + "' is not a number");
+    }
+    return k[name].get<double>();
+  };
+  for (const auto& [name, expected] : {std::pair<const char*, int>{"width", width},
+                                       std::pair<const char*, int>{"height", height}}) {
+    if (k.contains(name) && !(k[name].is_number_integer() && k[name].get<int>() == expected)) {
+      throw InputError(what + ": '" + key + "." + name + "' is " + k[name].dump() +
+                       " (expected the source's " + std::to_string(expected) + ")");
+    }
+  }
+  CameraIntrinsics c = CameraIntrinsics::fromFocal(width, height, number("fx"), number("fy"),
+                                                   number("cx"), number("cy"));
+  if (k.contains("distortion")) {
+    const nlohmann::json& d = k["distortion"];
+    if (!d.is_array() || d.size() != 5 ||
+        !std::all_of(d.begin(), d.end(), [](const nlohmann::json& v) { return v.is_number(); })) {
+      throw InputError(what + ": '" + key + ".distortion' (expected 5 numbers k1 k2 p1 p2 k3)");
+    }
+    for (std::size_t i = 0; i < 5; ++i) c.distortion[i] = d[i].get<double>();
+  }
+  c.validate(what + " " + key);
+  return c;
+}
+
+/// The overrides of a `geomr calibrate` file for a source described by `info`.
+SourceOverrides readCalibrationFile(const std::string& path, const SourceInfo& info) {
+  const std::string what = "calibration '" + path + "'";
+  std::ifstream in(path);
+  if (!in) throw InputError("cannot read " + what);
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(what + ": not JSON (" + std::string(e.what()) + ")");
+  }
+  if (!j.is_object()) throw InputError(what + ": expected a JSON object");
+  SourceOverrides o;
+  o.colorIntrinsics =
+      calibrationIntrinsics(j, "color_intrinsics", what, info.color.width, info.color.height);
+  o.depthIntrinsics =
+      calibrationIntrinsics(j, "depth_intrinsics", what, info.depth.width, info.depth.height);
+  const nlohmann::json& rows = j.value("depth_to_color", nlohmann::json());
+  Eigen::Matrix4d m;
+  const auto isRow = [](const nlohmann::json& r) {
+    return r.is_array() && r.size() == 4 &&
+           std::all_of(r.begin(), r.end(), [](const nlohmann::json& v) { return v.is_number(); });
+  };
+  if (!rows.is_array() || rows.size() != 4 || !std::all_of(rows.begin(), rows.end(), isRow)) {
+    throw InputError(what + ": 'depth_to_color' (expected 4 rows of 4 numbers)");
+  }
+  for (int r = 0; r < 4; ++r) {
+    for (int c = 0; c < 4; ++c) m(r, c) = rows[r][c].get<double>();
+  }
+  o.depthToColor = RigidTransform::fromMatrix(m, what + " depth_to_color");
+  return o;
+}
+
+}  // namespace
 
 void SourceArgs::addTo(CLI::App& command) {
   command
@@ -20,6 +94,10 @@ void SourceArgs::addTo(CLI::App& command) {
   command.add_option("--depth-intrinsics", depthIntrinsicsFile,
                      "Depth camera intrinsics when depth is not registered to colour");
   command.add_option("--extrinsics", extrinsicsFile, "Depth-to-colour 4x4 rigid transform (text)");
+  command.add_option(
+      "--calibration", calibrationFile,
+      "Depth and colour intrinsics and depth-to-colour transform from `geomr "
+      "calibrate` (JSON); --intrinsics, --depth-intrinsics, --extrinsics override it");
   command.add_option("--depth-scale", depthScale, "Stored depth units per metre (e.g. 1000, 5000)");
   command.add_flag("--skip-bad-frames", skipBadFrames,
                    "Skip unreadable frames with a warning instead of stopping");
@@ -28,12 +106,20 @@ void SourceArgs::addTo(CLI::App& command) {
 std::unique_ptr<FrameSource> SourceArgs::open() const {
   // Intrinsics text files carry no image size: open once to learn it, then apply.
   std::unique_ptr<FrameSource> source = openSource(spec);
-  SourceOverrides o;
   const SourceInfo& info = source->info();
+  SourceOverrides o;
+  if (!calibrationFile.empty()) {
+    if (!info.hasDepth) {
+      throw InputError("source '" + spec + "' has no depth for calibration '" + calibrationFile +
+                       "'");
+    }
+    o = readCalibrationFile(calibrationFile, info);
+  }
   if (!colorIntrinsicsFile.empty()) {
     o.colorIntrinsics =
         readIntrinsicsFile(colorIntrinsicsFile, info.color.width, info.color.height);
-    if (depthIntrinsicsFile.empty() && info.depthToColor.matrix().isIdentity()) {
+    if (depthIntrinsicsFile.empty() && calibrationFile.empty() &&
+        info.depthToColor.matrix().isIdentity()) {
       o.depthIntrinsics = o.colorIntrinsics;  // registered sources share one camera
     }
   }

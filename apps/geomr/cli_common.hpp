@@ -19,6 +19,7 @@ struct SourceArgs {
   std::string colorIntrinsicsFile;
   std::string depthIntrinsicsFile;
   std::string extrinsicsFile;
+  std::string calibrationFile;  ///< `geomr calibrate`'s JSON; the three files above override it
   std::optional<double> depthScale;
   bool skipBadFrames = false;
 

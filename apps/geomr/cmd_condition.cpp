@@ -1,9 +1,11 @@
 // geomr condition SOURCE --out DIR [--frames A:B] [--config FILE]
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -11,6 +13,7 @@
 #include "commands.hpp"
 #include "config_reader.hpp"
 #include "geomr/conditioning/depth_conditioner.hpp"
+#include "geomr/conditioning/edge_alignment.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_io.hpp"
 #include "geomr/normals/plane_blended_normals.hpp"
@@ -50,6 +53,40 @@ json planesJson(std::size_t index, const PlaneDetection& planes) {
   return {{"frame", index}, {"frame_of_reference", "camera"}, {"planes", list}};
 }
 
+/// Edge alignment of one frame (docs/design.md section 3, "edge-alignment check"): raw depth as
+/// if registered (NaN when its size differs from colour's) and depth mapped into colour.
+struct FrameEdgeAlignment {
+  std::size_t frame = 0;
+  double raw = 0.0, mapped = 0.0;
+};
+
+FrameEdgeAlignment measureFrame(const RgbdFrame& frame) {
+  const cv::Mat distance = colorEdgeDistance(frame.color);
+  FrameEdgeAlignment a{frame.index, std::nan(""), std::nan("")};
+  if (frame.depth.size() == frame.color.size()) {
+    a.raw = contourAlignment(occludingContours(frame.depth), distance).meanDistancePx;
+  }
+  const MappedDepth mapped = mapDepthToColor(frame.depth, frame.depthIntrinsics,
+                                             frame.colorIntrinsics, frame.depthToColor);
+  a.mapped = contourAlignment(occludingContours(mapped.depth), distance).meanDistancePx;
+  return a;
+}
+
+/// stats.json's edge_alignment_px: per frame and the mean over frames where it is defined.
+json edgeAlignmentJson(const std::vector<FrameEdgeAlignment>& frames) {
+  json perFrame = json::array();
+  double sumRaw = 0.0, sumMapped = 0.0;
+  int nRaw = 0, nMapped = 0;
+  for (const FrameEdgeAlignment& a : frames) {
+    perFrame.push_back({{"frame", a.frame}, {"raw", a.raw}, {"mapped", a.mapped}});  // NaN: null
+    if (std::isfinite(a.raw)) sumRaw += a.raw, ++nRaw;
+    if (std::isfinite(a.mapped)) sumMapped += a.mapped, ++nMapped;
+  }
+  const auto mean = [](double sum, int n) { return n > 0 ? json(sum / n) : json(nullptr); };
+  return {{"per_frame", perFrame},
+          {"mean", {{"raw", mean(sumRaw, nRaw)}, {"mapped", mean(sumMapped, nMapped)}}}};
+}
+
 void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
   DepthConditioner conditioner(readConditionConfig(args.config));
   std::unique_ptr<FrameSource> source = args.source.open();
@@ -68,6 +105,7 @@ void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
   PlaneBlendedNormals normals;
   double normalsMs = 0.0;
   std::optional<CameraIntrinsics> intrinsics;
+  std::vector<FrameEdgeAlignment> alignment;
   std::size_t done = 0;
   const ReadSummary summary = readFrames(
       *source, read,
@@ -85,6 +123,7 @@ void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
                         planesJson(c.index, n.planes).dump(2) + "\n");
         normalsMs += n.normalsMs + n.planesMs + n.blendMs;
         intrinsics = c.intrinsics;
+        alignment.push_back(measureFrame(frame));
         sum += c.timings;
         progress.update(++done);
         return true;
@@ -101,7 +140,8 @@ void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
   json stats = {{"frames", summary.framesRead},
                 {"frames_skipped", summary.framesSkipped},
                 {"ms_per_frame", toJson(mean)},
-                {"normals_ms_per_frame", normalsMs / static_cast<double>(summary.framesRead)}};
+                {"normals_ms_per_frame", normalsMs / static_cast<double>(summary.framesRead)},
+                {"edge_alignment_px", edgeAlignmentJson(alignment)}};
   addReportMeta(stats);
   writeTextAtomic((out / "stats.json").string(), stats.dump(2) + "\n");
   if (!global.quiet) {

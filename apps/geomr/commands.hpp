@@ -21,5 +21,6 @@ void addRenderCommand(CLI::App& app, const GlobalArgs& global);
 void addFuseCommand(CLI::App& app, const GlobalArgs& global);
 void addTrackCommand(CLI::App& app, const GlobalArgs& global);
 void addInpaintCommand(CLI::App& app, const GlobalArgs& global);
+void addCalibrateCommand(CLI::App& app, const GlobalArgs& global);
 
 }  // namespace geomr::cli

@@ -60,6 +60,7 @@ int main(int argc, char** argv) {
   geomr::cli::addFuseCommand(app, global);
   geomr::cli::addTrackCommand(app, global);
   geomr::cli::addInpaintCommand(app, global);
+  geomr::cli::addCalibrateCommand(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -8,41 +8,66 @@
 
 namespace geomr {
 
-EdgeAlignment measureEdgeAlignment(const cv::Mat& depth, const cv::Mat& colorRgb,
-                                   const DepthMappingOptions& o) {
-  requireImage(depth, CV_32FC1, "edge alignment", "the depth (metres)");
-  requireImage(colorRgb, CV_8UC3, depth.size(), "edge alignment",
-               "the colour (of the depth's size)");
+namespace {
+using Def = EdgeAlignmentDefinition;
+}  // namespace
+
+cv::Mat occludingContours(const cv::Mat& depth) {
+  requireImage(depth, CV_32FC1, "occluding contours", "the depth (metres)");
+  cv::Mat contours(depth.size(), CV_8UC1, cv::Scalar(0));
+  for (int y = 0; y < depth.rows; ++y) {
+    const float* row = depth.ptr<float>(y);
+    const float* up = y > 0 ? depth.ptr<float>(y - 1) : nullptr;
+    const float* down = y + 1 < depth.rows ? depth.ptr<float>(y + 1) : nullptr;
+    unsigned char* out = contours.ptr<unsigned char>(y);
+    for (int x = 0; x < depth.cols; ++x) {
+      const float z = row[x];
+      if (!(z > 0.0f)) continue;
+      const bool jump = (x > 0 && isOccludingJump(z, row[x - 1])) ||
+                        (x + 1 < depth.cols && isOccludingJump(z, row[x + 1])) ||
+                        (up && isOccludingJump(z, up[x])) || (down && isOccludingJump(z, down[x]));
+      if (jump) out[x] = 255;
+    }
+  }
+  return contours;
+}
+
+cv::Mat colorEdgeDistance(const cv::Mat& colorRgb) {
+  requireImage(colorRgb, CV_8UC3, "colour edges", "the colour (RGB)");
   cv::Mat grey, edges, distance;
   cv::cvtColor(colorRgb, grey, cv::COLOR_RGB2GRAY);
-  cv::GaussianBlur(grey, grey, cv::Size(5, 5), 1.0);
-  cv::Canny(grey, edges, 30, 90);
-  cv::distanceTransform(edges == 0, distance, cv::DIST_L2, 3);
+  cv::GaussianBlur(grey, grey, cv::Size(Def::kBlurSize, Def::kBlurSize), 0.0);
+  cv::Canny(grey, edges, Def::kCannyLow, Def::kCannyHigh);
+  if (cv::countNonZero(edges) == 0) {
+    return cv::Mat(colorRgb.size(), CV_32FC1, cv::Scalar(Def::kMaxDistancePx));
+  }
+  cv::distanceTransform(edges == 0, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  return cv::min(distance, Def::kMaxDistancePx);
+}
 
-  auto threshold = [&o](float z) { return o.shadowJumpBase + o.shadowJumpPerMetre * z; };
-  cv::Mat farthest;
-  cv::dilate(depth, farthest, cv::Mat::ones(7, 7, CV_8U));
+EdgeAlignment contourAlignment(const cv::Mat& contours, const cv::Mat& edgeDistance) {
+  requireImage(contours, CV_8UC1, "edge alignment", "the contour mask");
+  requireImage(edgeDistance, CV_32FC1, contours.size(), "edge alignment",
+               "the edge distance (of the contour mask's size)");
   double sum = 0.0;
   int n = 0;
-  for (int y = 8; y < depth.rows - 8; ++y) {
-    for (int x = 8; x < depth.cols - 8; ++x) {
-      const float z = depth.at<float>(y, x);
-      if (z <= 0.0f) continue;
-      bool edge = false;
-      for (const cv::Point d :
-           {cv::Point(1, 0), cv::Point(-1, 0), cv::Point(0, 1), cv::Point(0, -1)}) {
-        const float zn = depth.at<float>(y + d.y, x + d.x);
-        if ((zn > 0.0f && zn - z > threshold(z)) ||
-            (zn <= 0.0f && farthest.at<float>(y, x) - z > threshold(z))) {
-          edge = true;
-        }
-      }
-      if (!edge) continue;
-      sum += distance.at<float>(y, x);
+  for (int y = 0; y < contours.rows; ++y) {
+    const unsigned char* c = contours.ptr<unsigned char>(y);
+    const float* d = edgeDistance.ptr<float>(y);
+    for (int x = 0; x < contours.cols; ++x) {
+      if (c[x] == 0) continue;
+      sum += d[x];
       ++n;
     }
   }
-  return {n > 0 ? sum / n : std::numeric_limits<double>::infinity(), n};
+  return {n > 0 ? sum / n : std::numeric_limits<double>::quiet_NaN(), n};
+}
+
+EdgeAlignment measureEdgeAlignment(const cv::Mat& depth, const cv::Mat& colorRgb) {
+  requireImage(depth, CV_32FC1, "edge alignment", "the depth (metres)");
+  requireImage(colorRgb, CV_8UC3, depth.size(), "edge alignment",
+               "the colour (of the depth's size)");
+  return contourAlignment(occludingContours(depth), colorEdgeDistance(colorRgb));
 }
 
 }  // namespace geomr

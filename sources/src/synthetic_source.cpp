@@ -48,6 +48,10 @@ std::string firstProblem(const SyntheticSourceOptions& o) {
     s << "cameraHeight = " << o.cameraHeight << " (expected above the table, > 0.8 metres)";
   } else if (!std::isfinite(o.sweepDeg) || std::abs(o.sweepDeg) > 360) {
     s << "sweepDeg = " << o.sweepDeg << " (expected -360..360 degrees)";
+  } else if (!(o.depthFocalScale >= 0.5 && o.depthFocalScale <= 2.0)) {
+    s << "depthFocalScale = " << o.depthFocalScale << " (expected 0.5..2)";
+  } else if (!o.depthToColor.matrix().allFinite()) {
+    s << "depthToColor is not finite";
   }
   return s.str();
 }
@@ -167,8 +171,10 @@ SyntheticSourceOptions parseSyntheticSpec(const std::string& spec) {
 
 struct SyntheticSource::Impl {
   detail::SyntheticScene scene = detail::SyntheticScene::tableScene();
-  CameraIntrinsics camera;
-  std::mutex mutex;  ///< guards the cache
+  CameraIntrinsics camera;       ///< the colour camera
+  CameraIntrinsics depthCamera;  ///< the camera of depth and ground truth
+  bool separateDepth = false;    ///< depth camera and pose differ from colour's
+  std::mutex mutex;              ///< guards the cache
   std::optional<std::size_t> cachedIndex;
   SyntheticGroundTruth cachedTruth;
 };
@@ -178,6 +184,11 @@ SyntheticSource::SyntheticSource(const SyntheticSourceOptions& options, std::str
       mOptions(options),
       mImpl(std::make_unique<Impl>()) {
   mImpl->camera = mInfo.color;
+  mImpl->depthCamera = CameraIntrinsics::fromFocal(
+      options.width, options.height, options.focal * options.depthFocalScale,
+      options.focal * options.depthFocalScale, options.width / 2.0, options.height / 2.0);
+  mImpl->separateDepth =
+      options.depthFocalScale != 1.0 || !options.depthToColor.matrix().isIdentity();
 }
 
 SyntheticSource::~SyntheticSource() = default;
@@ -202,7 +213,7 @@ SyntheticGroundTruth SyntheticSource::groundTruth(std::size_t index) const {
   std::lock_guard<std::mutex> lock(mImpl->mutex);
   if (mImpl->cachedIndex != index) {
     mImpl->cachedTruth =
-        mImpl->scene.render(mImpl->camera, cameraToWorld, mOptions.noise, mOptions.seed, index)
+        mImpl->scene.render(mImpl->depthCamera, cameraToWorld, mOptions.noise, mOptions.seed, index)
             .truth;
     mImpl->cachedIndex = index;
   }
@@ -214,8 +225,14 @@ std::optional<RgbdFrame> SyntheticSource::decode(std::size_t index) {
   frame.index = index;
   frame.timestamp = static_cast<double>(index) / 30.0;
   frame.cameraToWorld = pose(index);
-  detail::SyntheticView view = mImpl->scene.render(mImpl->camera, *frame.cameraToWorld,
+  detail::SyntheticView view = mImpl->scene.render(mImpl->depthCamera, *frame.cameraToWorld,
                                                    mOptions.noise, mOptions.seed, index);
+  if (mImpl->separateDepth) {
+    const RigidTransform colorToWorld = *frame.cameraToWorld * mOptions.depthToColor.inverse();
+    view.color =
+        mImpl->scene.render(mImpl->camera, colorToWorld, mOptions.noise, mOptions.seed, index)
+            .color;
+  }
   frame.color = std::move(view.color);
   frame.depth = std::move(view.depth);
   std::lock_guard<std::mutex> lock(mImpl->mutex);

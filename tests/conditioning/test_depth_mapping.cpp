@@ -519,6 +519,36 @@ TEST(DepthMappingThreads, ResultDoesNotDependOnThreadCount) {
   EXPECT_EQ(cv::countNonZero(one.label != many.label), 0);
 }
 
+// ---- The edge-alignment measure (docs/design.md section 3, "edge-alignment check") -----------
+
+/// Depth: near on the left of column `split` (the contour is column split - 1), far on the right.
+/// Colour: dark left of column `colourEdge`, bright from it on.
+EdgeAlignment stepAlignment(float nearM, float farM, int split, int colourEdge) {
+  cv::Mat depth(120, 160, CV_32FC1, cv::Scalar(farM));
+  depth(cv::Rect(0, 0, split, 120)).setTo(nearM);
+  cv::Mat rgb(120, 160, CV_8UC3, cv::Scalar(40, 40, 40));
+  rgb(cv::Rect(colourEdge, 0, 160 - colourEdge, 120)).setTo(cv::Scalar(220, 220, 220));
+  return measureEdgeAlignment(depth, rgb);
+}
+
+TEST(EdgeAlignmentMeasure, DistanceFromNearSideOfJumpToColourEdge) {
+  // Contour column 59; Canny marks one of the columns 64 / 65 beside the step at 64.5: 5-6 px.
+  const EdgeAlignment e = stepAlignment(1.0f, 2.0f, 60, 65);
+  EXPECT_EQ(e.edgePixels, 120);
+  EXPECT_NEAR(e.meanDistancePx, 5.5, 0.6) << "pixels";
+  // Distances are clipped at 20 px.
+  EXPECT_NEAR(stepAlignment(1.0f, 2.0f, 60, 120).meanDistancePx, 20.0, 1e-6);
+}
+
+TEST(EdgeAlignmentMeasure, JumpThresholdIsFiveCentimetresPlusThreePercent) {
+  // At 1 m the threshold is 8 cm: a 7 cm step is no contour, a 9 cm step is.
+  EXPECT_EQ(stepAlignment(1.0f, 1.07f, 60, 65).edgePixels, 0);
+  EXPECT_TRUE(std::isnan(stepAlignment(1.0f, 1.07f, 60, 65).meanDistancePx));
+  EXPECT_EQ(stepAlignment(1.0f, 1.09f, 60, 65).edgePixels, 120);
+  // An invalid neighbour is no jump.
+  EXPECT_EQ(stepAlignment(1.0f, 0.0f, 60, 65).edgePixels, 0);
+}
+
 // ---- Real NYU Depth v2 frame: edge alignment -------------------------------------------------
 
 /// Mean distance (px) from depth edges to colour edges, and the edge count.

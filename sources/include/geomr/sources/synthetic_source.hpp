@@ -65,6 +65,13 @@ struct SyntheticSourceOptions {
   double distance = 1.8;
   double cameraHeight = 1.5;
   double sweepDeg = 40.0;
+  /// A depth camera apart from the colour camera, for calibration tests: depth (and the ground
+  /// truth) is rendered by the posed camera with focal length depthFocalScale * focal (principal
+  /// point at the centre); colour by a camera with `focal` at pose * depthToColor^-1. The frames
+  /// still claim to be registered (depth intrinsics = colour's, depthToColor identity), as datasets
+  /// published "registered" that are not; these two fields are the truth. Defaults: one camera.
+  double depthFocalScale = 1.0;  ///< 0.5..2
+  RigidTransform depthToColor;   ///< depth-camera points to colour-camera points, metres
 
   void validate() const;  ///< throws PreconditionError naming the field
 };
