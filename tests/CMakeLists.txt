@@ -21,7 +21,8 @@ geomr_test(test_core core/test_camera.cpp core/test_rigid_transform.cpp core/tes
 target_link_libraries(test_core PRIVATE opencv_calib3d)
 
 geomr_test(test_sources sources/test_sources.cpp sources/test_bad_input.cpp
-           sources/test_openni2_source.cpp sources/test_oni_validation.cpp)
+           sources/test_openni2_source.cpp sources/test_oni_validation.cpp
+           sources/test_trajectory_override.cpp)
 target_link_libraries(test_sources PRIVATE geomr::sources opencv_imgcodecs opencv_imgproc)
 
 geomr_test(test_conditioning

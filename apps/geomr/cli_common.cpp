@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "geomr/core/error.hpp"
+#include "geomr/core/trajectory.hpp"
 #include "geomr/lighting/cubemap.hpp"
 
 namespace geomr::cli {
@@ -98,6 +99,10 @@ void SourceArgs::addTo(CLI::App& command) {
       "--calibration", calibrationFile,
       "Depth and colour intrinsics and depth-to-colour transform from `geomr "
       "calibrate` (JSON); --intrinsics, --depth-intrinsics, --extrinsics override it");
+  command.add_option("--trajectory", trajectoryFile,
+                     "TUM trajectory (t tx ty tz qx qy qz qw, the depth camera's camera-to-world, "
+                     "as `geomr track` writes) supplying the poses: frames are matched by "
+                     "timestamp, or by frame number for sources without timestamps, within 0.02");
   command.add_option("--depth-scale", depthScale, "Stored depth units per metre (e.g. 1000, 5000)");
   command.add_flag("--skip-bad-frames", skipBadFrames,
                    "Skip unreadable frames with a warning instead of stopping");
@@ -129,6 +134,10 @@ std::unique_ptr<FrameSource> SourceArgs::open() const {
   }
   if (!extrinsicsFile.empty()) o.depthToColor = readTransformFile(extrinsicsFile);
   o.depthScale = depthScale;
+  if (!trajectoryFile.empty()) {
+    o.trajectory = readTumTrajectory(trajectoryFile);
+    o.trajectoryName = trajectoryFile;
+  }
   source->applyOverrides(o);
   return source;
 }
@@ -172,11 +181,8 @@ nlohmann::json toJson(const CameraIntrinsics& k) {
 }
 
 nlohmann::json toJson(const ConditioningTimings& t) {
-  return {{"map", t.mapMs},
-          {"crop", t.cropMs},
-          {"fill", t.fillMs},
-          {"filter", t.filterMs},
-          {"total", t.totalMs}};
+  return {{"map", t.mapMs},   {"crop", t.cropMs},     {"refine", t.refineMs},
+          {"fill", t.fillMs}, {"filter", t.filterMs}, {"total", t.totalMs}};
 }
 
 nlohmann::json toJson(const cv::Rect& r) { return {r.x, r.y, r.width, r.height}; }
@@ -194,6 +200,7 @@ nlohmann::json toJson(const SourceInfo& info) {
   for (int r = 0; r < 4; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
   j["depth_to_color"] = rows;
   j["has_poses"] = info.hasPoses;
+  j["has_timestamps"] = info.hasTimestamps;
   j["random_access"] = info.randomAccess;
   j["intrinsics_from_file"] = info.intrinsicsFromFile;
   return j;

@@ -20,6 +20,7 @@ struct SourceArgs {
   std::string depthIntrinsicsFile;
   std::string extrinsicsFile;
   std::string calibrationFile;  ///< `geomr calibrate`'s JSON; the three files above override it
+  std::string trajectoryFile;   ///< TUM trajectory supplying the poses (`geomr track` writes one)
   std::optional<double> depthScale;
   bool skipBadFrames = false;
 

@@ -76,6 +76,9 @@ void printText(const nlohmann::json& j) {
     std::cout << "depth:        none (colour-only)\n";
   }
   std::cout << "poses:        " << (j["has_poses"].get<bool>() ? "yes" : "no") << "\n";
+  std::cout << "timestamps:   "
+            << (j["has_timestamps"].get<bool>() ? "yes" : "no (trajectories use frame numbers)")
+            << "\n";
 }
 
 }  // namespace

@@ -45,8 +45,7 @@ struct TrackArgs {
 /// Whether t in the trajectory is the source's timestamp (seconds) or the frame number: only
 /// TUM lists and OpenNI2 streams record time; folders of numbered frames do not.
 TrajectoryTime trajectoryTime(const SourceInfo& info) {
-  const bool timestamps = info.format == "tum" || info.format == "oni" || info.format == "openni2";
-  return timestamps ? TrajectoryTime::Seconds : TrajectoryTime::FrameNumber;
+  return info.hasTimestamps ? TrajectoryTime::Seconds : TrajectoryTime::FrameNumber;
 }
 
 CameraTrackerOptions trackerOptions(const TrackArgs& args) {

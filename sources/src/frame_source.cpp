@@ -4,6 +4,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
+#include <iterator>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -68,12 +70,41 @@ void FrameSource::applyOverrides(const SourceOverrides& o) {
     }
     mInfo.depthScale = *o.depthScale;
   }
+  if (o.trajectory) {
+    if (o.trajectory->empty()) {
+      throw PreconditionError("SourceOverrides: trajectory '" + o.trajectoryName + "' is empty");
+    }
+    mInfo.hasPoses = true;
+  }
 }
 
 void FrameSource::finish(RgbdFrame& frame) const {
   frame.colorIntrinsics = mInfo.color;
   frame.depthIntrinsics = mInfo.hasDepth ? mInfo.depth : mInfo.color;
   frame.depthToColor = mInfo.depthToColor;
+  if (mOverrides.trajectory) frame.cameraToWorld = trajectoryPose(frame);
+}
+
+RigidTransform FrameSource::trajectoryPose(const RgbdFrame& frame) const {
+  const Trajectory& poses = *mOverrides.trajectory;  // t strictly increasing
+  const double t = mInfo.hasTimestamps ? frame.timestamp : static_cast<double>(frame.index);
+  const auto after = std::lower_bound(poses.begin(), poses.end(), t,
+                                      [](const StampedPose& p, double v) { return p.t < v; });
+  auto nearest = poses.end();
+  if (after != poses.end()) nearest = after;
+  if (after != poses.begin() &&
+      (nearest == poses.end() || t - std::prev(after)->t < nearest->t - t)) {
+    nearest = std::prev(after);
+  }
+  if (nearest == poses.end() || !(std::abs(nearest->t - t) <= kTrajectoryMatchTolerance)) {
+    std::ostringstream s;
+    s << "trajectory '" << mOverrides.trajectoryName << "' has no pose within "
+      << kTrajectoryMatchTolerance
+      << (mInfo.hasTimestamps ? " s of its timestamp " : " of its frame number ")
+      << std::setprecision(17) << t;
+    throw FrameError(frame.index, s.str());
+  }
+  return nearest->cameraToWorld;
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -387,6 +387,7 @@ struct Layout {
 SourceInfo describe(Player& player, const Origin& origin, Layout& layout) {
   SourceInfo info;
   info.format = origin.isFile() ? "oni" : "openni2";
+  info.hasTimestamps = true;
   info.location = origin.isFile() ? origin.path : "openni2://" + origin.uri;
   info.hasDepth = player.hasDepth;
   info.randomAccess = origin.isFile();

@@ -158,6 +158,7 @@ std::unique_ptr<FrameSource> makeTumSource(const std::string& folder) {
 
   SourceInfo info;
   info.format = "tum";
+  info.hasTimestamps = true;
   info.location = folder;
   info.hasPoses = !groundTruth.empty();
   info.depthScale = 5000.0;

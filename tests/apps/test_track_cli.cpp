@@ -113,5 +113,39 @@ TEST(CliTrack, ErrorsAreOneLine) {
       "--stats '" + (dir / "no/s.json") + "': folder '" + (dir / "no") + "' does not exist");
 }
 
+TEST(CliTrack, ItsTrajectoryGivesARecordingWithoutPosesToFuse) {
+  // The .oni recording has no poses, so fuse refuses it; `geomr track` estimates them and
+  // `--trajectory` hands them to fuse and info (issue 14 item 5), matched by timestamp.
+  test::TempDir dir;
+  const std::string oni = test::dataPath("rgbd/oni/kinect-v1-12frames.oni");
+  const auto tracked = runCli({"track", oni, "--out", dir / "t.txt", "--quiet"});
+  ASSERT_EQ(tracked.exitCode, 0) << tracked.err;
+  const Trajectory t = readTumTrajectory(dir / "t.txt");
+  auto source = openSource(oni);
+  ASSERT_EQ(t.size(), *source->info().frameCount);
+  EXPECT_DOUBLE_EQ(t[0].t, source->next()->timestamp);  // seconds, not frame numbers
+
+  const auto info = runCli({"info", oni, "--trajectory", dir / "t.txt", "--json"});
+  ASSERT_EQ(info.exitCode, 0) << info.err;
+  const nlohmann::json j = nlohmann::json::parse(info.out);
+  EXPECT_TRUE(j["has_poses"].get<bool>());
+  EXPECT_TRUE(j["has_timestamps"].get<bool>());
+  const auto fused =
+      runCli({"fuse", oni, "--trajectory", dir / "t.txt", "--out", dir / "m.ply", "--quiet"});
+  EXPECT_EQ(fused.exitCode, 0) << fused.err;
+  EXPECT_TRUE(fs::exists(dir / "m.ply"));
+  // A trajectory that covers only some frames: the others are bad frames, named.
+  writeTumTrajectory(dir / "short.txt", Trajectory(t.begin(), t.begin() + 3));
+  const auto partial =
+      runCli({"fuse", oni, "--trajectory", dir / "short.txt", "--out", dir / "p.ply"});
+  EXPECT_EQ(partial.exitCode, 1);
+  EXPECT_THAT(partial.err, HasSubstr("frame 3: trajectory '" + (dir / "short.txt") +
+                                     "' has no pose within 0.02 s of its timestamp"));
+  EXPECT_EQ(runCli({"fuse", oni, "--trajectory", dir / "short.txt", "--out", dir / "p.ply",
+                    "--skip-bad-frames", "--quiet"})
+                .exitCode,
+            0);
+}
+
 }  // namespace
 }  // namespace geomr

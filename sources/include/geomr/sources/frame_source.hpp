@@ -10,6 +10,7 @@
 #include "geomr/core/error.hpp"
 #include "geomr/core/rgbd_frame.hpp"
 #include "geomr/core/rigid_transform.hpp"
+#include "geomr/core/trajectory.hpp"
 
 namespace geomr {
 
@@ -29,6 +30,10 @@ struct SourceInfo {
   CameraIntrinsics depth;  ///< meaningless when !hasDepth
   RigidTransform depthToColor;
   bool intrinsicsFromFile = false;  ///< false: format defaults or sensor field of view
+  /// Frames carry the time the source recorded (TUM lists, `.oni` recordings, sensors) in
+  /// RgbdFrame::timestamp; otherwise that is the frame index / 30 and trajectories of the
+  /// source are keyed by frame number (core/trajectory.hpp, TrajectoryTime).
+  bool hasTimestamps = false;
 };
 
 /// Overrides from the command line or the scene file; each replaces what the source reports.
@@ -37,7 +42,17 @@ struct SourceOverrides {
   std::optional<CameraIntrinsics> depthIntrinsics;
   std::optional<double> depthScale;  ///< units per metre of the stored depth
   std::optional<RigidTransform> depthToColor;
+  /// Poses of the frames (the depth camera's camera-to-world, core/trajectory.hpp) replacing the
+  /// source's: frame i takes the pose whose t is nearest to its timestamp when the source has
+  /// timestamps, else to its frame number, within kTrajectoryMatchTolerance; a frame without
+  /// one is a FrameError naming it and `trajectoryName`.
+  std::optional<Trajectory> trajectory;
+  std::string trajectoryName;  ///< the file the trajectory came from, for messages
 };
+
+/// Seconds (or frame numbers) between a frame and the trajectory pose it takes: TUM's
+/// associate.py default.
+constexpr double kTrajectoryMatchTolerance = 0.02;
 
 /// A stream of RGB-D frames, read one at a time (a folder of 10,000 frames is listed, not loaded).
 ///
@@ -74,6 +89,8 @@ class FrameSource {
 
  private:
   void finish(RgbdFrame& frame) const;
+  /// The pose of `frame` from mOverrides.trajectory (SourceOverrides::trajectory).
+  RigidTransform trajectoryPose(const RgbdFrame& frame) const;
 
   std::size_t mCursor = 0;
   SourceOverrides mOverrides;
