@@ -33,35 +33,58 @@ inline cv::Vec3f rotateShortestArc(const cv::Vec3f& from, const cv::Vec3f& to, c
   return x * c + v.cross(x) + v * (v.dot(x) / (1.0f + c));
 }
 
-/// Angle-weighted blending in place: `rowReference(v)` returns a callable giving the reference
-/// normal of pixel u of row v ((0, 0, 0) for none).
-template <typename RowReference>
-void angleWeighted(cv::Mat& out, float exponent, const RowReference& rowReference) {
-  // Integer exponents by repeated squaring (std::pow was most of the blending time).
-  const bool integer = exponent == std::floor(exponent) && exponent <= 64.0f;
-  const int power = static_cast<int>(exponent);
-  const auto weight = [&](float c) {
-    if (!integer) return std::pow(c, exponent);
-    float result = 1.0f, base = c;
-    for (int e = power; e > 0; e >>= 1) {
-      if (e & 1) result *= base;
-      base *= base;
-    }
-    return result;
-  };
-  cv::parallel_for_(cv::Range(0, out.rows), [&](const cv::Range& rows) {
-    for (int v = rows.start; v < rows.end; ++v) {
-      const auto reference = rowReference(v);
-      cv::Vec3f* o = out.ptr<cv::Vec3f>(v);
-      for (int u = 0; u < out.cols; ++u) {
-        const cv::Vec3f r = reference(u);
-        if (!isSet(o[u]) || !isSet(r)) continue;
-        const float cosine = o[u].dot(r);
-        if (cosine <= 0.0f) continue;
-        const float w = weight(cosine);
-        o[u] = normalised(r * w + o[u] * (1.0f - w));
-      }
-    }
+/// `base`^exponent per lane: repeated squaring for integer exponents up to 64 (std::pow was most
+/// of the blending time), std::pow otherwise.
+inline float power(float base, float exponent, int integer) {
+  if (integer < 0) return std::pow(base, exponent);
+  float result = 1.0f;
+  for (int e = integer; e > 0; e >>= 1) {
+    if (e & 1) result *= base;
+    base *= base;
+  }
+  return result;
+}
+inline detail::lanes::Lanes power(const detail::lanes::Lanes& base, float exponent, int integer) {
+  using detail::lanes::Lanes;
+  if (integer < 0) {
+    float b[Lanes::nlanes];
+    cv::v_store(b, base);
+    for (float& x : b) x = std::pow(x, exponent);
+    return cv::v_load(b);
+  }
+  Lanes result = cv::v_setall_f32(1.0f), square = base;
+  for (int e = integer; e > 0; e >>= 1) {
+    if (e & 1) result = result * square;
+    square = square * square;
+  }
+  return result;
+}
+
+/// Angle-weighted blending of row `o` (CV_32FC3 pixels, in place) with the reference row `r`.
+void angleWeightedRow(float* o, const float* r, int w, float exponent) {
+  using namespace detail::lanes;
+  const int integer =
+      exponent == std::floor(exponent) && exponent <= 64.0f ? static_cast<int>(exponent) : -1;
+  forColumns(0, w, [&](auto lane, int u) {
+    using T = decltype(lane);
+    T ox, oy, oz, rx, ry, rz;
+    load3(o + 3 * u, ox, oy, oz);
+    load3(r + 3 * u, rx, ry, rz);
+    const T zero = splat<T>(0.0f), quarter = splat<T>(0.25f);
+    const T cosine = ox * rx + oy * ry + oz * rz;
+    // Both set (isSet) and agreeing.
+    const auto active = (ox * ox + oy * oy + oz * oz > quarter) &
+                        (rx * rx + ry * ry + rz * rz > quarter) & (cosine > zero);
+    if (!any(active)) return;  // no reference (or none agreeing) here: o stays
+    const T weight = power(cosine, exponent, integer), rest = splat<T>(1.0f) - weight;
+    const T nx = rx * weight + ox * rest, ny = ry * weight + oy * rest,
+            nz = rz * weight + oz * rest;
+    const T len = sqrt(nx * nx + ny * ny + nz * nz);
+    const T inv = splat<T>(1.0f) / len;
+    const auto positive = len > zero;
+    store3(o + 3 * u, select(active, select(positive, nx * inv, zero), ox),
+           select(active, select(positive, ny * inv, zero), oy),
+           select(active, select(positive, nz * inv, zero), oz));
   });
 }
 
@@ -95,9 +118,10 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
   if (options.mode == BlendMode::None) return out;
 
   if (options.mode == BlendMode::AngleWeighted) {
-    angleWeighted(out, options.exponent, [&](int v) {
-      const cv::Vec3f* r = reference.ptr<cv::Vec3f>(v);
-      return [r](int u) { return r[u]; };
+    cv::parallel_for_(cv::Range(0, out.rows), [&](const cv::Range& rows) {
+      for (int v = rows.start; v < rows.end; ++v) {
+        angleWeightedRow(out.ptr<float>(v), reference.ptr<float>(v), out.cols, options.exponent);
+      }
     });
     return out;
   }
@@ -123,9 +147,10 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& reference,
   return out;
 }
 
-cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels,
-                     const std::vector<Plane>& planes, const NormalBlendingOptions& options,
-                     const cv::Mat& snap) {
+namespace detail {
+
+void blendNormals(const cv::Mat& normals, const cv::Mat& labels, const std::vector<Plane>& planes,
+                  const NormalBlendingOptions& options, const cv::Mat& snap, cv::Mat& out) {
   requireOptionalImage(snap, CV_8UC1, labels.size(), "blendNormals",
                        "the snap mask (of the labels' size)");
   options.validate();
@@ -133,29 +158,38 @@ cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels,
   requireImage(labels, CV_32SC1, normals.size(), "blendNormals",
                "the labels (of the normals' size)");
   if (options.mode != BlendMode::AngleWeighted) {
-    return blendNormals(normals, planeNormalImage(labels, planes), options);
+    out = geomr::blendNormals(normals, planeNormalImage(labels, planes), options);
+    return;
   }
   std::vector<cv::Vec3f> table(planes.size() + 1, cv::Vec3f(0.0f, 0.0f, 0.0f));
-  for (std::size_t i = 0; i < planes.size(); ++i) {
-    table[i + 1] = detail::normalPixel(planes[i].normal);
-  }
+  for (std::size_t i = 0; i < planes.size(); ++i) table[i + 1] = normalPixel(planes[i].normal);
   const int count = static_cast<int>(planes.size());
-  cv::Mat out = normals.clone();
-  if (!snap.empty()) {
-    for (int v = 0; v < out.rows; ++v) {
+  out.create(normals.size(), CV_32FC3);
+  cv::parallel_for_(cv::Range(0, out.rows), [&](const cv::Range& rows) {
+    std::vector<cv::Vec3f> reference(out.cols);
+    for (int v = rows.start; v < rows.end; ++v) {
       const int* l = labels.ptr<int>(v);
-      const std::uint8_t* m = snap.ptr<std::uint8_t>(v);
+      const std::uint8_t* m = snap.empty() ? nullptr : snap.ptr<std::uint8_t>(v);
+      const cv::Vec3f* n = normals.ptr<cv::Vec3f>(v);
       cv::Vec3f* o = out.ptr<cv::Vec3f>(v);
       for (int u = 0; u < out.cols; ++u) {
-        if (m[u] && l[u] >= 0 && l[u] < count && isSet(o[u])) o[u] = table[l[u] + 1];
+        const int index = (l[u] >= 0 && l[u] < count) ? l[u] + 1 : 0;
+        reference[u] = table[index];
+        // Snapped pixels take their plane's normal outright (the blend then keeps it).
+        o[u] = m && m[u] && index > 0 && isSet(n[u]) ? table[index] : n[u];
       }
+      angleWeightedRow(o[0].val, reference[0].val, out.cols, options.exponent);
     }
-  }
-  angleWeighted(out, options.exponent, [&](int v) {
-    const int* l = labels.ptr<int>(v);
-    const cv::Vec3f* t = table.data();
-    return [l, t, count](int u) { return t[(l[u] >= 0 && l[u] < count) ? l[u] + 1 : 0]; };
   });
+}
+
+}  // namespace detail
+
+cv::Mat blendNormals(const cv::Mat& normals, const cv::Mat& labels,
+                     const std::vector<Plane>& planes, const NormalBlendingOptions& options,
+                     const cv::Mat& snap) {
+  cv::Mat out;
+  detail::blendNormals(normals, labels, planes, options, snap, out);
   return out;
 }
 

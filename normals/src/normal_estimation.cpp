@@ -1,7 +1,11 @@
 #include "geomr/normals/normal_estimation.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -68,7 +72,8 @@ struct Rays {
 
 /// Writes n normalised and oriented towards the camera (dot(n, p) < 0), or zeros when n is
 /// degenerate.
-inline void store(cv::Vec3f& out, float nx, float ny, float nz, float px, float py, float pz) {
+inline void storeNormal(cv::Vec3f& out, float nx, float ny, float nz, float px, float py,
+                        float pz) {
   const float len2 = nx * nx + ny * ny + nz * nz;
   if (!(len2 > 0.0f) || !std::isfinite(len2)) {
     out = cv::Vec3f(0.0f, 0.0f, 0.0f);
@@ -77,55 +82,6 @@ inline void store(cv::Vec3f& out, float nx, float ny, float nz, float px, float 
   float s = 1.0f / std::sqrt(len2);
   if (nx * px + ny * py + nz * pz > 0.0f) s = -s;
   out = cv::Vec3f(nx * s, ny * s, nz * s);
-}
-
-void centralDifferenceRows(const cv::Mat& depth, const Rays& rays, const NormalEstimationOptions& o,
-                           cv::Mat& normals, int v0, int v1) {
-  const int w = depth.cols, h = depth.rows, r = o.radius;
-  const float* xs = rays.xs.data();
-  for (int v = v0; v < v1; ++v) {
-    const float* d0 = depth.ptr<float>(v);
-    const float* dm = v - r >= 0 ? depth.ptr<float>(v - r) : nullptr;
-    const float* dp = v + r < h ? depth.ptr<float>(v + r) : nullptr;
-    const float yc = rays.ys[v];
-    const float ym = v - r >= 0 ? rays.ys[v - r] : 0.0f;
-    const float yp = v + r < h ? rays.ys[v + r] : 0.0f;
-    cv::Vec3f* out = normals.ptr<cv::Vec3f>(v);
-    for (int u = 0; u < w; ++u) {
-      const float zc = d0[u];
-      out[u] = cv::Vec3f(0.0f, 0.0f, 0.0f);
-      if (!validDepth(zc)) continue;
-      // The jump threshold is per pixel of distance: neighbours r pixels away may differ r times.
-      const float thr = (o.jumpBase + o.jumpPerMetre * zc) * static_cast<float>(r);
-      auto linked = [&](float zq) { return validDepth(zq) && std::abs(zq - zc) <= thr; };
-      const bool left = u - r >= 0 && linked(d0[u - r]);
-      const bool right = u + r < w && linked(d0[u + r]);
-      const bool up = dm != nullptr && linked(dm[u]);
-      const bool down = dp != nullptr && linked(dp[u]);
-      if (!(left || right) || !(up || down)) continue;
-      const float px = xs[u] * zc, py = yc * zc;
-      // Horizontal difference a = P(u+r) - P(u-r), one-sided where a side is gated.
-      float ax, ay, az;
-      {
-        const int ua = right ? u + r : u, ub = left ? u - r : u;
-        const float za = d0[ua], zb = d0[ub];
-        ax = xs[ua] * za - xs[ub] * zb;
-        ay = yc * (za - zb);
-        az = za - zb;
-      }
-      // Vertical difference b = P(v+r) - P(v-r).
-      float bx, by, bz;
-      {
-        const float za = down ? dp[u] : zc, zb = up ? dm[u] : zc;
-        const float ya = down ? yp : yc, yb = up ? ym : yc;
-        bx = xs[u] * (za - zb);
-        by = ya * za - yb * zb;
-        bz = za - zb;
-      }
-      // n = b x a points towards the camera for a surface seen from it (u right, v down).
-      store(out[u], by * az - bz * ay, bz * ax - bx * az, bx * ay - by * ax, px, py, zc);
-    }
-  }
 }
 
 /// Unit eigenvector of the smallest eigenvalue of a symmetric 3 x 3 covariance (xx, xy, xz, yy,
@@ -207,100 +163,190 @@ void leastSquaresRows(const cv::Mat& depth, const Rays& rays, const NormalEstima
       double nrm[3];
       // Collinear (or single-point) windows define no plane.
       if (!smallestEigenvector(cov, nrm)) continue;
-      store(out[u], float(nrm[0]), float(nrm[1]), float(nrm[2]), float(pcx), float(pcy), zc);
+      storeNormal(out[u], float(nrm[0]), float(nrm[1]), float(nrm[2]), float(pcx), float(pcy), zc);
     }
   }
 }
 
-/// Central differences of box-averaged points: `points` holds per pixel the mean of the valid
-/// back-projected points of its (2 s + 1)^2 window (or its own point near depth edges, where the
-/// window mean departs from the centre by more than the jump threshold), z = 0 where invalid.
-void smoothedDifferenceRows(const cv::Mat& points, const NormalEstimationOptions& o,
-                            cv::Mat& normals, int v0, int v1) {
-  const int w = points.cols, h = points.rows, r = o.radius;
-  const float scale = static_cast<float>(r);
+/// Rows [v0, v1) of the normals by central differences of `points` (x, y, z planes, CV_32FC1,
+/// z = 0 where invalid): the cross product of the vertical and horizontal differences of the
+/// points `radius` pixels apart, one-sided where a side is gated.
+void differenceRows(const detail::PointPlanes& points, const NormalEstimationOptions& o,
+                    cv::Mat& normals, int v0, int v1) {
+  using namespace detail::lanes;
+  const int w = points.z.cols, h = points.z.rows, r = o.radius;
+  const float scale = static_cast<float>(r), base = o.jumpBase, perMetre = o.jumpPerMetre;
   for (int v = v0; v < v1; ++v) {
-    const cv::Vec3f* p0 = points.ptr<cv::Vec3f>(v);
-    const cv::Vec3f* pm = v - r >= 0 ? points.ptr<cv::Vec3f>(v - r) : nullptr;
-    const cv::Vec3f* pp = v + r < h ? points.ptr<cv::Vec3f>(v + r) : nullptr;
-    cv::Vec3f* out = normals.ptr<cv::Vec3f>(v);
-    for (int u = 0; u < w; ++u) {
-      out[u] = cv::Vec3f(0.0f, 0.0f, 0.0f);
-      const cv::Vec3f& c = p0[u];
-      if (!(c[2] > 0.0f)) continue;
-      const float thr = (o.jumpBase + o.jumpPerMetre * c[2]) * scale;
-      auto linked = [&](const cv::Vec3f& q) { return q[2] > 0.0f && std::abs(q[2] - c[2]) <= thr; };
-      const bool left = u - r >= 0 && linked(p0[u - r]);
-      const bool right = u + r < w && linked(p0[u + r]);
-      const bool up = pm != nullptr && linked(pm[u]);
-      const bool down = pp != nullptr && linked(pp[u]);
-      if (!(left || right) || !(up || down)) continue;
-      const cv::Vec3f a = (right ? p0[u + r] : c) - (left ? p0[u - r] : c);
-      const cv::Vec3f b = (down ? pp[u] : c) - (up ? pm[u] : c);
-      store(out[u], b[1] * a[2] - b[2] * a[1], b[2] * a[0] - b[0] * a[2], b[0] * a[1] - b[1] * a[0],
-            c[0], c[1], c[2]);
-    }
+    // Rows above and below; the centre row stands in (gated off) where they are outside.
+    const bool hasUp = v - r >= 0, hasDown = v + r < h;
+    const int vm = hasUp ? v - r : v, vp = hasDown ? v + r : v;
+    const float *x0 = points.x.ptr<float>(v), *y0 = points.y.ptr<float>(v),
+                *z0 = points.z.ptr<float>(v);
+    const float *xm = points.x.ptr<float>(vm), *ym = points.y.ptr<float>(vm),
+                *zm = points.z.ptr<float>(vm);
+    const float *xp = points.x.ptr<float>(vp), *yp = points.y.ptr<float>(vp),
+                *zp = points.z.ptr<float>(vp);
+    float* out = normals.ptr<float>(v);
+    // Pixels [u, u + lanes); `hasLeft` / `hasRight`: the columns r pixels to that side exist.
+    const auto pixels = [&](auto lane, int u, bool hasLeft, bool hasRight) {
+      using T = decltype(lane);
+      const int ul = hasLeft ? u - r : u, ur = hasRight ? u + r : u;
+      const T cx = load<T>(x0 + u), cy = load<T>(y0 + u), cz = load<T>(z0 + u);
+      const T zero = splat<T>(0.0f);
+      const T thr = (splat<T>(base) + splat<T>(perMetre) * cz) * splat<T>(scale);
+      const auto linked = [&](const T& qz) { return (qz > zero) & (abs(qz - cz) <= thr); };
+      const T lx = load<T>(x0 + ul), ly = load<T>(y0 + ul), lz = load<T>(z0 + ul);
+      const T rx = load<T>(x0 + ur), ry = load<T>(y0 + ur), rz = load<T>(z0 + ur);
+      const T ux = load<T>(xm + u), uy = load<T>(ym + u), uz = load<T>(zm + u);
+      const T dx = load<T>(xp + u), dy = load<T>(yp + u), dz = load<T>(zp + u);
+      const auto left = both(hasLeft, linked(lz)), right = both(hasRight, linked(rz));
+      const auto up = both(hasUp, linked(uz)), down = both(hasDown, linked(dz));
+      // Horizontal difference a = P(u+r) - P(u-r), vertical b = P(v+r) - P(v-r).
+      const T ax = select(right, rx, cx) - select(left, lx, cx);
+      const T ay = select(right, ry, cy) - select(left, ly, cy);
+      const T az = select(right, rz, cz) - select(left, lz, cz);
+      const T bx = select(down, dx, cx) - select(up, ux, cx);
+      const T by = select(down, dy, cy) - select(up, uy, cy);
+      const T bz = select(down, dz, cz) - select(up, uz, cz);
+      // n = b x a points towards the camera for a surface seen from it (u right, v down);
+      // normalised and oriented towards the camera (dot(n, p) < 0), zero where degenerate.
+      const T nx = by * az - bz * ay, ny = bz * ax - bx * az, nz = bx * ay - by * ax;
+      const T len2 = nx * nx + ny * ny + nz * nz;
+      const auto ok = (cz > zero) & (left | right) & (up | down) & (len2 > zero) &
+                      (len2 < splat<T>(std::numeric_limits<float>::infinity()));
+      const T s = splat<T>(1.0f) / sqrt(len2);
+      const T so = select(nx * cx + ny * cy + nz * cz > zero, zero - s, s);
+      store3(out + 3 * u, select(ok, nx * so, zero), select(ok, ny * so, zero),
+             select(ok, nz * so, zero));
+    };
+    const int interior0 = std::min(r, w), interior1 = std::max(interior0, w - r);
+    for (int u = 0; u < interior0; ++u) pixels(0.0f, u, false, u + r < w);
+    forColumns(interior0, interior1, [&](auto lane, int u) { pixels(lane, u, true, true); });
+    for (int u = interior1; u < w; ++u) pixels(0.0f, u, u - r >= 0, false);
   }
 }
 
-/// The smoothed point image of smoothedDifferenceRows().
-cv::Mat smoothedPoints(const cv::Mat& depth, const Rays& rays, const NormalEstimationOptions& o) {
-  cv::Mat points(depth.size(), CV_32FC4);
-  for (int v = 0; v < depth.rows; ++v) {
+/// Rows [v0, v1) of the back-projected points, CV_32FC4 (x, y, z, 1), zeros where invalid.
+void pointRows(const cv::Mat& depth, const Rays& rays, cv::Mat& points, int v0, int v1);
+
+/// Validity of depth lanes: positive and finite (NaN fails both tests).
+template <typename T>
+auto validLanes(const T& z) {
+  using namespace detail::lanes;
+  return (z > splat<T>(0.0f)) & (z < splat<T>(std::numeric_limits<float>::infinity()));
+}
+
+void pointRows(const cv::Mat& depth, const Rays& rays, cv::Mat& points, int v0, int v1) {
+  using namespace detail::lanes;
+  for (int v = v0; v < v1; ++v) {
     const float* d = depth.ptr<float>(v);
-    cv::Vec4f* p = points.ptr<cv::Vec4f>(v);
-    for (int u = 0; u < depth.cols; ++u) {
-      const float z = d[u];
-      p[u] = validDepth(z) ? cv::Vec4f(rays.xs[u] * z, rays.ys[v] * z, z, 1.0f)
-                           : cv::Vec4f(0.0f, 0.0f, 0.0f, 0.0f);
-    }
+    float* p = points.ptr<float>(v);
+    forColumns(0, depth.cols, [&](auto lane, int u) {
+      using T = decltype(lane);
+      const T z = load<T>(d + u), zero = splat<T>(0.0f);
+      const auto valid = validLanes(z);
+      store4(p + 4 * u, select(valid, load<T>(rays.xs.data() + u) * z, zero),
+             select(valid, splat<T>(rays.ys[v]) * z, zero), select(valid, z, zero),
+             select(valid, splat<T>(1.0f), zero));
+    });
   }
-  cv::Mat sums;
-  const int size = 2 * o.smoothing + 1;
-  cv::boxFilter(points, sums, CV_32F, cv::Size(size, size), cv::Point(-1, -1), false,
-                cv::BORDER_CONSTANT);
-  cv::Mat out(depth.size(), CV_32FC3);
-  for (int v = 0; v < depth.rows; ++v) {
+}
+
+/// Rows [v0, v1) of the point planes of differenceRows(): per pixel the mean of the valid points
+/// of its window (`sums` of pointRows(): x, y, z, count), or its own point near depth
+/// edges, where the window mean departs from the centre by more than the jump threshold; zeros
+/// where invalid.
+void meanPointRows(const cv::Mat& depth, const Rays& rays, const cv::Mat& sums,
+                   const NormalEstimationOptions& o, detail::PointPlanes& out, int v0, int v1) {
+  using namespace detail::lanes;
+  for (int v = v0; v < v1; ++v) {
     const float* d = depth.ptr<float>(v);
-    const cv::Vec4f* p = points.ptr<cv::Vec4f>(v);
-    const cv::Vec4f* s = sums.ptr<cv::Vec4f>(v);
-    cv::Vec3f* q = out.ptr<cv::Vec3f>(v);
-    for (int u = 0; u < depth.cols; ++u) {
-      const float z = d[u];
-      if (!validDepth(z)) {
-        q[u] = cv::Vec3f(0.0f, 0.0f, 0.0f);
-        continue;
-      }
-      const float inv = 1.0f / s[u][3];
-      const float meanZ = s[u][2] * inv;
-      q[u] = std::abs(meanZ - z) <= o.jumpBase + o.jumpPerMetre * z
-                 ? cv::Vec3f(s[u][0] * inv, s[u][1] * inv, meanZ)
-                 : cv::Vec3f(p[u][0], p[u][1], p[u][2]);
-    }
+    const float* s = sums.ptr<float>(v);
+    float *x = out.x.ptr<float>(v), *y = out.y.ptr<float>(v), *z = out.z.ptr<float>(v);
+    forColumns(0, depth.cols, [&](auto lane, int u) {
+      using T = decltype(lane);
+      T sx, sy, sz, count;
+      load4(s + 4 * u, sx, sy, sz, count);
+      const T zc = load<T>(d + u), zero = splat<T>(0.0f);
+      // The pixel's own point (as pointRows() stores it where valid).
+      const T px = load<T>(rays.xs.data() + u) * zc, py = splat<T>(rays.ys[v]) * zc, pz = zc;
+      const auto valid = validLanes(zc);
+      const T inv = splat<T>(1.0f) / count;
+      const T meanZ = sz * inv;
+      const auto mean = abs(meanZ - zc) <= splat<T>(o.jumpBase) + splat<T>(o.jumpPerMetre) * zc;
+      store(x + u, select(valid, select(mean, sx * inv, px), zero));
+      store(y + u, select(valid, select(mean, sy * inv, py), zero));
+      store(z + u, select(valid, select(mean, meanZ, pz), zero));
+    });
   }
-  return out;
+}
+
+/// The point planes of differenceRows() without smoothing: the back-projected points.
+void ownPointRows(const cv::Mat& depth, const Rays& rays, detail::PointPlanes& out, int v0,
+                  int v1) {
+  using namespace detail::lanes;
+  for (int v = v0; v < v1; ++v) {
+    const float* d = depth.ptr<float>(v);
+    float *x = out.x.ptr<float>(v), *y = out.y.ptr<float>(v), *z = out.z.ptr<float>(v);
+    forColumns(0, depth.cols, [&](auto lane, int u) {
+      using T = decltype(lane);
+      const T zc = load<T>(d + u), zero = splat<T>(0.0f);
+      const auto valid = validLanes(zc);
+      store(x + u, select(valid, load<T>(rays.xs.data() + u) * zc, zero));
+      store(y + u, select(valid, splat<T>(rays.ys[v]) * zc, zero));
+      store(z + u, select(valid, zc, zero));
+    });
+  }
+}
+
+/// cv::parallel_for_ over the rows of an image of `rows` rows.
+template <typename Body>
+void forRows(int rows, const Body& body) {
+  cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& r) { body(r.start, r.end); });
 }
 
 }  // namespace
 
-cv::Mat estimateNormals(const cv::Mat& depth, const CameraIntrinsics& k,
-                        const NormalEstimationOptions& options) {
-  detail::checkNormalInput(depth, k, "estimateNormals");
+namespace detail {
+
+void estimateNormals(const cv::Mat& depth, const CameraIntrinsics& k,
+                     const NormalEstimationOptions& options, NormalScratch& scratch,
+                     cv::Mat& normals) {
+  checkNormalInput(depth, k, "estimateNormals");
   options.validate();
   const Rays rays(k);
-  cv::Mat normals(depth.size(), CV_32FC3);
-  const bool ls = options.method == NormalMethod::LeastSquares;
-  const cv::Mat points =
-      !ls && options.smoothing > 0 ? smoothedPoints(depth, rays, options) : cv::Mat();
-  cv::parallel_for_(cv::Range(0, depth.rows), [&](const cv::Range& rows) {
-    if (ls) {
-      leastSquaresRows(depth, rays, options, normals, rows.start, rows.end);
-    } else if (!points.empty()) {
-      smoothedDifferenceRows(points, options, normals, rows.start, rows.end);
-    } else {
-      centralDifferenceRows(depth, rays, options, normals, rows.start, rows.end);
-    }
-  });
+  normals.create(depth.size(), CV_32FC3);
+  if (options.method == NormalMethod::LeastSquares) {
+    forRows(depth.rows,
+            [&](int v0, int v1) { leastSquaresRows(depth, rays, options, normals, v0, v1); });
+    return;
+  }
+  PointPlanes& planes = scratch.planes;
+  planes.x.create(depth.size(), CV_32FC1);
+  planes.y.create(depth.size(), CV_32FC1);
+  planes.z.create(depth.size(), CV_32FC1);
+  if (options.smoothing > 0) {
+    scratch.points.create(depth.size(), CV_32FC4);
+    forRows(depth.rows, [&](int v0, int v1) { pointRows(depth, rays, scratch.points, v0, v1); });
+    const int size = 2 * options.smoothing + 1;
+    cv::boxFilter(scratch.points, scratch.sums, CV_32F, cv::Size(size, size), cv::Point(-1, -1),
+                  false, cv::BORDER_CONSTANT);
+    forRows(depth.rows, [&](int v0, int v1) {
+      meanPointRows(depth, rays, scratch.sums, options, planes, v0, v1);
+    });
+  } else {
+    forRows(depth.rows, [&](int v0, int v1) { ownPointRows(depth, rays, planes, v0, v1); });
+  }
+  forRows(depth.rows, [&](int v0, int v1) { differenceRows(planes, options, normals, v0, v1); });
+}
+
+}  // namespace detail
+
+cv::Mat estimateNormals(const cv::Mat& depth, const CameraIntrinsics& k,
+                        const NormalEstimationOptions& options) {
+  detail::NormalScratch scratch;
+  cv::Mat normals;
+  detail::estimateNormals(depth, k, options, scratch, normals);
   return normals;
 }
 
@@ -308,21 +354,41 @@ cv::Mat depthEdgeMask(const cv::Mat& depth, const NormalEstimationOptions& optio
   requireImage(depth, CV_32FC1, "depthEdgeMask", "the depth (metres)");
   options.validate();
   if (radius < 0) throw PreconditionError("depthEdgeMask: radius must be >= 0");
-  cv::Mat edges(depth.size(), CV_8UC1, cv::Scalar(0));
-  const auto jump = [&](float a, float b) {
-    const bool va = validDepth(a), vb = validDepth(b);
-    if (va != vb) return true;
-    return va && std::abs(a - b) > options.jumpBase + options.jumpPerMetre * std::min(a, b);
+  // Per row, as 0 / 1 floats: jumps to the right neighbour (shifted by one: jumps[u] is the jump
+  // between u - 1 and u, 0 at the ends) and to the pixel below (`above`: the previous row's).
+  using namespace detail::lanes;
+  const int w = depth.cols, h = depth.rows;
+  std::vector<float> jumps(w + 1, 0.0f), below(w), above(w, 0.0f), mark(w);
+  const auto jump = [&](const auto& a, const auto& b) {
+    using T = std::decay_t<decltype(a)>;
+    const auto va = validLanes(a), vb = validLanes(b);
+    const T smaller = select(a < b, a, b);
+    const auto differ =
+        abs(a - b) > splat<T>(options.jumpBase) + splat<T>(options.jumpPerMetre) * smaller;
+    // Valid next to invalid, or both valid and differing.
+    return select((va ^ vb) | (va & vb & differ), splat<T>(1.0f), splat<T>(0.0f));
   };
-  for (int v = 0; v < depth.rows; ++v) {
+  cv::Mat edges(depth.size(), CV_8UC1);
+  for (int v = 0; v < h; ++v) {
     const float* d = depth.ptr<float>(v);
-    const float* next = v + 1 < depth.rows ? depth.ptr<float>(v + 1) : nullptr;
-    std::uint8_t* e = edges.ptr<std::uint8_t>(v);
-    std::uint8_t* en = next ? edges.ptr<std::uint8_t>(v + 1) : nullptr;
-    for (int u = 0; u < depth.cols; ++u) {
-      if (u + 1 < depth.cols && jump(d[u], d[u + 1])) e[u] = e[u + 1] = 255;
-      if (next && jump(d[u], next[u])) e[u] = en[u] = 255;
-    }
+    const float* next = v + 1 < h ? depth.ptr<float>(v + 1) : d;
+    forColumns(0, w - 1, [&](auto lane, int u) {
+      using T = decltype(lane);
+      store(jumps.data() + u + 1, jump(load<T>(d + u), load<T>(d + u + 1)));
+    });
+    forColumns(0, w, [&](auto lane, int u) {
+      using T = decltype(lane);
+      store(below.data() + u, v + 1 < h ? jump(load<T>(d + u), load<T>(next + u)) : splat<T>(0.0f));
+    });
+    // A pixel is marked by a jump to any of its four neighbours.
+    forColumns(0, w, [&](auto lane, int u) {
+      using T = decltype(lane);
+      const T any = load<T>(jumps.data() + u) + load<T>(jumps.data() + u + 1) +
+                    load<T>(below.data() + u) + load<T>(above.data() + u);
+      store(mark.data() + u, select(any > splat<T>(0.0f), splat<T>(255.0f), splat<T>(0.0f)));
+    });
+    cv::Mat(1, w, CV_32FC1, mark.data()).convertTo(edges.row(v), CV_8U);
+    std::swap(above, below);
   }
   if (radius > 0) {
     cv::dilate(edges, edges,

@@ -185,9 +185,12 @@ Plane refinePlane(const std::vector<Eigen::Vector3f>& points, const Plane& initi
 cv::Mat labelPlanes(const cv::Mat& depth, const CameraIntrinsics& k, std::vector<Plane>& planes,
                     const PlaneDetectionOptions& options, std::vector<Plane>* refitted) {
   detail::checkNormalInput(depth, k, "labelPlanes");
-  cv::Mat labels(depth.size(), CV_32SC1, cv::Scalar(-1));
+  cv::Mat labels(depth.size(), CV_32SC1);  // every pixel is written below
   if (refitted) refitted->assign(planes.begin(), planes.end());
-  if (planes.empty()) return labels;
+  if (planes.empty()) {
+    labels.setTo(-1);
+    return labels;
+  }
   const Rays rays(k);
   const int count = static_cast<int>(planes.size());
   std::vector<cv::Vec4f> coeffs(count);
@@ -206,47 +209,67 @@ cv::Mat labelPlanes(const cv::Mat& depth, const CameraIntrinsics& k, std::vector
   std::vector<std::vector<std::size_t>> counts(stripes, std::vector<std::size_t>(count, 0));
   const float huber = static_cast<float>(options.lossScale) * 0.5f;
   cv::parallel_for_(cv::Range(0, stripes), [&](const cv::Range& range) {
-    // Row buffers: points, the best distance so far and its plane. The plane-outer loop over a
-    // row is branch-free and vectorises (one plane per pass instead of a plane loop per pixel).
+    // Row buffers: points, the best distance so far and its plane (as a float, exact for plane
+    // indices). The plane-outer loop over a row runs on SIMD lanes (one plane per pass instead
+    // of a plane loop per pixel).
+    using namespace detail::lanes;
     const int w = depth.cols;
-    std::vector<float> xs(w), ys(w), zs(w), best(w);
-    std::vector<int> index(w);
+    std::vector<float> xs(w), ys(w), zs(w), best(w), index(w);
     for (int s = range.start; s < range.end; ++s) {
       const int v0 = depth.rows * s / stripes, v1 = depth.rows * (s + 1) / stripes;
       for (int v = v0; v < v1; ++v) {
         const float* d = depth.ptr<float>(v);
         int* l = labels.ptr<int>(v);
-        const float y = rays.ys[v];
-        for (int u = 0; u < w; ++u) {
-          const float z = d[u];
-          const bool valid = z > 0.0f && z < std::numeric_limits<float>::infinity();
-          const float zv = valid ? z : 0.0f;
-          xs[u] = rays.xs[u] * zv;
-          ys[u] = y * zv;
-          zs[u] = zv;
-          best[u] = valid ? base + perZ2 * zv * zv : -1.0f;  // -1: never beaten
-          index[u] = -1;
-        }
+        forColumns(0, w, [&](auto lane, int u) {
+          using T = decltype(lane);
+          const T z = load<T>(d + u), zero = splat<T>(0.0f);
+          const auto valid = (z > zero) & (z < splat<T>(std::numeric_limits<float>::infinity()));
+          const T zv = select(valid, z, zero);
+          store(xs.data() + u, load<T>(rays.xs.data() + u) * zv);
+          store(ys.data() + u, splat<T>(rays.ys[v]) * zv);
+          store(zs.data() + u, zv);
+          // -1: never beaten.
+          store(best.data() + u,
+                select(valid, splat<T>(base) + splat<T>(perZ2) * zv * zv, splat<T>(-1.0f)));
+          store(index.data() + u, splat<T>(-1.0f));
+        });
         for (int i = 0; i < count; ++i) {
-          const float a = coeffs[i][0], b = coeffs[i][1], c = coeffs[i][2], e = coeffs[i][3];
-          for (int u = 0; u < w; ++u) {
-            const float dist = std::abs(a * xs[u] + b * ys[u] + c * zs[u] + e);
-            const bool nearer = dist < best[u];
-            best[u] = nearer ? dist : best[u];
-            index[u] = nearer ? i : index[u];
-          }
+          const cv::Vec4f& c = coeffs[i];
+          const float plane = static_cast<float>(i);
+          forColumns(0, w, [&](auto lane, int u) {
+            using T = decltype(lane);
+            const T dist = abs(splat<T>(c[0]) * load<T>(xs.data() + u) +
+                               splat<T>(c[1]) * load<T>(ys.data() + u) +
+                               splat<T>(c[2]) * load<T>(zs.data() + u) + splat<T>(c[3]));
+            const T bestSoFar = load<T>(best.data() + u);
+            const auto nearer = dist < bestSoFar;
+            store(best.data() + u, select(nearer, dist, bestSoFar));
+            store(index.data() + u, select(nearer, splat<T>(plane), load<T>(index.data() + u)));
+          });
         }
-        for (int u = 0; u < w; ++u) {
-          const int bestIndex = index[u];
-          l[u] = bestIndex;
-          if (bestIndex < 0) continue;
-          // One step of iteratively reweighted least squares with Huber weights: the refit
-          // ignores most of what stands on the plane within the band (clutter, bumps).
-          const float dist = best[u];
-          const double weight = dist <= huber ? 1.0 : huber / dist;
-          moments[s][bestIndex].add(Eigen::Vector3d(xs[u], ys[u], zs[u]), weight);
-          counts[s][bestIndex] += 1;
-          sq[s][bestIndex] += static_cast<double>(dist) * dist;
+        for (int u = 0; u < w; ++u) l[u] = static_cast<int>(index[u]);
+        // One step of iteratively reweighted least squares with Huber weights: the refit
+        // ignores most of what stands on the plane within the band (clutter, bumps). Runs of
+        // one plane accumulate in locals (the same additions in the same order).
+        for (int u = 0; u < w;) {
+          const int plane = l[u];
+          if (plane < 0) {
+            ++u;
+            continue;
+          }
+          Moments run = moments[s][plane];
+          double runSq = sq[s][plane];
+          std::size_t runCount = counts[s][plane];
+          for (; u < w && l[u] == plane; ++u) {
+            const float dist = best[u];
+            const double weight = dist <= huber ? 1.0 : huber / dist;
+            run.add(Eigen::Vector3d(xs[u], ys[u], zs[u]), weight);
+            runCount += 1;
+            runSq += static_cast<double>(dist) * dist;
+          }
+          moments[s][plane] = run;
+          sq[s][plane] = runSq;
+          counts[s][plane] = runCount;
         }
       }
     }
@@ -422,9 +445,10 @@ PlaneDetection detectPlanes(const cv::Mat& depth, const CameraIntrinsics& k,
     sorted.push_back(out.planes[order[i]]);
   }
   out.planes = std::move(sorted);
-  out.labels.forEach<int>([&](int& l, const int*) {
-    if (l >= 0) l = rank[l];
-  });
+  for (int v = 0; v < out.labels.rows; ++v) {
+    int* l = out.labels.ptr<int>(v);
+    for (int u = 0; u < out.labels.cols; ++u) l[u] = l[u] >= 0 ? rank[l[u]] : l[u];
+  }
   for (std::size_t i = 0; i < out.planes.size(); ++i) out.planes[i].id = static_cast<int>(i);
   out.labelMs = stopwatch.elapsedMs();
   return out;

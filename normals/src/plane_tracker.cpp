@@ -140,9 +140,10 @@ PlaneDetection PlaneTracker::update(const cv::Mat& depth, const CameraIntrinsics
     p.id = mTracks[order[r]].plane.id;
     out.planes.push_back(p);
   }
-  out.labels.forEach<int>([&](int& l, const int*) {
-    if (l >= 0) l = rank[l];
-  });
+  for (int v = 0; v < out.labels.rows; ++v) {
+    int* l = out.labels.ptr<int>(v);
+    for (int u = 0; u < out.labels.cols; ++u) l[u] = l[u] >= 0 ? rank[l[u]] : l[u];
+  }
 
   // Without poses a track that is not seen for a while is gone; with poses planes are fixed in
   // the world and persist while out of view (bounded by count).

@@ -338,6 +338,130 @@ TEST(NormalBaselinesBadInput, ThrowsTheDocumentedErrors) {
   }
 }
 
+/// A rough scene with every case the row kernels branch on: a tilted plane with 3 mm noise, a
+/// 40 cm step, holes, a NaN and an infinite pixel; odd sizes so that rows end in a partial group
+/// of SIMD lanes.
+cv::Mat roughScene(const CameraIntrinsics& k) {
+  cv::Mat depth = renderPlane(k, cv::Vec3d(0.0, 0.0, 1.8), cv::Vec3d(0.3, -0.5, -1.0));
+  cv::Mat noise(depth.size(), CV_32FC1);
+  cv::RNG rng(7);
+  rng.fill(noise, cv::RNG::NORMAL, 0.0, 0.003);
+  depth += noise;
+  depth(cv::Rect(k.width / 2, 0, k.width / 2, k.height / 2)) -= 0.4f;
+  depth(cv::Rect(5, 7, 9, 4)).setTo(0.0f);
+  depth.at<float>(20, 30) = std::numeric_limits<float>::quiet_NaN();
+  depth.at<float>(31, 40) = std::numeric_limits<float>::infinity();
+  return depth;
+}
+
+/// estimateNormals()'s central differences from their definition, pixel by pixel in double:
+/// window means of the valid back-projected points (own point where the mean departs from the
+/// centre by more than the jump threshold), then the gated differences r pixels apart.
+cv::Mat referenceDifferences(const cv::Mat& depth, const CameraIntrinsics& k,
+                             const NormalEstimationOptions& o) {
+  const auto valid = [](float z) { return z > 0.0f && std::isfinite(z); };
+  const auto point = [&](int u, int v) {
+    const double z = depth.at<float>(v, u);
+    return cv::Vec3d((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
+  };
+  std::vector<cv::Vec3d> p(depth.total(), cv::Vec3d(0, 0, 0));
+  for (int v = 0; v < depth.rows; ++v) {
+    for (int u = 0; u < depth.cols; ++u) {
+      const float z = depth.at<float>(v, u);
+      if (!valid(z)) continue;
+      cv::Vec3d sum(0, 0, 0);
+      int n = 0;
+      for (int y = std::max(0, v - o.smoothing); y <= std::min(depth.rows - 1, v + o.smoothing);
+           ++y) {
+        for (int x = std::max(0, u - o.smoothing); x <= std::min(depth.cols - 1, u + o.smoothing);
+             ++x) {
+          if (valid(depth.at<float>(y, x))) sum += point(x, y), ++n;
+        }
+      }
+      const cv::Vec3d mean = sum * (1.0 / n);
+      p[v * depth.cols + u] =
+          std::abs(mean[2] - z) <= o.jumpBase + o.jumpPerMetre * z ? mean : point(u, v);
+    }
+  }
+  cv::Mat out(depth.size(), CV_32FC3, cv::Scalar(0, 0, 0));
+  const int r = o.radius;
+  for (int v = 0; v < depth.rows; ++v) {
+    for (int u = 0; u < depth.cols; ++u) {
+      const cv::Vec3d c = p[v * depth.cols + u];
+      if (!(c[2] > 0)) continue;
+      const double thr = (o.jumpBase + o.jumpPerMetre * c[2]) * r;
+      const auto at = [&](int x, int y, bool& linked) {
+        linked = x >= 0 && x < depth.cols && y >= 0 && y < depth.rows &&
+                 p[y * depth.cols + x][2] > 0 && std::abs(p[y * depth.cols + x][2] - c[2]) <= thr;
+        return linked ? p[y * depth.cols + x] : c;
+      };
+      bool left, right, up, down;
+      const cv::Vec3d a = at(u + r, v, right) - at(u - r, v, left);
+      const cv::Vec3d b = at(u, v + r, down) - at(u, v - r, up);
+      if (!(left || right) || !(up || down)) continue;
+      cv::Vec3d n = b.cross(a);
+      if (!(cv::norm(n) > 0)) continue;
+      n *= (n.dot(c) > 0 ? -1.0 : 1.0) / cv::norm(n);
+      out.at<cv::Vec3f>(v, u) = cv::Vec3f(n);
+    }
+  }
+  return out;
+}
+
+TEST(NormalEstimationReference, CentralDifferencesMatchTheirDefinition) {
+  const CameraIntrinsics k = CameraIntrinsics::fromFocal(67, 53, 60.0, 60.0, 33.0, 26.0);
+  const cv::Mat depth = roughScene(k);
+  for (const auto& [radius, smoothing] : {std::pair{1, 0}, {3, 3}, {2, 1}}) {
+    NormalEstimationOptions o;
+    o.radius = radius;
+    o.smoothing = smoothing;
+    const cv::Mat ours = estimateNormals(depth, k, o);
+    const cv::Mat reference = referenceDifferences(depth, k, o);
+    // Float against double: the same pixels valid (a gate decided within rounding could differ;
+    // none does on this scene), directions within 0.01 deg.
+    int validityDiffers = 0;
+    double maxDeg = 0.0;
+    for (int v = 0; v < depth.rows; ++v) {
+      for (int u = 0; u < depth.cols; ++u) {
+        const cv::Vec3f a = ours.at<cv::Vec3f>(v, u), b = reference.at<cv::Vec3f>(v, u);
+        if (isZero(a) != isZero(b)) {
+          ++validityDiffers;
+        } else if (!isZero(a)) {
+          maxDeg = std::max(maxDeg, angleDeg(a, cv::Vec3d(b)));
+        }
+      }
+    }
+    EXPECT_EQ(validityDiffers, 0) << "r " << radius << " s " << smoothing;
+    EXPECT_LT(maxDeg, 0.01) << "r " << radius << " s " << smoothing;
+  }
+}
+
+TEST(NormalEstimationReference, DepthEdgeMaskMatchesItsDefinition) {
+  const CameraIntrinsics k = CameraIntrinsics::fromFocal(67, 53, 60.0, 60.0, 33.0, 26.0);
+  const cv::Mat depth = roughScene(k);
+  const NormalEstimationOptions o;
+  const auto valid = [](float z) { return z > 0.0f && std::isfinite(z); };
+  const auto jump = [&](float a, float b) {
+    if (valid(a) != valid(b)) return true;
+    return valid(a) && std::abs(a - b) > o.jumpBase + o.jumpPerMetre * std::min(a, b);
+  };
+  cv::Mat expected(depth.size(), CV_8UC1, cv::Scalar(0));
+  for (int v = 0; v < depth.rows; ++v) {
+    for (int u = 0; u < depth.cols; ++u) {
+      const float z = depth.at<float>(v, u);
+      const bool marked = (u > 0 && jump(z, depth.at<float>(v, u - 1))) ||
+                          (u + 1 < depth.cols && jump(z, depth.at<float>(v, u + 1))) ||
+                          (v > 0 && jump(z, depth.at<float>(v - 1, u))) ||
+                          (v + 1 < depth.rows && jump(z, depth.at<float>(v + 1, u)));
+      if (marked) expected.at<uchar>(v, u) = 255;
+    }
+  }
+  EXPECT_EQ(cv::countNonZero(depthEdgeMask(depth, o, 0) != expected), 0);
+  cv::Mat dilated;
+  cv::dilate(expected, dilated, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
+  EXPECT_EQ(cv::countNonZero(depthEdgeMask(depth, o, 2) != dilated), 0);
+}
+
 TEST(NormalEstimationInvalid, InvalidDepthGivesZeroNormals) {
   const CameraIntrinsics k = camera();
   cv::Mat depth(k.height, k.width, CV_32FC1, cv::Scalar(1.0f));

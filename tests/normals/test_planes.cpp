@@ -9,6 +9,7 @@
 #include "geomr/core/error.hpp"
 #include "geomr/normals/normal_blending.hpp"
 #include "geomr/normals/normal_estimation.hpp"
+#include "geomr/normals/plane_blended_normals.hpp"
 #include "geomr/normals/plane_detection.hpp"
 #include "geomr/normals/plane_tracker.hpp"
 #include "geomr/sources/synthetic_source.hpp"
@@ -231,6 +232,78 @@ TEST(NormalBlending, AngleWeightedSnapsAgreeingNormalsAndKeepsSideFaces) {
   EXPECT_THROW(blendNormals(normals, cv::Mat(1, 3, CV_32FC3), o), PreconditionError);
   o.exponent = -1.0f;
   EXPECT_THROW(blendNormals(normals, reference, o), PreconditionError);
+}
+
+TEST(NormalBlending, LabelledPlanesMatchTheFormulaPerPixel) {
+  // Random unit normals (some zero) against two planes, labels -1 / 0 / 1 / out of range, a snap
+  // mask, an integer and a fractional exponent; 37 columns so that rows end in a partial group of
+  // SIMD lanes. Expected: the documented formula evaluated per pixel in double.
+  cv::RNG rng(3);
+  cv::Mat normals(9, 37, CV_32FC3), labels(9, 37, CV_32SC1), snap(9, 37, CV_8UC1);
+  for (int v = 0; v < normals.rows; ++v) {
+    for (int u = 0; u < normals.cols; ++u) {
+      cv::Vec3d n(rng.uniform(-0.6, 0.6), rng.uniform(-1.0, -0.2), rng.uniform(-0.6, 0.6));
+      normals.at<cv::Vec3f>(v, u) =
+          (u + v) % 11 == 0 ? cv::Vec3f(0, 0, 0) : cv::Vec3f(n / cv::norm(n));
+      labels.at<int>(v, u) = rng.uniform(-1, 3);  // 2: no such plane
+      snap.at<uchar>(v, u) = (u * 7 + v) % 5 == 0 ? 255 : 0;
+    }
+  }
+  std::vector<Plane> planes(2);
+  planes[0].normal = Eigen::Vector3d(0, -1, 0);
+  planes[1].normal = Eigen::Vector3d(0.2, -0.9, 0.1).normalized();
+  for (const float exponent : {12.0f, 2.5f}) {
+    NormalBlendingOptions o;
+    o.exponent = exponent;
+    const cv::Mat out = blendNormals(normals, labels, planes, o, snap);
+    double maxDeg = 0.0;
+    for (int v = 0; v < normals.rows; ++v) {
+      for (int u = 0; u < normals.cols; ++u) {
+        const cv::Vec3d n(normals.at<cv::Vec3f>(v, u));
+        const int l = labels.at<int>(v, u);
+        cv::Vec3d expected = n;
+        if (cv::norm(n) > 0.5 && l >= 0 && l < 2) {
+          const cv::Vec3d r(planes[l].normal.x(), planes[l].normal.y(), planes[l].normal.z());
+          const double c = n.dot(r);
+          if (snap.at<uchar>(v, u)) {
+            expected = r;
+          } else if (c > 0.0) {
+            const double w = std::pow(c, exponent);
+            expected = (r * w + n * (1.0 - w)) * (1.0 / cv::norm(r * w + n * (1.0 - w)));
+          }
+        }
+        const cv::Vec3d got(out.at<cv::Vec3f>(v, u));
+        if (cv::norm(expected) == 0.0) {
+          EXPECT_EQ(cv::norm(got), 0.0) << u << ", " << v;
+        } else {
+          maxDeg = std::max(maxDeg, angleDeg(got, expected));
+        }
+      }
+    }
+    EXPECT_LT(maxDeg, 0.01) << "exponent " << exponent;
+  }
+}
+
+TEST(PlaneBlendedNormals, ResultsTheCallerKeepsAreNotOverwritten) {
+  // The stage reuses a Result's buffers once released; a Result still held must keep its values,
+  // and a copy of the stage must give the same results as the original on the same frames.
+  SyntheticSource source = tableSource(true, 5, 3);
+  const CameraIntrinsics k = camera();
+  PlaneBlendedNormalsOptions options;
+  options.planes.detection = smallImageOptions();
+  PlaneBlendedNormals stage(options);
+  const RgbdFrame f0 = source.read(0), f1 = source.read(1), f2 = source.read(2);
+  const PlaneBlendedNormals::Result kept = stage.process(f0.depth, k, f0.cameraToWorld);
+  const cv::Mat keptNormals = kept.normals.clone(), keptDepthNormals = kept.depthNormals.clone();
+  PlaneBlendedNormals copy = stage;
+  for (const RgbdFrame* f : {&f1, &f2}) {
+    const PlaneBlendedNormals::Result a = stage.process(f->depth, k, f->cameraToWorld);
+    const PlaneBlendedNormals::Result b = copy.process(f->depth, k, f->cameraToWorld);
+    EXPECT_EQ(cv::norm(a.normals, b.normals, cv::NORM_INF), 0.0);
+    EXPECT_EQ(cv::norm(a.planes.labels, b.planes.labels, cv::NORM_INF), 0.0);
+  }
+  EXPECT_EQ(cv::norm(kept.normals, keptNormals, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(kept.depthNormals, keptDepthNormals, cv::NORM_INF), 0.0);
 }
 
 TEST(NormalBlending, RnmMovesTheLocalMeanOntoTheReferenceAndKeepsDetail) {
