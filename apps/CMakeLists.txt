@@ -17,6 +17,8 @@ add_executable(geomr
   geomr/cmd_track.cpp
   geomr/cmd_inpaint.cpp
   geomr/cmd_calibrate.cpp
+  geomr/cmd_live.cpp
+  geomr/live_loop.cpp
   geomr/visualize.cpp)
 target_link_libraries(geomr PRIVATE geomr::pipeline geomr::environment geomr::lighting geomr::normals
                                     geomr::fusion geomr::conditioning geomr::sources CLI11::CLI11

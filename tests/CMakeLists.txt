@@ -65,7 +65,7 @@ target_link_libraries(test_lighting PRIVATE geomr::lighting opencv_imgcodecs)
 target_compile_definitions(test_lighting PRIVATE
   GEOMR_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data/golden")
 
-geomr_test(test_render_cli apps/test_render_cli.cpp)
+geomr_test(test_render_cli apps/test_render_cli.cpp apps/test_live_cli.cpp)
 target_link_libraries(test_render_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_render_cli geomr)
 

@@ -61,12 +61,15 @@ int main(int argc, char** argv) {
   geomr::cli::addTrackCommand(app, global);
   geomr::cli::addInpaintCommand(app, global);
   geomr::cli::addCalibrateCommand(app, global);
+  geomr::cli::addLiveCommand(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     // --help and --version exit 0; unknown flags, unparsable or out-of-range values (the checks
     // of the options and cli::validateFlags() in the callbacks) are usage errors.
     return app.exit(e) == 0 ? kSuccess : kUsageError;
+  } catch (const geomr::cli::ExitStatus& e) {  // a command that ended by a signal
+    return e.code;
   } catch (const geomr::InputError& e) {  // FrameError too
     std::cerr << "geomr: error: " << e.what() << std::endl;
     return kInputError;

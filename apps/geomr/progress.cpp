@@ -47,10 +47,11 @@ void Progress::print(bool final) {
   } else {
     std::snprintf(line, sizeof line, "%s: %zu frames, %.1f frames/s", mLabel.c_str(), mDone, rate);
   }
+  const std::string detail = mDetail.empty() ? std::string() : ", " + mDetail;
   if (mTty) {
-    std::fprintf(stderr, "\r\033[K%s%s", line, final ? "\n" : "");
+    std::fprintf(stderr, "\r\033[K%s%s%s", line, detail.c_str(), final ? "\n" : "");
   } else {
-    std::fprintf(stderr, "%s\n", line);
+    std::fprintf(stderr, "%s%s\n", line, detail.c_str());
   }
   std::fflush(stderr);
 }

@@ -3,6 +3,7 @@
 #include <cstddef>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include "geomr/core/stopwatch.hpp"
 
@@ -16,12 +17,15 @@ class Progress {
            std::size_t logEvery = 50);
   ~Progress();
   void update(std::size_t done);
+  /// Text appended to every line from now on (e.g. the current stage times).
+  void setDetail(std::string detail) { mDetail = std::move(detail); }
   void finish();
 
  private:
   void print(bool final);
 
   std::string mLabel;
+  std::string mDetail;
   std::optional<std::size_t> mTotal;
   bool mQuiet, mTty, mFinished = false, mPrinted = false;
   std::size_t mLogEvery, mDone = 0;

@@ -5,6 +5,7 @@
 #include <string>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "geomr/core/colour.hpp"
 #include "geomr/core/error.hpp"
@@ -56,6 +57,19 @@ LightEstimationOptions withKnee(LightEstimationOptions o, float knee) {
   return o;
 }
 
+/// `input` resized to the renderer's grid `k`: colour area-averaged; depth, normals and regions
+/// nearest, so that no depth or normal is blended across an edge.
+FrameInput scaledInput(const FrameInput& input, const CameraIntrinsics& k) {
+  const cv::Size size(k.width, k.height);
+  FrameInput out;
+  cv::resize(input.color, out.color, size, 0, 0, cv::INTER_AREA);
+  cv::resize(input.depth, out.depth, size, 0, 0, cv::INTER_NEAREST);
+  cv::resize(input.normals, out.normals, size, 0, 0, cv::INTER_NEAREST);
+  if (!input.regions.empty()) cv::resize(input.regions, out.regions, size, 0, 0, cv::INTER_NEAREST);
+  out.cameraToWorld = input.cameraToWorld;
+  return out;
+}
+
 const MixedRealityPipelineOptions& validated(const MixedRealityPipelineOptions& o) {
   o.validate();
   return o;
@@ -88,8 +102,13 @@ void MixedRealityPipelineOptions::validate() const {
   normals.planes.validate();
   normals.blending.validate();
   render.validate();
+  if (tracking) tracking->validate();
   lightEstimation.validate();
   if (estimatedEnvironment) estimatedEnvironment->validate();
+  if (!(renderScale > 0.0 && renderScale <= 1.0)) {
+    throw PreconditionError("MixedRealityPipelineOptions: renderScale " +
+                            std::to_string(renderScale) + " (expected a number in (0, 1])");
+  }
   if (lightEstimationEvery < 1) {
     throw PreconditionError("MixedRealityPipelineOptions: lightEstimationEvery must be >= 1");
   }
@@ -103,6 +122,8 @@ struct MixedRealityPipeline::Impl {
   Impl(GlContext& c, const Options& o);
 
   void setScene(const MixedRealityScene& s);
+  /// The tracked pose and its timings into `result`; returns the frame at that pose.
+  RgbdFrame trackAndFuse(const RgbdFrame& frame, FrameResult& result);
   void refilterProbe(FrameResult& frame);
   float ambientRadiance(const FrameResult& frame) const;
   const cv::Mat& regionMask(cv::Size size);
@@ -112,10 +133,11 @@ struct MixedRealityPipeline::Impl {
   DepthConditioner conditioner;
   PlaneBlendedNormals planeNormals;
   MainLightTracker tracker;
-  MixedRealityScene input;  // as given
-  RenderScene scene;        // as rendered: regions, estimated lights and environment applied
-  cv::Mat regions;          // CV_8UC1 region index per pixel (empty: no regions)
-  std::size_t frames = 0;   // frames conditioned
+  std::optional<CameraTracker> cameraTracker;  // with options.tracking
+  MixedRealityScene input;                     // as given
+  RenderScene scene;       // as rendered: regions, estimated lights and environment applied
+  cv::Mat regions;         // CV_8UC1 region index per pixel (empty: no regions)
+  std::size_t frames = 0;  // frames conditioned
   std::unique_ptr<Renderer> renderer;
   std::unique_ptr<EnvironmentEstimator> environment;
   std::unique_ptr<GlPrefilter> prefilter;
@@ -130,6 +152,7 @@ MixedRealityPipeline::Impl::Impl(GlContext& c, const Options& o)
       conditioner(o.conditioning),
       planeNormals(o.normals),
       tracker(withKnee(o.lightEstimation, o.render.toneMapKnee)) {
+  if (options.tracking) cameraTracker.emplace(*options.tracking);
   if (options.estimatedEnvironment) {
     // The GL backend renders in the pipeline's context, between frames.
     environment =
@@ -158,6 +181,17 @@ void MixedRealityPipeline::Impl::setScene(const MixedRealityScene& s) {
     scene.environment.maps = maps;
   }
   regions.release();
+}
+
+RgbdFrame MixedRealityPipeline::Impl::trackAndFuse(const RgbdFrame& frame, FrameResult& result) {
+  Stopwatch clock;
+  result.tracking = cameraTracker->track(frame);
+  const double totalMs = clock.elapsedMs();
+  result.cpuMs.fusionMs = result.tracking->integrateMs;
+  result.cpuMs.trackingMs = std::max(0.0, totalMs - result.tracking->integrateMs);
+  RgbdFrame posed = frame;  // shares the pixels
+  posed.cameraToWorld = result.tracking->cameraToWorld;
+  return posed;
 }
 
 void MixedRealityPipeline::Impl::refilterProbe(FrameResult& frame) {
@@ -229,9 +263,11 @@ FrameResult MixedRealityPipeline::process(const RgbdFrame& frame) {
 }
 
 FrameResult MixedRealityPipeline::condition(const RgbdFrame& frame) {
-  Stopwatch clock;
   FrameResult result;
-  result.conditioned = mImpl->conditioner.process(frame);
+  std::optional<RgbdFrame> posed;
+  if (mImpl->cameraTracker) posed = mImpl->trackAndFuse(frame, result);
+  Stopwatch clock;
+  result.conditioned = mImpl->conditioner.process(posed ? *posed : frame);
   result.frameNumber = mImpl->frames++;
   result.cpuMs.conditionMs = clock.elapsedMs();
   return result;
@@ -282,11 +318,15 @@ void MixedRealityPipeline::render(FrameResult& frame) {
   Impl& p = *mImpl;
   requireNormals(frame, "render");
   const ConditionedFrame& c = frame.conditioned;
-  if (!p.renderer)
-    p.renderer = std::make_unique<Renderer>(p.context, c.intrinsics, p.options.render);
+  const double scale = p.options.renderScale;
+  if (!p.renderer) {
+    p.renderer =
+        std::make_unique<Renderer>(p.context, c.intrinsics.scaled(scale), p.options.render);
+  }
   Stopwatch clock;
   FrameInput input{c.color, c.depth, frame.normals->normals, p.regionMask(c.depth.size()),
                    c.cameraToWorld.value_or(RigidTransform::identity())};
+  if (scale != 1.0) input = scaledInput(input, p.renderer->intrinsics());
   frame.render = p.renderer->render(p.scene, input, p.options.aovs);
   frame.cpuMs.renderMs = clock.elapsedMs();
 }
@@ -299,6 +339,10 @@ const RenderScene& MixedRealityPipeline::scene() const { return mImpl->scene; }
 
 const std::optional<cv::Rect>& MixedRealityPipeline::crop() const {
   return mImpl->conditioner.crop();
+}
+
+const TsdfVolume* MixedRealityPipeline::fusedVolume() const {
+  return mImpl->cameraTracker ? &mImpl->cameraTracker->volume() : nullptr;
 }
 
 }  // namespace geomr

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
 #include "geomr/pipeline/mixed_reality_pipeline.hpp"
@@ -143,6 +144,25 @@ TEST(MixedRealityPipeline, NoVirtualChangeLeavesTheCameraImage) {
   EXPECT_FALSE(r.render->gpuMs.empty());
 }
 
+TEST(MixedRealityPipeline, HalfRenderScaleGivesTheCameraImageAtHalfSize) {
+  // renderScale 0.5: the composite of an empty scene is the area-averaged camera image at half
+  // the conditioned size (rounded as CameraIntrinsics::scaled() rounds); tolerance one display
+  // level, as at full size.
+  MixedRealityPipelineOptions o;
+  o.renderScale = 0.5;
+  MixedRealityPipeline pipeline(test::glContext(), o);
+  const FrameResult r = pipeline.process(sevenScenes(1)[0]);
+  ASSERT_TRUE(r.render);
+  const cv::Size half(static_cast<int>(std::lround(r.conditioned.color.cols * 0.5)),
+                      static_cast<int>(std::lround(r.conditioned.color.rows * 0.5)));
+  ASSERT_EQ(r.render->image.size(), half);
+  cv::Mat expected;
+  cv::resize(r.conditioned.color, expected, half, 0, 0, cv::INTER_AREA);
+  double maxDiff = 0.0;
+  cv::minMaxLoc(levelDifference(r.render->image, expected), nullptr, &maxDiff);
+  EXPECT_LE(maxDiff, 1.0) << "display levels";
+}
+
 TEST(MixedRealityPipeline, NoVirtualChangeUnderAShadowingLightLeavesTheCameraImage) {
   // Real casters darken the ratio's numerator and denominator alike (docs/design.md section 7),
   // so a shadowing light without virtual casters leaves the camera image too. Tolerance: one
@@ -241,9 +261,58 @@ TEST(MixedRealityPipeline, SwitchedOffStagesDoNotRun) {
   EXPECT_EQ(f.render->image.size(), f.conditioned.color.size());
 }
 
+TEST(MixedRealityPipeline, TrackedPosesOfAnUnposedSequenceFollowTheTruth) {
+  // A synthetic orbit with Kinect v1 noise (1.4 degrees and about 4 cm per frame), its poses
+  // removed after the first (which places the world frame). The depth camera sits 2.5 cm to the
+  // left of the colour camera: the conditioned (colour) pose must be the tracked depth pose times
+  // depthToColor^-1. Truth: the synthetic camera path, never the tracker.
+  auto source = openSource("synth://table?seed=3&frames=30&width=320&height=240");
+  const RigidTransform depthToColor(Eigen::Matrix3d::Identity(), {0.025, 0.0, 0.0});
+  MixedRealityPipelineOptions o = noRendering();
+  o.stages.lightEstimation = false;
+  o.tracking = CameraTrackerOptions{};
+  MixedRealityPipeline pipeline(test::glContext(), o);
+  constexpr double kRadToDeg = 180.0 / M_PI;
+  for (std::size_t i = 0; i < 12; ++i) {
+    RgbdFrame frame = source->read(i);
+    const RigidTransform truth = *frame.cameraToWorld;
+    frame.depthToColor = depthToColor;
+    if (i > 0) frame.cameraToWorld.reset();
+    const FrameResult r = pipeline.process(frame);
+    ASSERT_TRUE(r.tracking && r.cpuMs.trackingMs && r.cpuMs.fusionMs) << "frame " << i;
+    ASSERT_FALSE(r.tracking->lost) << "frame " << i << ": " << r.tracking->lostReason;
+    EXPECT_DOUBLE_EQ(*r.cpuMs.fusionMs, r.tracking->integrateMs);
+    const RigidTransform& depthPose = r.tracking->cameraToWorld;
+    EXPECT_LT(RigidTransform::translationDistance(depthPose, truth), 0.01) << "frame " << i;
+    EXPECT_LT(RigidTransform::angularDistance(depthPose, truth) * kRadToDeg, 1.0) << "frame " << i;
+    ASSERT_TRUE(r.conditioned.cameraToWorld);
+    const RigidTransform colorTruth = truth * depthToColor.inverse();
+    EXPECT_LT(RigidTransform::translationDistance(*r.conditioned.cameraToWorld, colorTruth), 0.01)
+        << "frame " << i;
+    EXPECT_LT(RigidTransform::angularDistance(*r.conditioned.cameraToWorld, colorTruth) * kRadToDeg,
+              1.0)
+        << "frame " << i;
+  }
+  ASSERT_NE(pipeline.fusedVolume(), nullptr);
+  EXPECT_EQ(pipeline.fusedVolume()->framesIntegrated(), 12u);
+}
+
+TEST(MixedRealityPipeline, WithoutTrackingFramesKeepTheirPoses) {
+  const RgbdFrame frame = sevenScenes(1)[0];
+  MixedRealityPipeline pipeline(test::glContext(), noRendering());
+  const FrameResult r = pipeline.process(frame);
+  EXPECT_FALSE(r.tracking);
+  EXPECT_FALSE(r.cpuMs.trackingMs || r.cpuMs.fusionMs);
+  EXPECT_EQ(pipeline.fusedVolume(), nullptr);
+  ASSERT_TRUE(r.conditioned.cameraToWorld && frame.colorCameraToWorld());
+  EXPECT_LT(RigidTransform::translationDistance(*r.conditioned.cameraToWorld,
+                                                *frame.colorCameraToWorld()),
+            1e-9);  // metres: the given pose, untouched
+}
+
 TEST(MixedRealityPipeline, BadOptionsArePreconditionErrors) {
   using Options = MixedRealityPipelineOptions;
-  std::vector<Options> bad(7);
+  std::vector<Options> bad(10);
   bad[0].stages.normals = false;  // rendering needs normals
   bad[1].lightEstimationEvery = 0;
   bad[2].conditioning.filter.radius = 0;
@@ -253,6 +322,10 @@ TEST(MixedRealityPipeline, BadOptionsArePreconditionErrors) {
   bad[5].estimatedEnvironment->refilterEvery = 0;
   bad[6].estimatedEnvironment = EstimatedEnvironmentOptions{};
   bad[6].estimatedEnvironment->estimator.faceSize = 100;  // not a power of two
+  bad[7].tracking = CameraTrackerOptions{};
+  bad[7].tracking->maxDepth = 0.05;  // below minDepth
+  bad[8].renderScale = 0.0;
+  bad[9].renderScale = 1.5;
   for (std::size_t i = 0; i < bad.size(); ++i) {
     EXPECT_THROW(bad[i].validate(), PreconditionError) << i;
     EXPECT_THROW(MixedRealityPipeline(test::glContext(), bad[i]), PreconditionError) << i;

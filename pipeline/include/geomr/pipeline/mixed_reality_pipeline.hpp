@@ -1,8 +1,9 @@
 #pragma once
-// The mixed-reality frame pipeline in one object (docs/design.md section 7, frame order): depth
-// conditioning (section 3), plane-blended normals (section 4), the environment estimated from the
-// camera (section 9) prefiltered into the light probe (section 8), the main light fitted to the
-// RGB-D frame (section 7) and the differential renderer (sections 6 and 7), one frame at a time.
+// The mixed-reality frame pipeline in one object (docs/design.md section 7, frame order): camera
+// tracking and TSDF fusion where poses are estimated (section 5), depth conditioning (section 3),
+// plane-blended normals (section 4), the environment estimated from the camera (section 9)
+// prefiltered into the light probe (section 8), the main light fitted to the RGB-D frame (section
+// 7) and the differential renderer (sections 6 and 7), one frame at a time.
 //
 // It renders into a GL context the caller owns (a window's or the headless one) and keeps no GL
 // types in this header.
@@ -17,6 +18,7 @@
 #include "geomr/conditioning/depth_conditioner.hpp"
 #include "geomr/core/rgbd_frame.hpp"
 #include "geomr/environment/environment_estimator.hpp"
+#include "geomr/fusion/camera_tracker.hpp"
 #include "geomr/lighting/gl_ibl.hpp"
 #include "geomr/lighting/light_estimation.hpp"
 #include "geomr/lighting/renderer.hpp"
@@ -49,9 +51,19 @@ struct PipelineStages {
 /// Options of every stage of MixedRealityPipeline.
 struct MixedRealityPipelineOptions {
   PipelineStages stages;
+  /// Set: every frame's depth-camera pose is estimated by a CameraTracker (tracked against the
+  /// TSDF it fuses the frames into) and replaces the frame's own pose for every later stage; the
+  /// first frame's given pose, if any, places the world frame (fusion/camera_tracker.hpp). Set it
+  /// for sources without poses or to estimate them anyway. Unset: frames keep the poses they come
+  /// with.
+  std::optional<CameraTrackerOptions> tracking;
   DepthConditionerOptions conditioning;
   PlaneBlendedNormalsOptions normals;
   RenderOptions render;
+  /// The renderer works at this fraction of the conditioned image's size, in (0, 1] (intrinsics
+  /// scaled by CameraIntrinsics::scaled(); colour area-averaged, depth, normals and regions
+  /// nearest): the composite and AOVs come at that size. Trades resolution for rate.
+  double renderScale = 1.0;
   bool aovs = false;  ///< the renderer also reads back the G-Buffer channels, masks and HDR image
   /// The main-light fit. Its toneMapKnee is replaced by render.toneMapKnee: the camera image goes
   /// through one tone curve.
@@ -64,7 +76,7 @@ struct MixedRealityPipelineOptions {
   std::optional<EstimatedEnvironmentOptions> estimatedEnvironment;
 
   /// Throws PreconditionError for invalid stage options, for light estimation or rendering
-  /// without normals, or for an every-N period below 1.
+  /// without normals, for an every-N period below 1, or a renderScale outside (0, 1].
   void validate() const;
 };
 
@@ -97,6 +109,10 @@ struct EstimatedMainLight {
 /// Wall-clock milliseconds of the stages that ran on this frame (CPU side; GPU passes are in
 /// RenderOutput::gpuMs).
 struct PipelineTimings {
+  /// CameraTracker::track() less its integration: depth filtering, pyramids, the model view
+  /// (TSDF ray cast) and the alignment.
+  std::optional<double> trackingMs;
+  std::optional<double> fusionMs;  ///< the tracker's TSDF integration (TrackingResult::integrateMs)
   std::optional<double> conditionMs;
   std::optional<double> normalsMs;
   /// The estimate's add() and, when refiltered, the probe's refilter and the DFG table.
@@ -109,6 +125,9 @@ struct PipelineTimings {
 struct FrameResult {
   std::size_t frameNumber = 0;   ///< 0-based count of the frames this pipeline conditioned before
   ConditionedFrame conditioned;  ///< depth, colour, intrinsics and pose in the output pixel grid
+  /// With options.tracking: the depth camera's tracked pose and the tracker's health (a lost
+  /// frame keeps the last good pose and is not fused).
+  std::optional<TrackingResult> tracking;
   /// Plane-blended normals (camera frame), the depth normals and the tracked planes.
   std::optional<PlaneBlendedNormals::Result> normals;
   std::optional<GlTiming> probeRefilter;    ///< set on frames where the probe was refiltered
@@ -140,15 +159,18 @@ class MixedRealityPipeline {
   /// environment stays). Throws PreconditionError as the constructor does.
   void setScene(const MixedRealityScene& scene);
 
-  /// Runs every enabled stage on one frame: condition, normals, environment, light estimation,
-  /// render. Throws what the stages throw (InputError for a frame that cannot be conditioned).
+  /// Runs every enabled stage on one frame: tracking and fusion, condition, normals, environment,
+  /// light estimation, render. Throws what the stages throw (InputError for a frame that cannot
+  /// be conditioned, FrameError for one the tracker refuses).
   FrameResult process(const RgbdFrame& frame);
 
   // Stage by stage: process() calls these in this order. Each records its time in
   // FrameResult::cpuMs; environment and light estimation run on the frames their every-N period
   // selects (by FrameResult::frameNumber).
 
-  /// Conditions the frame and starts its result.
+  /// Starts the frame's result: with options.tracking, tracks the frame's depth camera and fuses
+  /// the frame, then conditions the frame at the tracked pose (the colour camera's pose follows
+  /// through RgbdFrame::depthToColor); without it, conditions the frame as given.
   FrameResult condition(const RgbdFrame& frame);
   /// Plane-blended normals of the conditioned depth.
   void computeNormals(FrameResult& frame);
@@ -158,7 +180,8 @@ class MixedRealityPipeline {
   /// Fits the main light when due and applies it to the scene's estimated lights (nothing when
   /// the scene has none). Needs computeNormals (PreconditionError otherwise).
   void estimateLight(FrameResult& frame);
-  /// Renders the scene over the frame. Needs computeNormals (PreconditionError otherwise).
+  /// Renders the scene over the frame (at options.renderScale). Needs computeNormals
+  /// (PreconditionError otherwise).
   void render(FrameResult& frame);
 
   const Options& options() const;
@@ -166,6 +189,8 @@ class MixedRealityPipeline {
   const RenderScene& scene() const;
   /// The conditioner's crop (set by the first frame when automatic).
   const std::optional<cv::Rect>& crop() const;
+  /// The volume the tracker fuses into; nullptr without options.tracking.
+  const TsdfVolume* fusedVolume() const;
 
  private:
   struct Impl;
