@@ -13,6 +13,7 @@ add_executable(geomr
   geomr/config_reader.cpp
   geomr/scene_file.cpp
   geomr/cmd_render.cpp
+  geomr/video_output.cpp
   geomr/cmd_fuse.cpp
   geomr/cmd_track.cpp
   geomr/cmd_inpaint.cpp

@@ -17,21 +17,19 @@
 #include <string>
 #include <thread>
 
-#include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
-
 #include "cli_common.hpp"
 #include "commands.hpp"
-#include "geomr/core/atomic_file.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_io.hpp"
 #include "geomr/gl/gl_context.hpp"
 #include "geomr/pipeline/mixed_reality_pipeline.hpp"
 #include "live_loop.hpp"
 #include "progress.hpp"
+#include "render_run.hpp"
 #include "report_meta.hpp"
 #include "scene_file.hpp"
 #include "usage.hpp"
+#include "video_output.hpp"
 
 namespace geomr::cli {
 
@@ -62,71 +60,33 @@ struct LiveArgs {
 class LiveFiles {
  public:
   LiveFiles(const std::string& out, bool framesOut)
-      : mOut(out), mFramesOut(framesOut), mVideoPath((mOut / "live.mp4").string()) {
+      : mOut(out), mFramesOut(framesOut), mVideo((mOut / "live.mp4").string(), kSourceFps) {
     fs::create_directories(mOut);
-  }
-  ~LiveFiles() {
-    // Reached without finish() only while an exception unwinds: keep no partial file behind.
-    if (mVideo) {
-      mVideo->release();
-      std::error_code ec;
-      fs::remove(mPartial, ec);
-    }
   }
 
   /// The composite of source frame `index`. Source frames that were dropped or skipped since the
-  /// last composite repeat it, as a display would have kept showing it.
+  /// last composite repeat the previous one, as a display would have kept showing it.
   void write(std::size_t index, const cv::Mat& imageRgb) {
-    if (mFramesOut) {
-      char name[64];
-      std::snprintf(name, sizeof name, "frame_%06zu.png", index);
-      writeImageAtomic((mOut / name).string(), imageRgb);
-    }
-    cv::cvtColor(imageRgb, mBgr, cv::COLOR_RGB2BGR);
-    if (!mVideo) open(mBgr.size());
+    if (mFramesOut) writeImageAtomic((mOut / numberedFrameName(index)).string(), imageRgb);
     const std::size_t repeats = mLastIndex && index > *mLastIndex ? index - *mLastIndex - 1 : 0;
-    for (std::size_t i = 0; i < repeats; ++i) mVideo->write(mLastBgr);
-    mVideo->write(mBgr);
-    mWritten = true;
-    std::swap(mLastBgr, mBgr);
+    if (repeats > 0) mVideo.write(mLast, repeats);
+    mVideo.write(imageRgb);
+    imageRgb.copyTo(mLast);
     mLastIndex = index;
   }
 
   /// Closes the video and gives it its name; nothing when no composite was written.
-  void finish() {
-    if (!mVideo) return;
-    mVideo->release();
-    mVideo.reset();
-    commitPartial(mPartial, mVideoPath);
-  }
+  void finish() { mVideo.finish(); }
 
-  const std::string& videoPath() const { return mVideoPath; }
-  bool hasVideo() const { return mWritten; }
+  const std::string& videoPath() const { return mVideo.path(); }
+  bool hasVideo() const { return mLastIndex.has_value(); }
   fs::path statsPath() const { return mOut / "stats.json"; }
 
  private:
-  void open(cv::Size size) {
-    // partialPath() keeps ".mp4" last (live.<pid>.partial.mp4): OpenCV picks the container from
-    // the extension, and refuses "live.mp4.partial".
-    mPartial = partialPath(mVideoPath);
-    mVideo.emplace();
-    for (const char* codec : {"avc1", "mp4v"}) {
-      const int fourcc = cv::VideoWriter::fourcc(codec[0], codec[1], codec[2], codec[3]);
-      if (mVideo->open(mPartial, fourcc, kSourceFps, size)) break;
-    }
-    if (!mVideo->isOpened()) {
-      mVideo.reset();
-      throw EnvironmentError("cannot write the video '" + mVideoPath +
-                             "' (OpenCV's FFmpeg backend has neither H.264 nor MPEG-4)");
-    }
-  }
-
   fs::path mOut;
   bool mFramesOut;
-  bool mWritten = false;
-  std::string mVideoPath, mPartial;
-  std::optional<cv::VideoWriter> mVideo;
-  cv::Mat mBgr, mLastBgr;
+  Mp4Writer mVideo;
+  cv::Mat mLast;
   std::optional<std::size_t> mLastIndex;
 };
 
@@ -138,10 +98,7 @@ SceneFile sceneOf(const LiveArgs& args) {
 }
 
 ReadOptions frameRange(const SceneFile& file, const LiveArgs& args) {
-  ReadOptions read;
-  if (file.firstFrame) read.first = *file.firstFrame;
-  read.last = file.lastFrame;
-  if (!args.frames.empty()) parseFrameRange(args.frames, read);
+  ReadOptions read = sceneFrameRange(file, args.frames);
   read.skipBadFrames = args.source.skipBadFrames;
   return read;
 }

@@ -10,9 +10,6 @@
 #include <iostream>
 #include <map>
 
-#include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
-
 #include "cli_common.hpp"
 #include "commands.hpp"
 #include "geomr/core/error.hpp"
@@ -24,17 +21,30 @@
 #include "render_run.hpp"
 #include "report_meta.hpp"
 #include "usage.hpp"
+#include "video_output.hpp"
 
 namespace geomr::cli {
+
+std::string numberedFrameName(std::size_t index, const char* stem) {
+  char name[64];
+  std::snprintf(name, sizeof name, "%s_%06zu.png", stem, index);
+  return name;
+}
+
+ReadOptions sceneFrameRange(const SceneFile& file, const std::string& frames) {
+  ReadOptions read;
+  if (file.firstFrame) read.first = *file.firstFrame;
+  read.last = file.lastFrame;
+  if (!frames.empty()) parseFrameRange(frames, read);
+  return read;
+}
 
 namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
 std::string indexed(const fs::path& dir, const char* stem, std::size_t index) {
-  char name[64];
-  std::snprintf(name, sizeof name, "%s_%06zu.png", stem, index);
-  return (dir / name).string();
+  return (dir / numberedFrameName(index, stem)).string();
 }
 
 /// The files of `geomr render`: frame_i.png, intrinsics.json, with --aov the aov/ folder, and the
@@ -44,6 +54,7 @@ class RenderFiles {
   explicit RenderFiles(const RenderRunOptions& args) : mArgs(args), mOut(args.out) {
     fs::create_directories(mOut);
     if (mArgs.aov) fs::create_directories(mOut / "aov");
+    if (!mArgs.video.empty()) mVideo.emplace(mArgs.video, mArgs.fps);
   }
 
   /// intrinsics.json (and aov/intrinsics.json): the output camera and the crop.
@@ -57,11 +68,11 @@ class RenderFiles {
   void writeFrame(std::size_t index, const RenderOutput& r) {
     writeImageAtomic(indexed(mOut, "frame", index), r.image);
     if (mArgs.aov) writeAovs(index, r);
-    if (!mArgs.video.empty()) writeVideoFrame(r.image);
+    if (mVideo) mVideo->write(r.image);
   }
 
   void finish() {
-    if (mVideo) mVideo->release();
+    if (mVideo) mVideo->finish();
   }
 
  private:
@@ -78,30 +89,9 @@ class RenderFiles {
     writeImageAtomic(indexed(aov, "albedo", index), r.albedo);
   }
 
-  void writeVideoFrame(const cv::Mat& imageRgb) {
-    if (!mVideo) {
-      mVideo.emplace();
-      const cv::Size size(imageRgb.cols, imageRgb.rows);
-      for (const char* codec : {"avc1", "mp4v"}) {
-        if (mVideo->open(mArgs.video,
-                         cv::VideoWriter::fourcc(codec[0], codec[1], codec[2], codec[3]), mArgs.fps,
-                         size)) {
-          break;
-        }
-      }
-      if (!mVideo->isOpened()) {
-        throw EnvironmentError("cannot write the video '" + mArgs.video +
-                               "' (OpenCV's FFmpeg backend has neither H.264 nor MPEG-4)");
-      }
-    }
-    cv::Mat bgr;
-    cv::cvtColor(imageRgb, bgr, cv::COLOR_RGB2BGR);
-    mVideo->write(bgr);
-  }
-
   const RenderRunOptions& mArgs;
   fs::path mOut;
-  std::optional<cv::VideoWriter> mVideo;
+  std::optional<Mp4Writer> mVideo;  ///< with --video
 };
 
 /// The `--stats` JSON, summed frame after frame.
@@ -187,15 +177,6 @@ class RenderStats {
   std::size_t mRefilters = 0, mRefiltersTimed = 0, mFrames = 0;
 };
 
-/// The frames to render: the scene file's range, replaced by --frames.
-ReadOptions frameRange(const SceneFile& file, const RenderRunOptions& args) {
-  ReadOptions read;
-  if (file.firstFrame) read.first = *file.firstFrame;
-  read.last = file.lastFrame;
-  if (!args.frames.empty()) parseFrameRange(args.frames, read);
-  return read;
-}
-
 struct RenderArgs {
   std::string scene;
   RenderRunOptions run;
@@ -211,7 +192,7 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
   }
   std::unique_ptr<FrameSource> source = openSource(spec);
   if (!source->info().hasDepth) throw InputError("source '" + spec + "' has no depth");
-  const ReadOptions read = frameRange(file, args);
+  const ReadOptions read = sceneFrameRange(file, args.frames);
   checkFrameRange(source->info(), read, spec);
 
   GlContext context;  // throws EnvironmentError without EGL

@@ -1,6 +1,7 @@
 #pragma once
-// Rendering a scene file over its source: shared by `geomr render` and `geomr demo`.
+// Rendering a scene file over its source: shared by `geomr render`, `geomr demo` and `geomr live`.
 
+#include <cstddef>
 #include <optional>
 #include <string>
 
@@ -20,6 +21,13 @@ struct RenderRunOptions {
   std::string stats;  ///< JSON path, empty: none
   double fps = 10.0;  ///< of the video
 };
+
+/// "frame_000012.png": the numbered image files of render, demo and live.
+std::string numberedFrameName(std::size_t index, const char* stem = "frame");
+
+/// The frames of a run over `file`'s source: the scene file's `frames: [A, B]`, replaced by
+/// `frames` ("A:B", the --frames flag) when it is not empty.
+ReadOptions sceneFrameRange(const SceneFile& file, const std::string& frames);
 
 /// Renders every frame; returns the statistics (also written to `stats` when set).
 nlohmann::json runRender(const SceneFile& scene, const RenderRunOptions& options,
