@@ -1,4 +1,4 @@
-// TSDF fusion on the bundled real 7-Scenes frames (rgbd/7scenes-redkitchen, 100 frames) at 1 cm
+// TSDF fusion on the bundled real 7-Scenes frames (rgbd/7scenes-redkitchen, 16 frames) at 1 cm
 // voxels, 4 cm truncation: integrate one frame into a volume that already holds the sequence
 // (steady state), ray cast one view, extract the whole mesh. Arg 0: TBB thread count (0 = all
 // cores). BM_Integrate reports allocate_ms (copying the depth, finding and allocating the touched
@@ -13,6 +13,7 @@
 
 #include <benchmark/benchmark.h>
 #include <tbb/global_control.h>
+#include <opencv2/core.hpp>
 
 #include "geomr/fusion/tsdf_volume.hpp"
 #include "geomr/sources/frame_source.hpp"
@@ -77,6 +78,32 @@ void BM_RayCast(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_RayCast)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond);
+
+/// The ray cast at the camera's resolution scaled by `scale` (tracking's model views), with the
+/// depth-only settings the tracker uses (no colour); Arg 0 is the thread count as above.
+void BM_RayCastResolution(benchmark::State& state, double scale) {
+  const auto control = threads(state);
+  auto volume = fused({});
+  const auto& f = frames()[8];
+  const geomr::CameraIntrinsics k = f.depthIntrinsics.scaled(scale);
+  geomr::RayCastOptions ro;
+  ro.color = false;
+  std::size_t hits = 0;
+  for (auto _ : state) {
+    const auto r = volume->rayCast(k, *f.cameraToWorld, ro);
+    hits = std::size_t(cv::countNonZero(r.depth));
+    benchmark::DoNotOptimize(r.depth.data);
+  }
+  state.counters["hit_fraction"] = double(hits) / double(k.width * k.height);
+}
+BENCHMARK_CAPTURE(BM_RayCastResolution, 640x480, 1.0)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_RayCastResolution, 320x240, 0.5)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond);
 
 void BM_ExtractMesh(benchmark::State& state, bool incremental) {
   const auto control = threads(state);

@@ -5,6 +5,7 @@ geomr_module(fusion
   SOURCES
     src/tsdf_integration.cpp
     src/tsdf_volume.cpp
+    src/tsdf_raycast.cpp
     src/camera_tracker.cpp
   PUBLIC_DEPENDS
     geomr::mesh geomr::core

@@ -73,7 +73,7 @@ geomr_test(test_mesh mesh/test_mesh.cpp mesh/test_mesh_malformed.cpp)
 target_link_libraries(test_mesh PRIVATE geomr::mesh)
 
 geomr_test(test_fusion fusion/test_tsdf.cpp fusion/test_tsdf_bad_input.cpp apps/test_fuse_cli.cpp
-           fusion/test_camera_tracker.cpp apps/test_track_cli.cpp)
+           fusion/test_camera_tracker.cpp apps/test_track_cli.cpp fusion/test_tsdf_raycast.cpp)
 # OpenVDB reads the .vdb files back: the reference of their format.
 target_link_libraries(test_fusion PRIVATE geomr::fusion geomr::sources nlohmann_json::nlohmann_json
                                           OpenVDB::openvdb)

@@ -1,6 +1,7 @@
 #include "geomr/fusion/camera_tracker.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <sstream>
 #include <utility>
@@ -144,10 +145,16 @@ PointMap downsample(const PointMap& fine) {
   return m;
 }
 
-PointPyramid pyramidOf(PointMap level0) {
+/// The pyramid of a point map: level l at 1 / 2^l of `fullWidth` pixels across, by downsampling;
+/// a level-0 map already coarser than that (a reduced-resolution model view) serves as is until
+/// the levels reach its resolution.
+PointPyramid pyramidOf(PointMap level0, int fullWidth) {
   PointPyramid pyramid;
   pyramid[0] = std::move(level0);
-  for (int l = 1; l < kLevels; ++l) pyramid[l] = downsample(pyramid[l - 1]);
+  for (int l = 1; l < kLevels; ++l) {
+    const PointMap& finer = pyramid[l - 1];
+    pyramid[l] = finer.k.width > (fullWidth >> l) ? downsample(finer) : finer;
+  }
   return pyramid;
 }
 
@@ -193,11 +200,12 @@ NormalEquations accumulate(const PointMap& frame, const PointMap& model,
   return tbb::parallel_reduce(
       tbb::blocked_range<int>(0, frame.points.rows), NormalEquations(),
       [&](const tbb::blocked_range<int>& rows, NormalEquations sum) {
-        // One row's terms summed in float (at most a few thousand), rows summed in double.
-        Eigen::Matrix<float, 6, 6> rowJtj;
+        // One row's terms summed in float (at most a few thousand), rows summed in double; of
+        // the symmetric J^T J only the upper triangle (21 entries, row by row) is summed.
+        std::array<float, 21> rowJtj;
         Eigen::Matrix<float, 6, 1> rowJtr;
         for (int v = rows.begin(); v < rows.end(); ++v) {
-          rowJtj.setZero();
+          rowJtj.fill(0.0f);
           rowJtr.setZero();
           const auto* fp = frame.points.ptr<cv::Vec3f>(v);
           const auto* fn = frame.normals.ptr<cv::Vec3f>(v);
@@ -227,12 +235,20 @@ NormalEquations accumulate(const PointMap& frame, const PointMap& model,
             Eigen::Matrix<float, 6, 1> j;
             j.head<3>() = p.cross(m);
             j.tail<3>() = m;
-            rowJtj.noalias() += (weight * j) * j.transpose();
-            rowJtr += (weight * residual) * j;
+            const Eigen::Matrix<float, 6, 1> wj = weight * j;
+            for (int a = 0, e = 0; a < 6; ++a) {
+              for (int b = a; b < 6; ++b) rowJtj[std::size_t(e++)] += wj[a] * j[b];
+            }
+            rowJtr += residual * wj;
             sum.squaredResiduals += double(residual) * residual;
             ++sum.inliers;
           }
-          sum.jtj += rowJtj.cast<double>();
+          for (int a = 0, e = 0; a < 6; ++a) {
+            for (int b = a; b < 6; ++b, ++e) {
+              sum.jtj(a, b) += double(rowJtj[std::size_t(e)]);
+              if (b != a) sum.jtj(b, a) += double(rowJtj[std::size_t(e)]);
+            }
+          }
           sum.jtr += rowJtr.cast<double>();
         }
         return sum;
@@ -377,6 +393,7 @@ void CameraTrackerOptions::validate() const {
     if (n < 0 || n > 50) fail("iterations per level must be in [0, 50]");
   }
   if (iterations[0] < 1) fail("iterations at full resolution (level 0) must be at least 1");
+  if (modelWidth < 1) fail("modelWidth must be at least 1 pixel");
   positive(maxPointDistance, "maxPointDistance");
   if (!(std::isfinite(maxNormalAngleDeg) && maxNormalAngleDeg > 0.0 && maxNormalAngleDeg <= 90.0)) {
     fail("maxNormalAngleDeg must be in (0, 90]");
@@ -471,12 +488,19 @@ std::optional<RigidTransform> CameraTracker::Impl::alignGeomr(const cv::Mat& dep
     ro.minDepth = options.minDepth;
     ro.maxDepth = options.maxDepth + options.volume.truncation;
     ro.color = false;
-    const RayCastResult view = volume.rayCast(frame.depthIntrinsics, *lastGood, ro);
-    model = pyramidOf(pointMapFromRayCast(view, frame.depthIntrinsics));
+    double scale = 1.0;
+    while (scale > 0.25 && frame.depthIntrinsics.width * scale / 2 >= options.modelWidth) {
+      scale /= 2;
+    }
+    const CameraIntrinsics k =
+        scale == 1.0 ? frame.depthIntrinsics : frame.depthIntrinsics.scaled(scale);
+    const RayCastResult view = volume.rayCast(k, *lastGood, ro);
+    model = pyramidOf(pointMapFromRayCast(view, k), frame.depthIntrinsics.width);
     result.rayCastMs = rayCast.elapsedMs();
   }
   const Stopwatch track;
-  const PointPyramid current = pyramidOf(pointMapFromDepth(depth, frame.depthIntrinsics));
+  const PointPyramid current =
+      pyramidOf(pointMapFromDepth(depth, frame.depthIntrinsics), frame.depthIntrinsics.width);
   const Alignment a = align(current, *model, options);
   result.trackMs += track.elapsedMs();
   result.inliers = a.inliers;

@@ -24,6 +24,7 @@
 #include "geomr/core/stopwatch.hpp"
 #include "marching_cubes_tables.hpp"
 #include "tsdf_integration.hpp"
+#include "tsdf_raycast.hpp"
 
 namespace geomr {
 
@@ -86,45 +87,6 @@ constexpr int kCorner[8][3] = {{0, 0, 0}, {1, 0, 0}, {1, 0, 1}, {0, 0, 1},
 constexpr int kEdge[12][2] = {{0, 1}, {1, 2}, {2, 3}, {3, 0}, {4, 5}, {5, 6},
                               {6, 7}, {7, 4}, {0, 4}, {1, 5}, {2, 6}, {3, 7}};
 
-// --- rayCast() ---------------------------------------------------------------------------------
-
-/// Read accessors of the grids, one set per TBB task.
-struct GridReaders {
-  openvdb::FloatGrid::ConstAccessor tsdf, weight;
-  std::optional<openvdb::Vec3SGrid::ConstAccessor> color;
-};
-
-/// One pixel's ray in voxel index space: origin + dir * z at depth z along the optical axis.
-struct IndexRay {
-  Eigen::Vector3d cam;  ///< camera-frame direction with z = 1
-  double norm = 1.0;    ///< metres per unit z
-  Eigen::Vector3d origin, dir;
-};
-
-/// The depths [first, second] of `ray` within [zMin, zMax] whose points are inside the volume's
-/// index range (|p| <= kMaxIndexPoint on each axis: slab clipping); nullopt when there are none.
-/// Beyond it there is no voxel to hit, and no coordinate there may become an int.
-std::optional<std::pair<double, double>> clipToIndexRange(const IndexRay& ray, double zMin,
-                                                          double zMax) {
-  for (int a = 0; a < 3; ++a) {
-    const double o = ray.origin[a], d = ray.dir[a];
-    if (d == 0.0) {
-      if (!(std::abs(o) <= kMaxIndexPoint)) return std::nullopt;
-      continue;
-    }
-    const double t0 = (-kMaxIndexPoint - o) / d, t1 = (kMaxIndexPoint - o) / d;
-    zMin = std::max(zMin, std::min(t0, t1));
-    zMax = std::min(zMax, std::max(t0, t1));
-  }
-  if (!(zMin <= zMax)) return std::nullopt;  // also a NaN from an infinite origin
-  return std::make_pair(zMin, zMax);
-}
-
-/// A hit of rayCast(): camera-frame unit normal facing the camera, and RGB.
-struct SurfaceSample {
-  Eigen::Vector3f normal, rgb;
-};
-
 }  // namespace
 
 void TsdfVolumeOptions::validate() const {
@@ -175,83 +137,6 @@ struct TsdfVolume::Impl {
   float trunc() const { return static_cast<float>(options.truncation); }
   float minWeight() const { return options.minWeight; }
 
-  /// Trilinear distance (and optionally colour) at index-space point `p`; false unless all 8
-  /// corners are observed with weight >= minWeight. `grad` receives the gradient of the
-  /// trilinear cell in metres per voxel.
-  template <typename FloatAcc, typename ColorAcc>
-  bool trilinear(FloatAcc& tsdfAcc, FloatAcc& weightAcc, ColorAcc* colorAcc,
-                 const Eigen::Vector3d& p, float& f, Eigen::Vector3f* grad,
-                 Eigen::Vector3f* rgb) const {
-    const Coord base(floorToInt(p.x()), floorToInt(p.y()), floorToInt(p.z()));
-    const Eigen::Vector3d fl(base.x(), base.y(), base.z());
-    const float fx = float(p.x() - fl.x()), fy = float(p.y() - fl.y()), fz = float(p.z() - fl.z());
-    float v[2][2][2];
-    const FloatLeaf* leaf = tsdfAcc.probeConstLeaf(base);
-    if (leaf && (base.x() & 7) < 7 && (base.y() & 7) < 7 && (base.z() & 7) < 7) {
-      // All 8 corners in one block (67 % of cells): read its buffer and mask directly.
-      const openvdb::Index o = FloatLeaf::coordToOffset(base);
-      const FloatLeaf* wLeaf = options.minWeight > 0.0f ? weightAcc.probeConstLeaf(base) : nullptr;
-      const float* values = leaf->buffer().data();
-      const auto& mask = leaf->getValueMask();
-      for (int i = 0; i < 2; ++i) {
-        for (int j = 0; j < 2; ++j) {
-          for (int k = 0; k < 2; ++k) {
-            const openvdb::Index n = o + openvdb::Index((i << 6) + (j << 3) + k);
-            if (!mask.isOn(n)) return false;
-            if (wLeaf && wLeaf->getValue(n) < options.minWeight) return false;
-            v[i][j][k] = values[n];
-          }
-        }
-      }
-    } else {
-      if (!leaf) return false;  // corner (0, 0, 0) is not observed
-      for (int i = 0; i < 2; ++i) {
-        for (int j = 0; j < 2; ++j) {
-          for (int k = 0; k < 2; ++k) {
-            const Coord c = base.offsetBy(i, j, k);
-            if (!tsdfAcc.probeValue(c, v[i][j][k])) return false;
-            if (options.minWeight > 0.0f && weightAcc.getValue(c) < options.minWeight) {
-              return false;
-            }
-          }
-        }
-      }
-    }
-    const float x00 = v[0][0][0] + fx * (v[1][0][0] - v[0][0][0]);
-    const float x01 = v[0][0][1] + fx * (v[1][0][1] - v[0][0][1]);
-    const float x10 = v[0][1][0] + fx * (v[1][1][0] - v[0][1][0]);
-    const float x11 = v[0][1][1] + fx * (v[1][1][1] - v[0][1][1]);
-    const float y0 = x00 + fy * (x10 - x00);
-    const float y1 = x01 + fy * (x11 - x01);
-    f = y0 + fz * (y1 - y0);
-    if (grad) {
-      auto lerp2 = [&](int axis, int side) {
-        // Bilinear value on the face `axis` = side.
-        float a, b, c, d, s, t;
-        if (axis == 0) {
-          a = v[side][0][0], b = v[side][1][0], c = v[side][0][1], d = v[side][1][1];
-          s = fy, t = fz;
-        } else if (axis == 1) {
-          a = v[0][side][0], b = v[1][side][0], c = v[0][side][1], d = v[1][side][1];
-          s = fx, t = fz;
-        } else {
-          a = v[0][0][side], b = v[1][0][side], c = v[0][1][side], d = v[1][1][side];
-          s = fx, t = fy;
-        }
-        const float e0 = a + s * (b - a), e1 = c + s * (d - c);
-        return e0 + t * (e1 - e0);
-      };
-      *grad = Eigen::Vector3f(lerp2(0, 1) - lerp2(0, 0), lerp2(1, 1) - lerp2(1, 0),
-                              lerp2(2, 1) - lerp2(2, 0));
-    }
-    if (rgb && colorAcc) {
-      const Coord c = nearestVoxel(p);
-      const openvdb::Vec3s col = colorAcc->getValue(c);
-      *rgb = Eigen::Vector3f(col.x(), col.y(), col.z());
-    }
-    return true;
-  }
-
   /// Records that the voxels of the block at `origin` (voxel coordinates) changed. extractMesh()
   /// re-meshes it and the 7 blocks whose cubes reach into it (those at -x, -y, -z).
   void markDirty(const Coord& origin) {
@@ -259,134 +144,6 @@ struct TsdfVolume::Impl {
   }
 
   MeshChunk meshBlock(const Coord& origin) const;
-
-  GridReaders readers(bool withColor) const {
-    GridReaders r{tsdf->getConstAccessor(), weight->getConstAccessor(), std::nullopt};
-    if (withColor) r.color.emplace(color->getConstAccessor());
-    return r;
-  }
-
-  /// Trilinear distance at depth `z` on `ray`; false outside observed voxels. `skip` receives
-  /// the depth where the ray leaves the absent block around the sample's nearest voxel (no
-  /// sample before it can be valid), or `z` where the block exists.
-  bool sampleRay(GridReaders& acc, const IndexRay& ray, double z, float& f,
-                 double* skip = nullptr) const {
-    const Eigen::Vector3d p = ray.origin + ray.dir * z;
-    const Coord nearest = nearestVoxel(p);
-    if (!acc.tsdf.probeConstLeaf(nearest)) {
-      if (skip) {
-        double exit = std::numeric_limits<double>::infinity();
-        for (int a = 0; a < 3; ++a) {
-          const double o = double(nearest[a] & ~(kLeafDim - 1));
-          if (ray.dir[a] > 1e-12) exit = std::min(exit, (o + kLeafDim - 0.5 - p[a]) / ray.dir[a]);
-          if (ray.dir[a] < -1e-12) exit = std::min(exit, (o - 0.5 - p[a]) / ray.dir[a]);
-        }
-        *skip = z + exit;
-      }
-      return false;
-    }
-    if (skip) *skip = z;
-    using ColorAcc = openvdb::Vec3SGrid::ConstAccessor;
-    return trilinear(acc.tsdf, acc.weight, static_cast<ColorAcc*>(nullptr), p, f, nullptr, nullptr);
-  }
-
-  /// Regula falsi on the bracket [zPos, zNeg] of a crossing (distances fPos > 0 > fNeg): the
-  /// clamped far side makes one linear step inaccurate.
-  double regulaFalsi(GridReaders& acc, const IndexRay& ray, double zPos, float fPos, double zNeg,
-                     float fNeg) const {
-    for (int it = 0; it < 3; ++it) {
-      const double zm = zPos + (zNeg - zPos) * fPos / (fPos - fNeg);
-      float fm = 0.0f;
-      if (!sampleRay(acc, ray, zm, fm)) break;
-      if (fm > 0.0f) {
-        zPos = zm;
-        fPos = fm;
-      } else {
-        zNeg = zm;
-        fNeg = fm;
-      }
-    }
-    return zPos + (zNeg - zPos) * fPos / (fPos - fNeg);
-  }
-
-  /// The ray stepped from unknown space (last unknown sample at `zPrev`) onto the negative side
-  /// of a band at (z, f): walks back in half voxels to its positive side, if it has one, and
-  /// refines the crossing there. Nullopt for the back of a surface seen only from behind.
-  std::optional<double> crossingFromUnknown(GridReaders& acc, const IndexRay& ray, double minDepth,
-                                            double zPrev, double z, float f) const {
-    const double halfVoxelZ = 0.5 * options.voxelSize / ray.norm;
-    for (double zz = z - halfVoxelZ; zz >= minDepth && zz > zPrev - halfVoxelZ; zz -= halfVoxelZ) {
-      float g = 0.0f;
-      if (!sampleRay(acc, ray, zz, g)) break;
-      if (g > 0.0f) return regulaFalsi(acc, ray, zz, g, z, f);
-      z = zz;
-      f = g;
-    }
-    return std::nullopt;
-  }
-
-  /// Depth of the first crossing from positive to negative distance along `ray` in
-  /// [minDepth, maxDepth] (clipped to the volume's index range): sphere tracing through observed
-  /// voxels, steps of `unknownStep` metres (or to the end of an absent block) through unknown
-  /// space.
-  std::optional<double> firstCrossing(GridReaders& acc, const IndexRay& ray,
-                                      const RayCastOptions& ro, double unknownStep) const {
-    const auto span = clipToIndexRange(ray, ro.minDepth, ro.maxDepth);
-    if (!span) return std::nullopt;
-    const auto [zStart, zEnd] = *span;
-    const double voxel = options.voxelSize;
-    double z = zStart, zPrev = z;
-    float fPrev = 0.0f;
-    bool prevValid = false;
-    while (z <= zEnd) {
-      float f = 0.0f;
-      double skipTo = z;
-      if (!sampleRay(acc, ray, z, f, &skipTo)) {
-        prevValid = false;
-        zPrev = z;
-        z = std::max(z + unknownStep / ray.norm, skipTo + 1e-4 / ray.norm);
-        continue;
-      }
-      if (f < 0.0f) {
-        // A crossing, or the back of a surface seen only from behind.
-        if (prevValid && fPrev > 0.0f) return regulaFalsi(acc, ray, zPrev, fPrev, z, f);
-        return crossingFromUnknown(acc, ray, zStart, zPrev, z, f);
-      }
-      prevValid = true;
-      fPrev = f;
-      zPrev = z;
-      z += std::max(0.5 * voxel, 0.75 * double(f)) / ray.norm;
-    }
-    return std::nullopt;
-  }
-
-  /// Normal (camera frame, facing along -ray.cam) and colour of the surface at index-space `p`:
-  /// central differences of the trilinear field one voxel apart, the cell gradient where a
-  /// neighbour is unobserved. `rwc`: camera-to-world rotation.
-  SurfaceSample surfaceAt(GridReaders& acc, const IndexRay& ray, const Eigen::Vector3d& p,
-                          const Eigen::Matrix3d& rwc) const {
-    using ColorAcc = openvdb::Vec3SGrid::ConstAccessor;
-    ColorAcc* const kNoColor = nullptr;
-    SurfaceSample s{Eigen::Vector3f::Zero(), Eigen::Vector3f::Zero()};
-    float f = 0.0f, fp[3], fm[3];
-    Eigen::Vector3f grad;
-    bool central = true;
-    for (int a = 0; a < 3 && central; ++a) {
-      Eigen::Vector3d d = Eigen::Vector3d::Zero();
-      d[a] = 1.0;
-      central = trilinear(acc.tsdf, acc.weight, kNoColor, p + d, fp[a], nullptr, nullptr) &&
-                trilinear(acc.tsdf, acc.weight, kNoColor, p - d, fm[a], nullptr, nullptr);
-    }
-    if (!trilinear(acc.tsdf, acc.weight, acc.color ? &*acc.color : nullptr, p, f, &grad, &s.rgb)) {
-      // The refined point can sit in a cell the march did not sample; keep the depth.
-      grad.setZero();
-    }
-    if (central) grad = Eigen::Vector3f(fp[0] - fm[0], fp[1] - fm[1], fp[2] - fm[2]);
-    s.normal = rwc.transpose().cast<float>() * grad;
-    if (s.normal.norm() > 0.0f) s.normal.normalize();
-    if (s.normal.dot(ray.cam.cast<float>()) > 0.0f) s.normal = -s.normal;
-    return s;
-  }
 
   tsdf::Integrator integrator;  // integrate(): its stages and per-frame tables
 };
@@ -501,15 +258,11 @@ std::optional<std::pair<float, float>> TsdfVolume::voxel(const Eigen::Vector3d& 
 }
 
 std::optional<float> TsdfVolume::sampleDistance(const Eigen::Vector3d& world) const {
-  auto tAcc = mImpl->tsdf->getConstAccessor();
-  auto wAcc = mImpl->weight->getConstAccessor();
-  float f = 0.0f;
-  using ColorAcc = openvdb::Vec3SGrid::ConstAccessor;
   const Eigen::Vector3d p = world / mImpl->options.voxelSize;
   if (!withinRange(p, kMaxIndexPoint)) return std::nullopt;  // never observed, not an int
-  if (!mImpl->trilinear(tAcc, wAcc, static_cast<ColorAcc*>(nullptr), p, f, nullptr, nullptr)) {
-    return std::nullopt;
-  }
+  tsdf::TrilinearReader reader(mImpl->tsdf->tree(), mImpl->weight->tree(), mImpl->minWeight());
+  float f = 0.0f;
+  if (!reader.distance(p, f)) return std::nullopt;
   return f;
 }
 
@@ -521,39 +274,10 @@ RayCastResult TsdfVolume::rayCast(const CameraIntrinsics& k, const RigidTransfor
     throw PreconditionError("RayCastOptions: depth range must be finite with 0 <= min < max");
   }
   const Impl& m = *mImpl;
-  const double voxel = m.options.voxelSize, trunc = m.options.truncation;
-  const bool wantColor = ro.color && m.color;
-  RayCastResult out;
-  out.depth = cv::Mat(k.height, k.width, CV_32FC1, cv::Scalar(0));
-  out.normals = cv::Mat(k.height, k.width, CV_32FC3, cv::Scalar::all(0));
-  if (wantColor) out.color = cv::Mat(k.height, k.width, CV_8UC3, cv::Scalar::all(0));
-  const Eigen::Matrix3d rwc = cameraToWorld.rotation();
-  const Eigen::Vector3d originIdx = cameraToWorld.translation() / voxel;
-  // Unknown space is crossed in steps no longer than the band is thick on one side.
-  const double unknownStep = std::min(0.5 * kLeafDim * voxel, trunc);
-  tbb::parallel_for(tbb::blocked_range<int>(0, k.height, 4), [&](const tbb::blocked_range<int>& r) {
-    GridReaders acc = m.readers(wantColor);
-    for (int v = r.begin(); v < r.end(); ++v) {
-      for (int u = 0; u < k.width; ++u) {
-        IndexRay ray;
-        ray.cam = k.backproject(u, v, 1.0);  // z = 1
-        ray.norm = ray.cam.norm();
-        ray.origin = originIdx;
-        ray.dir = rwc * ray.cam / voxel;  // index units per unit z
-        const std::optional<double> zHit = m.firstCrossing(acc, ray, ro, unknownStep);
-        if (!zHit) continue;
-        const SurfaceSample s = m.surfaceAt(acc, ray, ray.origin + ray.dir * *zHit, rwc);
-        out.depth.at<float>(v, u) = float(*zHit);
-        out.normals.at<cv::Vec3f>(v, u) = cv::Vec3f(s.normal.x(), s.normal.y(), s.normal.z());
-        if (wantColor) {
-          out.color.at<cv::Vec3b>(v, u) =
-              cv::Vec3b(cv::saturate_cast<uchar>(s.rgb.x()), cv::saturate_cast<uchar>(s.rgb.y()),
-                        cv::saturate_cast<uchar>(s.rgb.z()));
-        }
-      }
-    }
-  });
-  return out;
+  const tsdf::RayCastGrids grids{
+      m.tsdf->tree(),      m.weight->tree(),     m.color ? &m.color->tree() : nullptr,
+      m.options.voxelSize, m.options.truncation, m.options.minWeight};
+  return tsdf::rayCast(grids, k, cameraToWorld, ro);
 }
 
 MeshChunk TsdfVolume::Impl::meshBlock(const Coord& origin) const {

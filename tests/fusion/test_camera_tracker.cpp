@@ -46,6 +46,12 @@ TEST(CameraTracker, NoiseFreeSyntheticSequenceIsTrackedToSubMillimetre) {
   options.volume.voxelSize = 0.005;
   options.volume.truncation = 0.02;
   options.depthFilter = TrackingDepthFilter::None;
+  // A full-resolution model view and 4 full-resolution iterations: at half resolution its
+  // 160 x 120 pixels (7.6 mm at 1 m) are coarser than the 5 mm voxels, and the nearest model
+  // pixel's plane misses the exact depth by up to 1.4 mm RMS (the poses stay within the bounds
+  // below); the residual is that of the last iteration, before its update.
+  options.modelWidth = 320;
+  options.iterations = {4, 5, 4};
   CameraTracker tracker(options);
   double worstMm = 0.0, worstDeg = 0.0;
   for (std::size_t i = 0; i < 15; ++i) {
@@ -229,6 +235,7 @@ TEST(CameraTracker, OptionsAndMethodNames) {
   expectInvalid([](CameraTrackerOptions& o) { o.huberDelta = std::nan(""); }, "huberDelta");
   expectInvalid([](CameraTrackerOptions& o) { o.minDepth = 5.0; }, "depth range");
   expectInvalid([](CameraTrackerOptions& o) { o.volume.voxelSize = -1.0; }, "voxel size");
+  expectInvalid([](CameraTrackerOptions& o) { o.modelWidth = 0; }, "modelWidth");
   for (TrackingMethod m : {TrackingMethod::Geomr, TrackingMethod::CvIcp, TrackingMethod::CvRgbd,
                            TrackingMethod::CvRgbdIcp}) {
     EXPECT_EQ(parseTrackingMethod(trackingMethodName(m)), m);

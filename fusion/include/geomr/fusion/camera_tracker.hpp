@@ -60,9 +60,17 @@ struct CameraTrackerOptions {
 
   /// Gauss-Newton iterations at pyramid levels 0 (full resolution), 1 (half) and 2 (quarter),
   /// run coarse to fine; each 0..50, level 0 at least 1 (it measures the inliers). KinectFusion
-  /// runs 10, 5, 4; more than 4 at full resolution changed nothing on 7-Scenes
-  /// (docs/benchmarks.md).
-  std::array<int, 3> iterations = {4, 5, 4};
+  /// runs 10, 5, 4; on 7-Scenes frames 0-49 (docs/benchmarks.md) 2 at full resolution give the
+  /// ATE of 4 (0.418 cm), after the coarse levels have converged.
+  std::array<int, 3> iterations = {2, 5, 4};
+  /// The model view (the ray cast) is cast at the coarsest of full, half and quarter resolution
+  /// that is at least this many pixels wide (>= 1; the camera's width or more: full resolution).
+  /// The finer frame levels associate projectively with it (the plane of the nearest model
+  /// pixel), the levels at or below its resolution use it directly (Geomr). 160 by measurement:
+  /// on 7-Scenes frames 0-49 (640 x 480) ATE 0.418 cm at 160 x 120, 0.42 cm at 320 x 240, 0.44 cm
+  /// at 640 x 480 (a 160 x 120 view at 1.5 m samples the 1 cm voxel surface about once per voxel),
+  /// for a sixteenth of the rays; exact synthetic depth at finer voxels needs more (the tests).
+  int modelWidth = 160;
   /// Correspondence gates of the projective data association (Geomr): point distance and the
   /// angle between the frame's and the model's normals.
   double maxPointDistance = 0.05;
@@ -85,8 +93,8 @@ struct CameraTrackerOptions {
   double maxRotationJumpDeg = 15.0;
 
   /// Throws PreconditionError naming the option unless every value is finite and in range
-  /// (volume.validate() included): 0 <= minDepth < maxDepth, the filter values above, gates
-  /// and thresholds > 0, maxNormalAngleDeg in (0, 90], minInlierFraction in [0, 1].
+  /// (volume.validate() included): 0 <= minDepth < maxDepth, the filter values above, modelWidth,
+  /// gates and thresholds > 0, maxNormalAngleDeg in (0, 90], minInlierFraction in [0, 1].
   void validate() const;
 };
 

@@ -123,8 +123,11 @@ class TsdfVolume {
   /// Ray casts the zero crossing of the distance field into a camera with `intrinsics` at
   /// pose `cameraToWorld`: the first crossing from positive to negative along each pixel's
   /// ray through voxels of weight >= minWeight, refined by linear interpolation of trilinear
-  /// samples. Normals are the normalised gradient of the trilinear field. Rays are clipped to
-  /// the volume's range. Throws InputError for invalid intrinsics or pose.
+  /// samples (a ray that meets the negative side of a band first, the back of a surface, has no
+  /// hit). Empty space is skipped by block (docs/design.md section 5, "Ray cast"). Normals are the
+  /// normalised gradient of the trilinear field, colour that of the nearest voxel. Any resolution:
+  /// pass `intrinsics.scaled(s)` for a reduced view. Rays are clipped to the volume's range.
+  /// Throws InputError for invalid intrinsics or pose.
   RayCastResult rayCast(const CameraIntrinsics& intrinsics, const RigidTransform& cameraToWorld,
                         const RayCastOptions& options = {}) const;
 
