@@ -17,3 +17,10 @@ geomr_benchmark(bench_environment geomr::environment geomr::sources)
 geomr_benchmark(bench_render geomr::lighting geomr::normals geomr::conditioning geomr::sources)
 geomr_benchmark(bench_fusion geomr::fusion geomr::sources opencv_imgcodecs TBB::tbb)
 geomr_benchmark(bench_inpainting geomr::environment opencv_imgproc)
+
+# The soak of docs/reliability.md: memory, file descriptors and GL objects over long runs (a
+# program of its own, not Google Benchmark: one run takes minutes).
+add_executable(geomr_soak soak.cpp)
+target_link_libraries(geomr_soak PRIVATE geomr::pipeline geomr::fusion geomr::sources geomr::gl
+                                         nlohmann_json::nlohmann_json)
+geomr_warnings(geomr_soak)
