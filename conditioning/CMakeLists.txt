@@ -6,6 +6,7 @@ geomr_module(conditioning
     src/depth_mapping.cpp
     src/edge_alignment.cpp
     src/edge_calibration.cpp
+    src/edge_refinement.cpp
     src/hole_filling.cpp
     src/guided_filter.cpp
     src/depth_conditioner.cpp

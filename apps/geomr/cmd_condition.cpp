@@ -54,37 +54,49 @@ json planesJson(std::size_t index, const PlaneDetection& planes) {
 }
 
 /// Edge alignment of one frame (docs/design.md section 3, "edge-alignment check"): raw depth as
-/// if registered (NaN when its size differs from colour's) and depth mapped into colour.
+/// if registered (NaN when its size differs from colour's), depth mapped into colour, and that
+/// depth after the conditioner's edge refinement (NaN when refinement is off).
 struct FrameEdgeAlignment {
   std::size_t frame = 0;
-  double raw = 0.0, mapped = 0.0;
+  double raw = 0.0, mapped = 0.0, refined = 0.0;
 };
 
-FrameEdgeAlignment measureFrame(const RgbdFrame& frame) {
+FrameEdgeAlignment measureFrame(const RgbdFrame& frame, const DepthConditionerOptions& options) {
   const cv::Mat distance = colorEdgeDistance(frame.color);
-  FrameEdgeAlignment a{frame.index, std::nan(""), std::nan("")};
+  FrameEdgeAlignment a{frame.index, std::nan(""), std::nan(""), std::nan("")};
   if (frame.depth.size() == frame.color.size()) {
     a.raw = contourAlignment(occludingContours(frame.depth), distance).meanDistancePx;
   }
-  const MappedDepth mapped = mapDepthToColor(frame.depth, frame.depthIntrinsics,
-                                             frame.colorIntrinsics, frame.depthToColor);
+  MappedDepth mapped = mapDepthToColor(frame.depth, frame.depthIntrinsics, frame.colorIntrinsics,
+                                       frame.depthToColor);
   a.mapped = contourAlignment(occludingContours(mapped.depth), distance).meanDistancePx;
+  if (options.refineEdges) {
+    refineDepthEdges(mapped.depth, mapped.label, frame.color, options.refinement);
+    a.refined = contourAlignment(occludingContours(mapped.depth), distance).meanDistancePx;
+  }
   return a;
 }
 
 /// stats.json's edge_alignment_px: per frame and the mean over frames where it is defined.
 json edgeAlignmentJson(const std::vector<FrameEdgeAlignment>& frames) {
   json perFrame = json::array();
-  double sumRaw = 0.0, sumMapped = 0.0;
-  int nRaw = 0, nMapped = 0;
+  double sumRaw = 0.0, sumMapped = 0.0, sumRefined = 0.0;
+  int nRaw = 0, nMapped = 0, nRefined = 0;
   for (const FrameEdgeAlignment& a : frames) {
-    perFrame.push_back({{"frame", a.frame}, {"raw", a.raw}, {"mapped", a.mapped}});  // NaN: null
+    perFrame.push_back({{"frame", a.frame},
+                        {"raw", a.raw},
+                        {"mapped", a.mapped},
+                        {"refined", a.refined}});  // NaN: null
     if (std::isfinite(a.raw)) sumRaw += a.raw, ++nRaw;
     if (std::isfinite(a.mapped)) sumMapped += a.mapped, ++nMapped;
+    if (std::isfinite(a.refined)) sumRefined += a.refined, ++nRefined;
   }
   const auto mean = [](double sum, int n) { return n > 0 ? json(sum / n) : json(nullptr); };
   return {{"per_frame", perFrame},
-          {"mean", {{"raw", mean(sumRaw, nRaw)}, {"mapped", mean(sumMapped, nMapped)}}}};
+          {"mean",
+           {{"raw", mean(sumRaw, nRaw)},
+            {"mapped", mean(sumMapped, nMapped)},
+            {"refined", mean(sumRefined, nRefined)}}}};
 }
 
 void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
@@ -123,7 +135,7 @@ void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
                         planesJson(c.index, n.planes).dump(2) + "\n");
         normalsMs += n.normalsMs + n.planesMs + n.blendMs;
         intrinsics = c.intrinsics;
-        alignment.push_back(measureFrame(frame));
+        alignment.push_back(measureFrame(frame, conditioner.options()));
         sum += c.timings;
         progress.update(++done);
         return true;
@@ -146,8 +158,8 @@ void runCondition(const ConditionArgs& args, const GlobalArgs& global) {
   writeTextAtomic((out / "stats.json").string(), stats.dump(2) + "\n");
   if (!global.quiet) {
     std::cerr << "condition: " << summary.framesRead << " frames, " << mean.totalMs
-              << " ms per frame (map " << mean.mapMs << ", fill " << mean.fillMs << ", filter "
-              << mean.filterMs << ")\n";
+              << " ms per frame (map " << mean.mapMs << ", refine " << mean.refineMs << ", fill "
+              << mean.fillMs << ", filter " << mean.filterMs << ")\n";
   }
 }
 

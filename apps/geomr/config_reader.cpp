@@ -124,6 +124,15 @@ void readConditioning(YamlMap& m, DepthConditionerOptions& o) {
     }
     crop.finish();
   }
+  if (m.has("refine")) {
+    YamlMap refine = m.child("refine");
+    refine.read("enabled", o.refineEdges, "true or false");
+    refine.read("radius", o.refinement.radius, "an integer (pixels)");
+    refine.read("max_gap", o.refinement.maxGap, "an integer (pixels)");
+    refine.read("min_gradient", o.refinement.minGradient, "a number");
+    validateAt(refine, [&] { o.refinement.validate(); });
+    refine.finish();
+  }
   if (m.has("holes")) {
     YamlMap holes = m.child("holes");
     holes.read("enabled", o.fillHoles, "true or false");

@@ -49,17 +49,21 @@ ConditioningTimings& ConditioningTimings::operator+=(const ConditioningTimings& 
   fillMs += o.fillMs;
   filterMs += o.filterMs;
   totalMs += o.totalMs;
+  refineMs += o.refineMs;
   return *this;
 }
 
 ConditioningTimings ConditioningTimings::operator/(double frames) const {
   const double s = frames > 0.0 ? 1.0 / frames : 0.0;
-  return {mapMs * s, cropMs * s, fillMs * s, filterMs * s, totalMs * s};
+  ConditioningTimings mean{mapMs * s, cropMs * s, fillMs * s, filterMs * s, totalMs * s};
+  mean.refineMs = refineMs * s;
+  return mean;
 }
 
 void DepthConditionerOptions::validate() const {
   mapping.validate();
   holes.validate();
+  refinement.validate();
   filter.validate();
   if (!(cropCoverage > 0.0 && cropCoverage <= 1.0)) {
     throw PreconditionError("DepthConditionerOptions: cropCoverage " +
@@ -140,6 +144,13 @@ ConditionedFrame DepthConditioner::process(const RgbdFrame& frame) {
   out.color = colorImage(out.crop);
   out.intrinsics = color.cropped(out.crop);
   out.timings.cropMs = stage.lapMs();
+
+  // 2b. Depth boundaries onto nearby colour edges: before filling and smoothing, which spread
+  // depth from the boundary pixels and soften the jump.
+  if (mOptions.refineEdges) {
+    refineDepthEdges(out.depth, out.label, out.color, mOptions.refinement);
+  }
+  out.timings.refineMs = stage.lapMs();
 
   // 3. Fill small holes, guided by colour.
   if (mOptions.fillHoles) fillDepthHoles(out.depth, out.label, out.color, mOptions.holes);

@@ -103,13 +103,15 @@ TEST(ConditionEdgeAlignment, StatsHoldPerFrameAndMean) {
   ASSERT_EQ(r.exitCode, 0) << r.err;
   const nlohmann::json e = readJson(dir / "c/stats.json")["edge_alignment_px"];
   ASSERT_EQ(e["per_frame"].size(), 2u) << e.dump();
-  double raw = 0.0, mapped = 0.0;
+  double raw = 0.0, mapped = 0.0, refined = 0.0;
   for (const auto& f : e["per_frame"]) {
     raw += f["raw"].get<double>();
     mapped += f["mapped"].get<double>();
+    refined += f["refined"].get<double>();  // edge refinement is on by default
   }
   EXPECT_NEAR(e["mean"]["raw"].get<double>(), raw / 2.0, 1e-9);
   EXPECT_NEAR(e["mean"]["mapped"].get<double>(), mapped / 2.0, 1e-9);
+  EXPECT_NEAR(e["mean"]["refined"].get<double>(), refined / 2.0, 1e-9);
   // A registered source: mapping with the identity keeps the contours where they are (pixels).
   EXPECT_NEAR(e["mean"]["mapped"].get<double>(), e["mean"]["raw"].get<double>(), 0.5);
 }

@@ -301,9 +301,10 @@ TEST(CliCondition, ConfigIsReadAlikeFromJsonAndYaml) {
   // 7-Scenes depth, millimetre for millimetre (the uint16 mm -> metres -> mm round trip is exact).
   test::TempDir dir;
   test::writeText(dir / "off.json", R"({"map_to_color": false, "crop": {"enabled": false},
-  "holes": {"enabled": false}, "filter": {"enabled": false}})");
+  "refine": {"enabled": false}, "holes": {"enabled": false}, "filter": {"enabled": false}})");
   test::writeText(dir / "off.yaml", R"(map_to_color: false
 crop: {enabled: false}
+refine: {enabled: false}
 holes:
   enabled: false
 filter:

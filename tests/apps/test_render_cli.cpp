@@ -203,15 +203,16 @@ double shareMoved(const cv::Mat& a, const cv::Mat& b, int mm) {
 }
 
 TEST(CliRender, ConditioningAndNormalsSectionsReachThePipeline) {
-  // Without the guided filter the measured depth reaches the renderer as the sensor gave it (the
-  // bundled 7-Scenes depth is registered: no warp, no crop), while the filter moves most measured
-  // pixels by more than a millimetre. Without plane blending the real normals keep the noise of
-  // the depth that the plane fit removes, so they come out rougher.
+  // Without the guided filter and the edge refinement the measured depth reaches the renderer as
+  // the sensor gave it (the bundled 7-Scenes depth is registered: no warp, no crop), while the
+  // filter moves most measured pixels by more than a millimetre. Without plane blending the real
+  // normals keep the noise of the depth that the plane fit removes, so they come out rougher.
   test::TempDir dir;
   test::copySevenScenes(dir / "seq", 1);
   const std::string base = "source: " + (dir / "seq") + "\n";
   test::writeText(dir / "default.yaml", base);
-  test::writeText(dir / "unfiltered.yaml", base + "conditioning:\n  filter: {enabled: false}\n");
+  test::writeText(dir / "unfiltered.yaml",
+                  base + "conditioning:\n  filter: {enabled: false}\n  refine: {enabled: false}\n");
   test::writeText(dir / "unblended.yaml", base + "normals:\n  blending: {mode: none}\n");
   for (const char* name : {"default", "unfiltered", "unblended"}) {
     const auto r =

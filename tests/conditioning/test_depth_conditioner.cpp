@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/conditioning/depth_conditioner.hpp"
+#include "geomr/conditioning/edge_refinement.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/sources/frame_source.hpp"
 #include "test_support.hpp"
@@ -25,9 +26,12 @@ TEST(DepthConditioner, RegisteredSevenScenesFrame) {
   const int before = cv::countNonZero(frame.depth > 0.0f);
   const int after = cv::countNonZero(out.depth > 0.0f);
   EXPECT_GT(after, before);
+  // Edge refinement relabels the few measured pixels it moves to the other side of a jump.
   const cv::Mat validity = out.validity();
-  EXPECT_EQ(cv::countNonZero(validity == 255), before);
-  EXPECT_EQ(cv::countNonZero(validity == 128), after - before);
+  const int measured = cv::countNonZero(validity == 255);
+  EXPECT_LE(measured, before);
+  EXPECT_GT(measured, before * 97 / 100);  // pixels within 8 px of a jump: a few per cent
+  EXPECT_EQ(cv::countNonZero(validity == 128), after - measured);
   EXPECT_EQ(cv::countNonZero(validity == 0), 640 * 480 - after);
   // Smoothing moves measured depth by at most a few centimetres (Kinect noise + edges).
   cv::Mat diff;
@@ -36,7 +40,8 @@ TEST(DepthConditioner, RegisteredSevenScenesFrame) {
   EXPECT_LT(meanShift, 0.01) << "metres";
   EXPECT_GT(meanShift, 0.0);
   const auto& t = out.timings;
-  EXPECT_GE(t.totalMs, t.mapMs + t.cropMs + t.fillMs + t.filterMs - 1e-6);
+  EXPECT_GE(t.totalMs, t.mapMs + t.cropMs + t.refineMs + t.fillMs + t.filterMs - 1e-6);
+  EXPECT_GT(t.refineMs, 0.0);
 }
 
 TEST(DepthConditioner, NyuFrameIsMappedAndCropped) {
@@ -152,12 +157,13 @@ TEST(DepthConditioner, ExplicitCropAndStagesOff) {
   const RgbdFrame frame = openSource(test::sevenScenesDir())->read(1);
   DepthConditionerOptions o;
   o.cropRect = cv::Rect(40, 30, 560, 420);
+  o.refineEdges = false;
   o.fillHoles = false;
   o.smooth = false;
   const ConditionedFrame out = DepthConditioner(o).process(frame);
   EXPECT_EQ(out.crop, *o.cropRect);
   EXPECT_DOUBLE_EQ(out.intrinsics.cx, 320.0 - 40.0);
-  // With filling and smoothing off the depth is the input's, cropped.
+  // With refinement, filling and smoothing off the depth is the input's, cropped.
   EXPECT_EQ(cv::norm(out.depth, frame.depth(*o.cropRect), cv::NORM_INF), 0.0);
 }
 
@@ -183,6 +189,122 @@ TEST(DepthConditioner, BadFrames) {
   DepthConditionerOptions bad;
   bad.cropCoverage = 0.0;
   EXPECT_THROW(DepthConditioner{bad}, PreconditionError);
+  DepthConditionerOptions badRadius;
+  badRadius.refinement.radius = 0;
+  EXPECT_THROW(DepthConditioner{badRadius}, PreconditionError);
+  DepthConditionerOptions badGradient;
+  badGradient.refinement.minGradient = std::nan("");
+  EXPECT_THROW(DepthConditioner{badGradient}, PreconditionError);
+}
+
+// Edge refinement (docs/design.md section 3 step 2b) on a synthetic scene of 96 x 64 pixels: a
+// foreground surface (about 1 m, tilted so every pixel's depth is distinct) left of a background
+// (about 2 m), and a colour image whose dark/bright boundary lies between columns 47 and 48.
+struct StepEdgeScene {
+  static constexpr int kWidth = 96, kHeight = 64, kColourEdge = 48;  // first bright column
+  cv::Mat depth = cv::Mat(kHeight, kWidth, CV_32FC1);
+  cv::Mat label = cv::Mat(kHeight, kWidth, CV_8UC1, cv::Scalar(kDepthMeasured));
+  cv::Mat color = cv::Mat(kHeight, kWidth, CV_8UC3, cv::Scalar(40, 40, 40));
+
+  static float foreground(int u, int v) { return 1.0f + 0.001f * u + 0.0007f * v; }
+  static float background(int u, int v) { return 2.0f + 0.002f * u - 0.0005f * v; }
+
+  /// `depthEdge`: the first background column of the depth; `gap` invalid columns before it.
+  StepEdgeScene(int depthEdge, int gap = 0) {
+    for (int v = 0; v < kHeight; ++v) {
+      for (int u = 0; u < kWidth; ++u) {
+        depth.at<float>(v, u) = u < depthEdge - gap ? foreground(u, v)
+                                : u < depthEdge     ? 0.0f
+                                                    : background(u, v);
+        if (u >= depthEdge - gap && u < depthEdge) label.at<uchar>(v, u) = kDepthShadow;
+      }
+    }
+    color.colRange(kColourEdge, kWidth).setTo(cv::Scalar(200, 180, 160));
+    // Texture far inside both surfaces (over 2 radii from the edges): strong colour edges with no
+    // depth jump near them.
+    for (int v = 8; v < kHeight; v += 12) {
+      color(cv::Rect(4, v, 16, 4)).setTo(cv::Scalar(255, 255, 255));
+      color(cv::Rect(80, v, 12, 4)).setTo(cv::Scalar(0, 0, 0));
+    }
+  }
+
+  /// The first background (about 2 m) column of row v of `d`, -1 if none.
+  static int firstBackground(const cv::Mat& d, int v) {
+    for (int u = 0; u < d.cols; ++u) {
+      if (d.at<float>(v, u) > 1.5f) return u;
+    }
+    return -1;
+  }
+};
+
+bool bitwiseEqual(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() &&
+         cv::norm(a != b, cv::NORM_INF) == 0.0;  // NaN-free here: compares every value exactly
+}
+
+TEST(EdgeRefinement, BoundaryMovesOntoTheColourEdge) {
+  // Foreground 3 px too wide (Kinect fattening), 3 px too narrow, and 3 px short of the edge
+  // across a 2 px depth shadow.
+  for (const auto& [depthEdge, gap] : {std::pair{51, 0}, std::pair{45, 0}, std::pair{51, 2}}) {
+    StepEdgeScene scene(depthEdge, gap);
+    const cv::Mat before = scene.depth.clone();
+    const int changed = refineDepthEdges(scene.depth, scene.label, scene.color);
+    EXPECT_GT(changed, 0);
+    for (int v = 1; v + 1 < StepEdgeScene::kHeight; ++v) {
+      const int edge = StepEdgeScene::firstBackground(scene.depth, v);
+      EXPECT_NEAR(edge, StepEdgeScene::kColourEdge, 1)
+          << "row " << v << ", depth edge at " << depthEdge << ", gap " << gap;
+      for (int u = 0; u < StepEdgeScene::kWidth; ++u) {
+        const float z = scene.depth.at<float>(v, u), z0 = before.at<float>(v, u);
+        if (z == z0) continue;
+        // A refined pixel holds the depth of the nearest pixel of its side on its row: the
+        // foreground's last or the background's first measured pixel, never a mix.
+        const bool isForeground = z == StepEdgeScene::foreground(depthEdge - gap - 1, v);
+        const bool isBackground = z == StepEdgeScene::background(depthEdge, v);
+        EXPECT_TRUE(isForeground || isBackground) << "pixel " << u << ", " << v << ": " << z;
+        EXPECT_EQ(scene.label.at<uchar>(v, u), kDepthFilled);
+      }
+    }
+  }
+}
+
+TEST(EdgeRefinement, InteriorsAreUnchangedBitForBit) {
+  StepEdgeScene scene(51);
+  const cv::Mat before = scene.depth.clone();
+  refineDepthEdges(scene.depth, scene.label, scene.color);
+  const EdgeRefinementOptions o;
+  // Only pixels within the radius of the depth edge (between columns 50 and 51) may change.
+  const cv::Rect left(0, 0, 51 - o.radius - 1, StepEdgeScene::kHeight);
+  const cv::Rect right(51 + o.radius + 1, 0, StepEdgeScene::kWidth - 51 - o.radius - 1,
+                       StepEdgeScene::kHeight);
+  EXPECT_TRUE(bitwiseEqual(scene.depth(left), before(left)));
+  EXPECT_TRUE(bitwiseEqual(scene.depth(right), before(right)));
+  EXPECT_TRUE(bitwiseEqual(scene.depth.row(0), before.row(0)));
+  EXPECT_TRUE(bitwiseEqual(scene.depth.row(StepEdgeScene::kHeight - 1),
+                           before.row(StepEdgeScene::kHeight - 1)));
+}
+
+TEST(EdgeRefinement, DepthEdgeWithoutColourEdgeIsUnchanged) {
+  StepEdgeScene scene(51);
+  scene.color.setTo(cv::Scalar(120, 90, 60));  // no colour edge anywhere
+  const cv::Mat depth = scene.depth.clone(), label = scene.label.clone();
+  EXPECT_EQ(refineDepthEdges(scene.depth, scene.label, scene.color), 0);
+  EXPECT_TRUE(bitwiseEqual(scene.depth, depth));
+  EXPECT_TRUE(bitwiseEqual(scene.label, label));
+  // A colour edge farther than the radius from the depth edge is not "nearby" either.
+  StepEdgeScene far(StepEdgeScene::kColourEdge + EdgeRefinementOptions{}.radius + 2);
+  const cv::Mat farDepth = far.depth.clone();
+  EXPECT_EQ(refineDepthEdges(far.depth, far.label, far.color), 0);
+  EXPECT_TRUE(bitwiseEqual(far.depth, farDepth));
+}
+
+TEST(EdgeRefinement, BadArguments) {
+  StepEdgeScene scene(51);
+  cv::Mat small = scene.color(cv::Rect(0, 0, 10, 10)).clone();
+  EXPECT_THROW(refineDepthEdges(scene.depth, scene.label, small), PreconditionError);
+  EdgeRefinementOptions o;
+  o.maxGap = -1;
+  EXPECT_THROW(refineDepthEdges(scene.depth, scene.label, scene.color, o), PreconditionError);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <opencv2/core/mat.hpp>
 
 #include "geomr/conditioning/depth_mapping.hpp"
+#include "geomr/conditioning/edge_refinement.hpp"
 #include "geomr/conditioning/guided_filter.hpp"
 #include "geomr/conditioning/hole_filling.hpp"
 #include "geomr/core/camera.hpp"
@@ -32,6 +33,11 @@ struct DepthConditionerOptions {
   std::optional<cv::Rect> cropRect;  ///< explicit crop (colour pixels); automatic when unset
   double cropCoverage = 0.98;        ///< automatic crop: share of each border inside the depth FOV
 
+  /// Step 2b: depth discontinuities within a few pixels of a colour edge move onto it
+  /// (docs/design.md section 3).
+  bool refineEdges = true;
+  EdgeRefinementOptions refinement;
+
   bool fillHoles = true;  ///< step 3
   HoleFillingOptions holes;
 
@@ -45,6 +51,7 @@ struct DepthConditionerOptions {
 /// Wall-clock milliseconds of each stage of one frame.
 struct ConditioningTimings {
   double mapMs = 0.0, cropMs = 0.0, fillMs = 0.0, filterMs = 0.0, totalMs = 0.0;
+  double refineMs = 0.0;  ///< step 2b, edge refinement
 
   ConditioningTimings& operator+=(const ConditioningTimings& o);
   ConditioningTimings operator/(double frames) const;  ///< mean over `frames` frames
@@ -70,8 +77,8 @@ struct ConditionedFrame {
   cv::Mat validity() const;
 };
 
-/// Runs mapping, cropping, hole filling and guided filtering in that order (docs/design.md section
-/// 3 steps 1-4).
+/// Runs mapping, cropping, edge refinement, hole filling and guided filtering in that order
+/// (docs/design.md section 3 steps 1-4).
 ///
 /// The automatic crop is computed on the first frame and kept for the whole sequence, so every
 /// frame of a sequence has the same intrinsics.
