@@ -1,7 +1,8 @@
 // Speed of depth-to-colour mapping (docs/design.md section 3 step 1) per 640 x 480 frame: the NYU
-// Depth v2 frame (real extrinsics, lens distortion on both cameras) and a 7-Scenes frame
-// (registered: identity extrinsics, no distortion), with quad splatting on and off, on one thread
-// and on OpenCV's default thread count.
+// Depth v2 frame (real extrinsics, lens distortion on both cameras), a 7-Scenes frame
+// (registered: identity extrinsics, no distortion) and the same 7-Scenes frame as an unregistered
+// pair (depth focal length 1.109x the colour's, 2.4 cm baseline), with quad splatting on and off,
+// on one thread and on OpenCV's default thread count.
 //   build/benchmarks/bench_depth_mapping
 // The first call per depth camera builds its cached undistorted ray table outside the timed
 // loop; BM_RayTableColdNyu times that one-off cost through a changing intrinsics key.
@@ -9,6 +10,7 @@
 #include <string>
 
 #include <benchmark/benchmark.h>
+#include <Eigen/Core>
 #include <opencv2/core/utility.hpp>
 
 #include "geomr/conditioning/depth_mapping.hpp"
@@ -52,6 +54,26 @@ BENCHMARK(BM_MapDepthNyu)
 
 void BM_MapDepthSevenScenes(benchmark::State& state) { runMapping(state, sevenScenesFrame()); }
 BENCHMARK(BM_MapDepthSevenScenes)
+    ->ArgNames({"splat", "threads"})
+    ->ArgsProduct({{0, 1}, {1, 0}})
+    ->Unit(benchmark::kMillisecond);
+
+/// The 7-Scenes frame as an unregistered pair (what `--calibration` gives): the depth camera's
+/// focal length 1.109 times the colour camera's (same principal point, no distortion) and a
+/// 2.4 cm horizontal baseline: the colour grid is coarser than the depth grid, as for NYU.
+void BM_MapDepthSevenScenesCalibrated(benchmark::State& state) {
+  static const geomr::RgbdFrame frame = [] {
+    geomr::RgbdFrame f = sevenScenesFrame();
+    f.depthIntrinsics = f.colorIntrinsics;
+    f.depthIntrinsics.fx *= 1.109;
+    f.depthIntrinsics.fy *= 1.109;
+    f.depthToColor =
+        geomr::RigidTransform(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0.024, 0.0, 0.0));
+    return f;
+  }();
+  runMapping(state, frame);
+}
+BENCHMARK(BM_MapDepthSevenScenesCalibrated)
     ->ArgNames({"splat", "threads"})
     ->ArgsProduct({{0, 1}, {1, 0}})
     ->Unit(benchmark::kMillisecond);

@@ -9,12 +9,19 @@
 //  2. rasterise quads, then points, then shadow segments into horizontal stripes of the colour
 //     image (parallel over stripes; a stripe writes only its own rows);
 //  3. label the colour pixels (parallel over rows).
+// The per-pixel work of each pass runs four or two samples at a time (OpenCV's universal
+// intrinsics, or loops written for GCC's vectoriser) with the scalar code's operations in the same
+// order, so the result is bit for bit that of the scalar code; rare cases (a quad with several
+// pixel centres or a centre on an edge, a shadow-segment candidate) take the scalar code itself.
+// At one thread pass 2 is a single stripe.
 
 #include "geomr/conditioning/depth_mapping.hpp"
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -24,6 +31,7 @@
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
+#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "geomr/core/error.hpp"
@@ -66,15 +74,16 @@ inline bool validDepth(float z) { return z > 0.0f && std::isfinite(z); }
 /// and an identity transform a pixel must land back on its own centre.
 struct RayTable {
   CameraIntrinsics intrinsics;
-  std::vector<double> xy;                // 2 per pixel, row-major
+  std::vector<double> x, y;              // per pixel, row-major (separate, for SIMD loads)
   std::vector<Eigen::Vector3d> outline;  // z = 1, clockwise from the top-left corner
 };
 
 std::shared_ptr<const RayTable> buildRayTable(const CameraIntrinsics& k) {
   auto table = std::make_shared<RayTable>();
   table->intrinsics = k;
-  table->xy.resize(2 * static_cast<std::size_t>(k.width) * k.height);
-  double* xy = table->xy.data();
+  table->x.resize(static_cast<std::size_t>(k.width) * k.height);
+  table->y.resize(table->x.size());
+  double *xs = table->x.data(), *ys = table->y.data();
   // Without distortion the ray is (u - cx) / fx exactly as backproject() computes it; with
   // distortion backproject() inverts it iteratively (cv::undistortPoints' fixed point, 20
   // iterations per pixel, ~60 ms for VGA on one core), which is why the table is cached.
@@ -82,9 +91,9 @@ std::shared_ptr<const RayTable> buildRayTable(const CameraIntrinsics& k) {
     for (int v = rows.start; v < rows.end; ++v) {
       for (int u = 0; u < k.width; ++u) {
         const Eigen::Vector3d ray = k.backproject(u, v, 1.0);
-        const std::size_t i = 2 * (static_cast<std::size_t>(v) * k.width + u);
-        xy[i] = ray.x();
-        xy[i + 1] = ray.y();
+        const std::size_t i = static_cast<std::size_t>(v) * k.width + u;
+        xs[i] = ray.x();
+        ys[i] = ray.y();
       }
     }
   });
@@ -121,7 +130,7 @@ std::shared_ptr<const RayTable> rayTable(const CameraIntrinsics& k) {
 
 /// Rigid transform plus colour projection with the same model as CameraIntrinsics::project()
 /// (Brown-Conrady, OpenCV's coefficient order), unpacked into plain members so that the per-pixel
-/// loop keeps them in registers.
+/// loop (projectRow) keeps them in registers.
 struct Projector {
   double r00, r01, r02, r10, r11, r12, r20, r21, r22;
   double tx, ty, tz;
@@ -140,16 +149,6 @@ struct Projector {
     fx = color.fx, fy = color.fy, cx = color.cx, cy = color.cy;
     distortion = color.distortion;
     distorted = color.hasDistortion();
-  }
-
-  /// Moves the depth-frame point (x, y, z) into the colour frame and projects it: pixel (u, v)
-  /// and colour-frame depth zc. False when the point is not in front of the colour camera.
-  template <bool kDistorted>
-  bool map(double x, double y, double z, double& u, double& v, double& zc) const {
-    const double px = r00 * x + r01 * y + r02 * z + tx;
-    const double py = r10 * x + r11 * y + r12 * z + ty;
-    zc = r20 * x + r21 * y + r22 * z + tz;
-    return project<kDistorted>(px, py, zc, u, v);
   }
 
   /// Projects the colour-frame point (px, py, pz); false unless pz > kMinDepth.
@@ -195,9 +194,9 @@ void checkInput(const cv::Mat& depth, const CameraIntrinsics& depthIntrinsics,
 
 /// Median of the valid depth, sampled on every fourth row and column (plenty for the
 /// field-of-view footprint, and 16x cheaper; all pixels when that sample has none); 0 when no
-/// pixel is valid.
-double medianValidDepth(const cv::Mat& depth) {
-  std::vector<float> values;
+/// pixel is valid. `values` is scratch memory.
+double medianValidDepth(const cv::Mat& depth, std::vector<float>& values) {
+  values.clear();
   for (const int stride : {4, 1}) {
     values.reserve(depth.total() / static_cast<std::size_t>(stride * stride) + 1);
     for (int v = 0; v < depth.rows; v += stride) {
@@ -222,10 +221,11 @@ double medianValidDepth(const cv::Mat& depth) {
 /// f * b * |1/z - 1/z_median| elsewhere (under 7 px for NYU's 2.5 cm baseline at its nearest
 /// 1.4 m). Without any valid depth the outline is projected at infinite depth (directions only:
 /// the translation drops out).
-cv::Mat fieldOfViewMask(const RayTable& rays, const CameraIntrinsics& colorK,
-                        const RigidTransform& depthToColor, const Projector& projector,
-                        double medianDepth) {
-  cv::Mat mask(colorK.height, colorK.width, CV_8UC1, cv::Scalar(0));
+void fieldOfViewMask(const RayTable& rays, const CameraIntrinsics& colorK,
+                     const RigidTransform& depthToColor, const Projector& projector,
+                     double medianDepth, cv::Mat& mask) {
+  mask.create(colorK.height, colorK.width, CV_8UC1);
+  mask.setTo(cv::Scalar(0));
   // Sub-pixel polygon vertices (cv::fillPoly's `shift`), clamped far outside the image so that
   // the fixed-point coordinates cannot overflow; a clamp that far out does not move the part of
   // an edge that crosses the image for any realistic lens.
@@ -250,7 +250,6 @@ cv::Mat fieldOfViewMask(const RayTable& rays, const CameraIntrinsics& colorK,
     const int count = static_cast<int>(polygon.size());
     cv::fillPoly(mask, &points, &count, 1, cv::Scalar(255), cv::LINE_8, kShift);
   }
-  return mask;
 }
 
 inline int floorToInt(float x) {
@@ -355,6 +354,197 @@ void rasteriseQuad(const Projected& a, const Projected& b, const Projected& c, c
   }
 }
 
+/// True when the quad's four raw depths lie on one surface: no step beyond the discontinuity
+/// threshold at the nearest of them.
+inline bool onOneSurface(float za, float zb, float zc, float zd, float jumpBase,
+                         float jumpPerMetre) {
+  const float zMin = std::min(std::min(za, zb), std::min(zc, zd));
+  const float zMax = std::max(std::max(za, zb), std::max(zc, zd));
+  return !(zMax - zMin > jumpBase + jumpPerMetre * zMin);
+}
+
+#if CV_SIMD128
+/// The quads u in [0, returned) of the depth row pair (row, row + dw), four at a time, with the
+/// result of rasteriseQuad(). Most quads hold one pixel centre or none when the colour grid is
+/// about as fine as the depth grid or coarser, so a lane whose quad holds exactly one pixel centre
+/// off every edge (or on vertex a) gets its depth here, with rasteriseQuad()'s operations in the
+/// same order (bit-identical: no FMA, no reassociation); lanes with more pixel centres or a centre
+/// on an edge are handed to rasteriseQuad() itself.
+int rasteriseQuadsSimd(const Projected* row, int dw, const float* zTop, const float* zBottom,
+                       float jumpBase, float jumpPerMetre, cv::Mat& zbuf, int y0, int y1) {
+  using namespace cv;
+  const v_float32x4 zero = v_setzero_f32(), one = v_setall_f32(1.0f),
+                    minusOne = v_setall_f32(-1.0f),
+                    infinity = v_setall_f32(std::numeric_limits<float>::infinity());
+  const v_float32x4 base = v_setall_f32(jumpBase), perMetre = v_setall_f32(jumpPerMetre);
+  const v_int32x4 xLo = v_setzero_s32(), xHi = v_setall_s32(zbuf.cols), yLo = v_setall_s32(y0),
+                  yHi = v_setall_s32(y1), ones = v_setall_s32(1);
+  alignas(16) int xs[4], ys[4];
+  alignas(16) float depth[4];
+  int u = 0;
+  for (; u + 4 < dw; u += 4) {  // quads u .. u + 3 read vertices up to u + 4
+    v_float32x4 au, av, az, ai, bu, bv, bz, bi, cu, cv, cz, ci, du, dv, dz, di;
+    v_load_deinterleave(&row[u].u, au, av, az, ai);
+    v_load_deinterleave(&row[u + 1].u, bu, bv, bz, bi);
+    v_load_deinterleave(&row[u + dw].u, cu, cv, cz, ci);
+    v_load_deinterleave(&row[u + dw + 1].u, du, dv, dz, di);
+    const v_float32x4 mapped = (az > zero) & (bz > zero) & (cz > zero) & (dz > zero);
+    if (!v_check_any(mapped)) continue;
+    // onOneSurface() per lane (valid raw depths: min and max as in std::min / std::max).
+    const v_float32x4 za = v_load(zTop + u), zb = v_load(zTop + u + 1);
+    const v_float32x4 zc = v_load(zBottom + u), zd = v_load(zBottom + u + 1);
+    const v_float32x4 zMin = v_min(v_min(za, zb), v_min(zc, zd));
+    const v_float32x4 zMax = v_max(v_max(za, zb), v_max(zc, zd));
+    const v_float32x4 active = mapped & ((zMax - zMin) <= (base + perMetre * zMin));
+    // Pixel-centre range as in rasteriseQuad().
+    const v_int32x4 x0 = v_max(xLo, v_ceil(v_min(v_min(au, bu), v_min(cu, du))));
+    const v_int32x4 x1 = v_min(xHi, v_ceil(v_max(v_max(au, bu), v_max(cu, du))));
+    const v_int32x4 yy0 = v_max(yLo, v_ceil(v_min(v_min(av, bv), v_min(cv, dv))));
+    const v_int32x4 yy1 = v_min(yHi, v_ceil(v_max(v_max(av, bv), v_max(cv, dv))));
+    const v_float32x4 some = active & v_reinterpret_as_f32((x0 < x1) & (yy0 < yy1));
+    if (!v_check_any(some)) continue;
+    const v_float32x4 single =
+        some & v_reinterpret_as_f32(((x1 - x0) == ones) & ((yy1 - yy0) == ones));
+    const v_float32x4 fx = v_cvt_f32(x0), fy = v_cvt_f32(yy0);
+    const v_float32x4 vertex = single & (au == fx) & (av == fy);
+    auto edge = [&fx, &fy](const v_float32x4& pu, const v_float32x4& pv, const v_float32x4& qu,
+                           const v_float32x4& qv) {
+      return (pu - fx) * (qv - fy) - (qu - fx) * (pv - fy);
+    };
+    const v_float32x4 area1 = (bu - au) * (dv - av) - (du - au) * (bv - av);
+    const v_float32x4 area2 = (du - au) * (cv - av) - (cu - au) * (dv - av);
+    const v_float32x4 positive1 = area1 >= zero, positive2 = area2 >= zero;
+    const v_float32x4 o1 = v_select(positive1, one, minusOne),
+                      o2 = v_select(positive2, one, minusOne);
+    const v_float32x4 diagonal = edge(au, av, du, dv);
+    const v_float32x4 eBD = o1 * edge(bu, bv, du, dv),
+                      eDA = v_select(positive1, minusOne, one) * diagonal,
+                      eAB = o1 * edge(au, av, bu, bv);
+    const v_float32x4 eDC = o2 * edge(du, dv, cu, cv), eCA = o2 * edge(cu, cv, au, av),
+                      eAD = o2 * diagonal;
+    const v_float32x4 offEdges = (eBD != zero) & (eDA != zero) & (eAB != zero) & (eDC != zero) &
+                                 (eCA != zero) & (eAD != zero);
+    const v_float32x4 in1 = (area1 != zero) & (eBD > zero) & (eDA > zero) & (eAB > zero);
+    const v_float32x4 in2 = (area2 != zero) & (eDC > zero) & (eCA > zero) & (eAD > zero);
+    const v_float32x4 wp = v_select(in1, eBD, eDC), wq = v_select(in1, eDA, eCA),
+                      wr = v_select(in1, eAB, eAD);
+    const v_float32x4 qi = v_select(in1, bi, di), ri = v_select(in1, di, ci);
+    const v_float32x4 z = (wp + wq + wr) / (wp * ai + wq * qi + wr * ri);
+    const v_float32x4 value = v_select(vertex, az, v_select(in1 | in2, z, infinity));
+    const v_float32x4 here = vertex | (single & offEdges);
+    const int hereBits = v_signmask(here), someBits = v_signmask(some);
+    v_store_aligned(xs, x0);
+    v_store_aligned(ys, yy0);
+    v_store_aligned(depth, value);
+    for (int lane = 0; lane < 4; ++lane) {
+      if ((hereBits >> lane) & 1) {
+        float& target = zbuf.ptr<float>(ys[lane])[xs[lane]];
+        if (depth[lane] < target) target = depth[lane];
+      } else if ((someBits >> lane) & 1) {
+        const Projected* q = row + u + lane;
+        rasteriseQuad(q[0], q[1], q[dw], q[dw + 1], zbuf, y0, y1);
+      }
+    }
+  }
+  return u;
+}
+#endif
+
+/// Rasterises the quads of the depth row pair (v, v + 1) into the z-buffer rows [y0, y1): those
+/// whose four corners are mapped and lie on one surface.
+void rasteriseQuadRow(const Projected* row, int dw, const float* zTop, const float* zBottom,
+                      float jumpBase, float jumpPerMetre, cv::Mat& zbuf, int y0, int y1) {
+  int u = 0;
+#if CV_SIMD128
+  u = rasteriseQuadsSimd(row, dw, zTop, zBottom, jumpBase, jumpPerMetre, zbuf, y0, y1);
+#endif
+  for (; u + 1 < dw; ++u) {
+    const Projected &a = row[u], &b = row[u + 1], &c = row[u + dw], &d = row[u + dw + 1];
+    if (a.z <= 0.0f || b.z <= 0.0f || c.z <= 0.0f || d.z <= 0.0f) continue;
+    if (!onOneSurface(zTop[u], zTop[u + 1], zBottom[u], zBottom[u + 1], jumpBase, jumpPerMetre)) {
+      continue;
+    }
+    rasteriseQuad(a, b, c, d, zbuf, y0, y1);
+  }
+}
+
+/// Draws the nearest-pixel points of one depth row into the z-buffer rows [y0, y1) (pass 2 of
+/// mapDepthToColor()): a point's depth, negated, replaces a quad's depth only where it lies in
+/// front of it by more than the discontinuity threshold, and another point's where it is nearer.
+void splatPointRow(const Projected* row, int dw, float jumpBase, float jumpPerMetre, cv::Mat& zbuf,
+                   int y0, int y1) {
+  const int cw = zbuf.cols;
+  const float uHi = static_cast<float>(cw) - 0.5f;
+  const float vLo = static_cast<float>(y0) - 0.5f, vHi = static_cast<float>(y1) - 0.5f;
+  auto draw = [&](const Projected& p, int x, int y) {
+    float& z = zbuf.ptr<float>(y)[x];
+    if (z < 0.0f ? p.z < -z : p.z < z - (jumpBase + jumpPerMetre * p.z)) z = -p.z;
+  };
+  int u = 0;
+#if CV_SIMD128
+  {
+    using namespace cv;
+    const v_float32x4 zero = v_setzero_f32(), half = v_setall_f32(0.5f),
+                      minusHalf = v_setall_f32(-0.5f), vuHi = v_setall_f32(uHi),
+                      vvLo = v_setall_f32(vLo), vvHi = v_setall_f32(vHi);
+    const v_int32x4 xLo = v_setzero_s32(), xHi = v_setall_s32(cw), yLo = v_setall_s32(y0),
+                    yHi = v_setall_s32(y1);
+    alignas(16) int xs[4], ys[4];
+    for (; u + 4 <= dw; u += 4) {
+      v_float32x4 pu, pv, pz, pi;
+      v_load_deinterleave(&row[u].u, pu, pv, pz, pi);
+      // The float test first: a far-off projection would overflow the integer conversion.
+      const v_float32x4 inside =
+          (pz > zero) & (pu >= minusHalf) & (pu < vuHi) & (pv >= vvLo) & (pv < vvHi);
+      if (!v_check_any(inside)) continue;
+      // roundToInt(): floor(x + 0.5), zero for lanes outside (their coordinates may be huge).
+      const v_int32x4 x = v_floor(v_select(inside, pu, zero) + half);
+      const v_int32x4 y = v_floor(v_select(inside, pv, zero) + half);
+      const v_int32x4 ok =
+          v_reinterpret_as_s32(inside) & (x >= xLo) & (x < xHi) & (y >= yLo) & (y < yHi);
+      const int bits = v_signmask(ok);
+      if (bits == 0) continue;
+      v_store_aligned(xs, x);
+      v_store_aligned(ys, y);
+      for (int lane = 0; lane < 4; ++lane) {
+        if ((bits >> lane) & 1) draw(row[u + lane], xs[lane], ys[lane]);
+      }
+    }
+  }
+#endif
+  for (; u < dw; ++u) {
+    const Projected& p = row[u];
+    if (p.z <= 0.0f || !(p.u >= -0.5f && p.u < uHi && p.v >= vLo && p.v < vHi)) continue;
+    const int x = roundToInt(p.u), y = roundToInt(p.v);
+    if (x < 0 || x >= cw || y < y0 || y >= y1) continue;
+    draw(p, x, y);
+  }
+}
+
+/// Pass 3 for one colour row: finite z-buffer entries (quad depths, or point depths stored
+/// negated) become their absolute value and kDepthMeasured; the others (+infinity) become 0 and
+/// shadow, hole or outside. Written on the float bits (integer compares and selects, which GCC
+/// vectorises; float compares in a select are not if-converted under -ftrapping-math): the
+/// z-buffer holds no NaN and no -infinity, so `bits & 0x7fffffff` is |z| and the entry is finite
+/// exactly when that is below the bits of +infinity.
+void labelRow(float* z, const unsigned char* inShadow, const unsigned char* inFov, int n,
+              unsigned char* label) {
+  constexpr std::uint32_t kAbs = 0x7fffffffu, kInfinity = 0x7f800000u;
+  for (int x = 0; x < n; ++x) {
+    std::uint32_t bits;
+    std::memcpy(&bits, z + x, sizeof bits);
+    const std::uint32_t magnitude = bits & kAbs;
+    const bool measured = magnitude < kInfinity;
+    const std::uint32_t out = measured ? magnitude : 0u;
+    std::memcpy(z + x, &out, sizeof out);
+    const unsigned char shadow = inShadow[x], fov = inFov[x];  // loaded unconditionally
+    const unsigned char outsideOrHole = fov ? kDepthHole : kDepthOutside;
+    const unsigned char unmapped =
+        shadow ? static_cast<unsigned char>(kDepthShadow) : outsideOrHole;
+    label[x] = measured ? static_cast<unsigned char>(kDepthMeasured) : unmapped;
+  }
+}
+
 /// Clips the segment p0 + t (p1 - p0), t in [0, 1], to the box [lo, hi] on both axes
 /// (Liang and Barsky 1984); false when nothing is left.
 bool clipSegment(float& u0, float& v0, float& u1, float& v1, float uLo, float uHi, float vLo,
@@ -414,14 +604,97 @@ void drawSegment(float u0, float v0, float u1, float v1, int halfWidth, cv::Mat&
 /// ~6 MB of a VGA frame afresh costs a page fault per 4 KiB, about a millisecond per call.
 struct Workspace {
   std::vector<Projected> proj;
+  std::vector<float> rowMinV, rowMaxV;  // v range of each depth row's projections
   std::vector<std::vector<Segment>> rowSegments;
-  cv::Mat shadow;
+  std::vector<cv::Vec4f> segments;  // colour pixel coordinates of both ends
+  std::vector<float> depthSample;   // for medianValidDepth()
+  cv::Mat shadow, fov;
 };
 
 Workspace& workspace() {
   thread_local Workspace work;
   return work;
 }
+
+/// The bits of `x` as a signed integer, and back.
+inline std::int32_t floatBits(float x) {
+  std::int32_t bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  return bits;
+}
+inline float bitsFloat(std::int32_t bits) {
+  float x;
+  std::memcpy(&x, &bits, sizeof x);
+  return x;
+}
+
+/// Projects one depth row: `out[u]` is the colour-image position of depth pixel u at ray
+/// (rayX[u], rayY[u], 1) * z[u], or all zero when the sample is invalid, not in front of the colour
+/// camera or farther than kFarOutside outside the image. The arithmetic is that of
+/// Projector::project() after the rigid transform, operation for operation, in a first loop over
+/// every sample without any branch or select (GCC vectorises it; invalid samples give garbage or
+/// NaN there, which is harmless without FP traps) and a second loop that masks, also vectorised.
+/// Both are checked with -fopt-info-vec: a float compare feeding a select is not if-converted
+/// under GCC's default -ftrapping-math, hence the two loops and the integer compares.
+template <bool kDistorted>
+void projectRow(const float* z, const double* rayX, const double* rayY, int n, const Projector& p,
+                Projected* out) {
+  const double r00 = p.r00, r01 = p.r01, r02 = p.r02, r10 = p.r10, r11 = p.r11, r12 = p.r12,
+               r20 = p.r20, r21 = p.r21, r22 = p.r22, tx = p.tx, ty = p.ty, tz = p.tz;
+  const double fx = p.fx, fy = p.fy, cx = p.cx, cy = p.cy;
+  const std::array<double, 5> distortion = p.distortion;
+  for (int u = 0; u < n; ++u) {
+    const double zd = z[u];
+    const double x = zd * rayX[u], y = zd * rayY[u];
+    const double px = r00 * x + r01 * y + r02 * zd + tx;
+    const double py = r10 * x + r11 * y + r12 * zd + ty;
+    const double pz = r20 * x + r21 * y + r22 * zd + tz;
+    const double inverseZ = 1.0 / pz;
+    double xn = px * inverseZ, yn = py * inverseZ;
+    if constexpr (kDistorted) distortNormalised(distortion, xn, yn);
+    out[u] = {static_cast<float>(fx * xn + cx), static_cast<float>(fy * yn + cy),
+              static_cast<float>(pz), static_cast<float>(inverseZ)};
+  }
+  // Masking on the float bits (integer compares and selects, which GCC vectorises): for a
+  // non-negative float the bits order as the values do, NaN above +infinity, and a set sign bit
+  // makes the signed integer negative. So validDepth(z) is 0 < bits(z) < bits(+inf),
+  // z > kMinZ is bits(z) > bits(kMinZ) (z finite here whenever the depth is valid) and |u| < kFar
+  // is (bits(u) & 0x7fffffff) < bits(kFar).
+  const std::int32_t minZ = floatBits(static_cast<float>(kMinDepth));
+  const std::int32_t far = floatBits(static_cast<float>(kFarOutside));
+  constexpr std::int32_t kInfinity = 0x7f800000, kAbs = 0x7fffffff;
+  for (int u = 0; u < n; ++u) {
+    Projected& o = out[u];
+    const std::int32_t pu = floatBits(o.u), pv = floatBits(o.v), pz = floatBits(o.z),
+                       pi = floatBits(o.inverseZ), depth = floatBits(z[u]);
+    const bool keep =
+        (depth > 0) & (depth < kInfinity) & (pz > minZ) & ((pu & kAbs) < far) & ((pv & kAbs) < far);
+    o = {bitsFloat(keep ? pu : 0), bitsFloat(keep ? pv : 0), bitsFloat(keep ? pz : 0),
+         bitsFloat(keep ? pi : 0)};
+  }
+}
+
+#if CV_SIMD128
+/// True when the four depth pixels u .. u + 3 of a row, the pixel before them and the four above
+/// them are all valid and no two horizontal or vertical neighbours among them form a jump: then
+/// none of the four ends a shadow segment (the common case, tested four pixels at a time).
+inline bool quietBlock(const float* zRow, const float* zAbove, int u, float jumpBase,
+                       float jumpPerMetre) {
+  using namespace cv;
+  const v_float32x4 zero = v_setzero_f32(),
+                    largest = v_setall_f32(std::numeric_limits<float>::max());
+  const v_float32x4 base = v_setall_f32(jumpBase), perMetre = v_setall_f32(jumpPerMetre);
+  const v_float32x4 z = v_load(zRow + u), left = v_load(zRow + u - 1), up = v_load(zAbove + u);
+  auto valid = [&](const v_float32x4& x) { return (x > zero) & (x <= largest); };
+  // isJump() per lane on valid depths.
+  auto jump = [&](const v_float32x4& a, const v_float32x4& b) {
+    return v_abs(a - b) > base + perMetre * v_min(a, b);
+  };
+  const v_float32x4 quiet = valid(z) & valid(left) & valid(up);
+  if (!v_check_all(quiet)) return false;
+  return !v_check_any(jump(left, z) | jump(up, z));
+}
+#endif
 
 /// Pass 1 for depth rows [rows.start, rows.end): projections, the v range of each row's
 /// projections and the shadow segments ending in the row.
@@ -440,20 +713,15 @@ void projectRows(const cv::Range& rows, const cv::Mat& depth, const RayTable& ra
   };
   for (int v = rows.start; v < rows.end; ++v) {
     const float* zRow = depth.ptr<float>(v);
-    const double* xy = rays.xy.data() + 2 * static_cast<std::size_t>(v) * dw;
-    Projected* out = proj.data() + static_cast<std::size_t>(v) * dw;
+    const std::size_t rowOffset = static_cast<std::size_t>(v) * dw;
+    Projected* out = proj.data() + rowOffset;
+    projectRow<kDistorted>(zRow, rays.x.data() + rowOffset, rays.y.data() + rowOffset, dw,
+                           projector, out);
     float minV = std::numeric_limits<float>::infinity(), maxV = -minV;
     for (int u = 0; u < dw; ++u) {
-      out[u] = {0.0f, 0.0f, 0.0f, 0.0f};
-      const float z = zRow[u];
-      if (!validDepth(z)) continue;
-      double uc, vc, zc;
-      if (!projector.map<kDistorted>(z * xy[2 * u], z * xy[2 * u + 1], z, uc, vc, zc)) continue;
-      if (!(std::abs(uc) < kFarOutside && std::abs(vc) < kFarOutside)) continue;
-      out[u] = {static_cast<float>(uc), static_cast<float>(vc), static_cast<float>(zc),
-                static_cast<float>(1.0 / zc)};
-      minV = std::min(minV, out[u].v);
-      maxV = std::max(maxV, out[u].v);
+      const bool mapped = out[u].z > 0.0f;
+      minV = std::min(minV, mapped ? out[u].v : minV);
+      maxV = std::max(maxV, mapped ? out[u].v : maxV);
     }
     rowMinV[v] = minV;
     rowMaxV[v] = maxV;
@@ -466,6 +734,14 @@ void projectRows(const cv::Range& rows, const cv::Mat& depth, const RayTable& ra
     const float* zAbove = v > 0 ? depth.ptr<float>(v - 1) : nullptr;
     int last = -1;
     for (int u = 0; u < dw; ++u) {
+#if CV_SIMD128
+      if (zAbove && last == u - 1 && u + 4 <= dw && u >= 1 &&
+          quietBlock(zRow, zAbove, u, jumpBase, jumpPerMetre)) {
+        last = u + 3;
+        u += 3;
+        continue;
+      }
+#endif
       const float z = zRow[u];
       if (!validDepth(z)) continue;
       if (last >= 0 && u - last <= kMaxShadowGap + 1 && isJump(zRow[last], z)) {
@@ -507,7 +783,9 @@ MappedDepth mapDepthToColor(const cv::Mat& depth, const CameraIntrinsics& depthI
   Workspace& work = workspace();
   std::vector<Projected>& proj = work.proj;
   proj.resize(count);  // every element is written below
-  std::vector<float> rowMinV(dh), rowMaxV(dh);
+  std::vector<float>&rowMinV = work.rowMinV, &rowMaxV = work.rowMaxV;
+  rowMinV.resize(dh);  // every element is written below
+  rowMaxV.resize(dh);
   std::vector<std::vector<Segment>>& rowSegments = work.rowSegments;
   rowSegments.resize(dh);
   for (auto& list : rowSegments) list.clear();
@@ -521,7 +799,8 @@ MappedDepth mapDepthToColor(const cv::Mat& depth, const CameraIntrinsics& depthI
     }
   });
   // Each segment as the colour pixel coordinates of its two ends, when both were mapped.
-  std::vector<cv::Vec4f> segments;
+  std::vector<cv::Vec4f>& segments = work.segments;
+  segments.clear();
   for (const auto& list : rowSegments) {
     for (const Segment& s : list) {
       const Projected &a = proj[static_cast<std::size_t>(s.from)],
@@ -552,8 +831,10 @@ MappedDepth mapDepthToColor(const cv::Mat& depth, const CameraIntrinsics& depthI
   cv::Mat& shadow = work.shadow;
   shadow.create(ch, cw, CV_8UC1);
   shadow.setTo(cv::Scalar(0));
-  const int stripes = std::max(1, std::min(ch / 16, 4 * cv::getNumThreads()));
-  const float cwLimit = static_cast<float>(cw) - 0.5f;
+  // One stripe per call on one thread: every stripe visits the depth rows reaching into it, so
+  // rows straddling a stripe boundary would be walked twice for nothing.
+  const int threads = cv::getNumThreads();
+  const int stripes = threads <= 1 ? 1 : std::max(1, std::min(ch / 16, 4 * threads));
   cv::parallel_for_(cv::Range(0, stripes), [&](const cv::Range& range) {
     for (int stripe = range.start; stripe < range.end; ++stripe) {
       const int y0 = stripe * ch / stripes, y1 = (stripe + 1) * ch / stripes;
@@ -564,34 +845,15 @@ MappedDepth mapDepthToColor(const cv::Mat& depth, const CameraIntrinsics& depthI
               std::min(rowMinV[v], rowMinV[v + 1]) > hi) {
             continue;
           }
-          const Projected* row = proj.data() + static_cast<std::size_t>(v) * dw;
-          const float* zTop = depth.ptr<float>(v);
-          const float* zBottom = depth.ptr<float>(v + 1);
-          for (int u = 0; u + 1 < dw; ++u) {
-            // Quads from the pixel centre (u, v) to (u + 1, v + 1) whose four corners are mapped
-            // and lie on one surface (no step beyond the discontinuity threshold).
-            const Projected &a = row[u], &b = row[u + 1], &c = row[u + dw], &d = row[u + dw + 1];
-            if (a.z <= 0.0f || b.z <= 0.0f || c.z <= 0.0f || d.z <= 0.0f) continue;
-            const float za = zTop[u], zb = zTop[u + 1], zc = zBottom[u], zd = zBottom[u + 1];
-            const float zMin = std::min(std::min(za, zb), std::min(zc, zd));
-            const float zMax = std::max(std::max(za, zb), std::max(zc, zd));
-            if (zMax - zMin > jumpBase + jumpPerMetre * zMin) continue;
-            rasteriseQuad(a, b, c, d, result.depth, y0, y1);
-          }
+          // Quads from the pixel centre (u, v) to (u + 1, v + 1).
+          rasteriseQuadRow(proj.data() + static_cast<std::size_t>(v) * dw, dw, depth.ptr<float>(v),
+                           depth.ptr<float>(v + 1), jumpBase, jumpPerMetre, result.depth, y0, y1);
         }
       }
       for (int v = 0; v < dh; ++v) {
         if (rowMaxV[v] < lo || rowMinV[v] >= hi) continue;
-        const Projected* row = proj.data() + static_cast<std::size_t>(v) * dw;
-        for (int u = 0; u < dw; ++u) {
-          const Projected& p = row[u];
-          // The float test first: a far-off projection would overflow the integer conversion.
-          if (p.z <= 0.0f || !(p.u >= -0.5f && p.u < cwLimit && p.v >= lo && p.v < hi)) continue;
-          const int x = roundToInt(p.u), y = roundToInt(p.v);
-          if (x < 0 || x >= cw || y < y0 || y >= y1) continue;
-          float& z = result.depth.ptr<float>(y)[x];
-          if (z < 0.0f ? p.z < -z : p.z < z - (jumpBase + jumpPerMetre * p.z)) z = -p.z;
-        }
+        splatPointRow(proj.data() + static_cast<std::size_t>(v) * dw, dw, jumpBase, jumpPerMetre,
+                      result.depth, y0, y1);
       }
       for (const cv::Vec4f& s : segments) {
         if (std::max(s[1], s[3]) + halfWidth < lo || std::min(s[1], s[3]) - halfWidth >= hi) {
@@ -604,8 +866,9 @@ MappedDepth mapDepthToColor(const cv::Mat& depth, const CameraIntrinsics& depthI
 
   // Pass 3: labels. Shadow evidence (a segment between two mapped samples) wins over the
   // approximate field-of-view outline.
-  const cv::Mat fov =
-      fieldOfViewMask(*rays, colorIntrinsics, depthToColor, projector, medianValidDepth(depth));
+  cv::Mat& fov = work.fov;
+  fieldOfViewMask(*rays, colorIntrinsics, depthToColor, projector,
+                  medianValidDepth(depth, work.depthSample), fov);
   result.label.create(ch, cw, CV_8UC1);
   cv::parallel_for_(cv::Range(0, ch), [&](const cv::Range& range) {
     for (int y = range.start; y < range.end; ++y) {
@@ -613,15 +876,7 @@ MappedDepth mapDepthToColor(const cv::Mat& depth, const CameraIntrinsics& depthI
       unsigned char* label = result.label.ptr<unsigned char>(y);
       const unsigned char* inShadow = shadow.ptr<unsigned char>(y);
       const unsigned char* inFov = fov.ptr<unsigned char>(y);
-      for (int x = 0; x < cw; ++x) {
-        if (z[x] < std::numeric_limits<float>::infinity()) {
-          z[x] = std::abs(z[x]);
-          label[x] = kDepthMeasured;
-        } else {
-          z[x] = 0.0f;
-          label[x] = inShadow[x] ? kDepthShadow : (inFov[x] ? kDepthHole : kDepthOutside);
-        }
-      }
+      labelRow(z, inShadow, inFov, cw, label);
     }
   });
   return result;

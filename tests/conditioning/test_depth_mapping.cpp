@@ -292,6 +292,80 @@ TEST(DepthMappingSynthetic, SparseSamplesLandOnTheirAnalyticProjection) {
   }
 }
 
+TEST(DepthMappingSynthetic, DenseNearestPixelDepthEqualsPerPixelReference) {
+  // Every depth pixel, no splatting, both cameras distorted, a 4 cm baseline, scattered invalid
+  // pixels, and image widths that are not multiples of 4 (the vectorised loops' tails). The
+  // reference projects each valid pixel with the documented model (CameraIntrinsics::backproject,
+  // the rigid transform, CameraIntrinsics::project), rounds to the nearest colour pixel and keeps
+  // the nearest depth per pixel (z-buffer). Pixels a sample reaches within 1e-3 px of a rounding
+  // boundary are skipped (float against double coordinates may round either way there).
+  CameraIntrinsics dk = depthCamera(), ck = colourCamera();
+  dk.width = 637, dk.height = 479;
+  ck.width = 603, ck.height = 451;
+  const RigidTransform t = smallBaseline();
+  cv::Mat depth = renderDepth(tiltedPlaneAndBox(), dk);
+  for (int v = 0; v < dk.height; ++v) {
+    for (int u = 0; u < dk.width; ++u) {
+      if ((u * 7 + v * 13) % 23 == 0) depth.at<float>(v, u) = 0.0f;  // holes
+    }
+  }
+  depth.at<float>(100, 101) = std::numeric_limits<float>::quiet_NaN();
+  depth.at<float>(200, 202) = std::numeric_limits<float>::infinity();
+  cv::Mat expected(ck.height, ck.width, CV_64FC1, cv::Scalar(kInf));
+  cv::Mat ambiguous(ck.height, ck.width, CV_8UC1, cv::Scalar(0));
+  for (int v = 0; v < dk.height; ++v) {
+    for (int u = 0; u < dk.width; ++u) {
+      const float z = depth.at<float>(v, u);
+      if (!(z > 0.0f) || !std::isfinite(z)) continue;
+      const Eigen::Vector3d p = t * dk.backproject(u, v, z);
+      if (p.z() <= 0.0) continue;
+      const Eigen::Vector2d uv = ck.project(p);
+      const double fu = uv.x() + 0.5 - std::floor(uv.x() + 0.5);
+      const double fv = uv.y() + 0.5 - std::floor(uv.y() + 0.5);
+      const bool nearBoundary = std::min({fu, 1.0 - fu, fv, 1.0 - fv}) < 1e-3;
+      const int x = static_cast<int>(std::floor(uv.x() + 0.5));
+      const int y = static_cast<int>(std::floor(uv.y() + 0.5));
+      if (nearBoundary) {
+        const cv::Rect around = cv::Rect(x - 1, y - 1, 3, 3) & cv::Rect(0, 0, ck.width, ck.height);
+        ambiguous(around).setTo(1);
+      }
+      if (x < 0 || y < 0 || x >= ck.width || y >= ck.height) continue;
+      double& e = expected.at<double>(y, x);
+      e = std::min(e, p.z());
+    }
+  }
+  DepthMappingOptions options;
+  options.splat = false;
+  for (const int threads : {1, 4}) {
+    SCOPED_TRACE(threads);
+    const int previous = cv::getNumThreads();
+    cv::setNumThreads(threads);
+    const MappedDepth mapped = mapDepthToColor(depth, dk, ck, t, options);
+    cv::setNumThreads(previous);
+    int compared = 0, mismatches = 0;
+    double worst = 0.0;  // metres
+    for (int y = 0; y < ck.height; ++y) {
+      for (int x = 0; x < ck.width; ++x) {
+        if (ambiguous.at<unsigned char>(y, x)) continue;
+        const double e = expected.at<double>(y, x);
+        const float got = mapped.depth.at<float>(y, x);
+        const bool measured = mapped.label.at<unsigned char>(y, x) == kDepthMeasured;
+        if (std::isfinite(e) != measured || std::isfinite(e) != (got > 0.0f)) {
+          ++mismatches;
+          continue;
+        }
+        if (!measured) continue;
+        ++compared;
+        worst = std::max(worst, std::abs(got - e));
+      }
+    }
+    record("dense_reference_compared_px", compared);
+    EXPECT_GT(compared, 150000);
+    EXPECT_EQ(mismatches, 0) << "pixels mapped by one of reference and mapping only";
+    EXPECT_LE(worst, 1e-4);  // metres
+  }
+}
+
 TEST(DepthMappingOcclusion, NearerSampleWinsWhereBothProject) {
   // A box 1.3 m away in front of a wall at 3 m, colour camera 6 cm to the right (+x): at the
   // box's left edge the box samples shift further left than the wall samples behind them (the
