@@ -25,6 +25,7 @@
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_io.hpp"
 #include "geomr/core/stopwatch.hpp"
+#include "geomr/fusion/camera_tracker.hpp"
 #include "geomr/fusion/tsdf_volume.hpp"
 #include "geomr/mesh/mesh_writers.hpp"
 #include "output_paths.hpp"
@@ -51,6 +52,7 @@ struct FuseArgs {
   bool condition = false;
   bool noColor = false;
   int threads = 0;
+  std::string poses;  ///< "given", "estimate" or empty: estimate when the source has none
 };
 
 /// Peak resident set size of this process in bytes (Linux reports kilobytes).
@@ -194,11 +196,22 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
   std::unique_ptr<FrameSource> source = args.source.open();
   const SourceInfo& info = source->info();
   if (!info.hasDepth) throw InputError("source '" + args.source.spec + "' has no depth to fuse");
-  if (!info.hasPoses) {
+  // Poses: the source's, or tracked (docs/design.md section 5, "Tracking"): the tracker fuses
+  // the raw depth into its own volume, which is then the output unless --condition asks for
+  // the conditioned depth, fused at the tracked poses into `volume`.
+  const bool estimate = args.poses == "estimate" || (args.poses.empty() && !info.hasPoses);
+  if (!estimate && !info.hasPoses) {
     throw InputError("source '" + args.source.spec +
-                     "' has no camera poses; geomr fuse needs camera-to-world poses "
-                     "(tracking sources without poses is not implemented)");
+                     "' has no camera poses; use --poses estimate or --trajectory FILE");
   }
+  std::optional<CameraTracker> tracker;
+  if (estimate) {
+    CameraTrackerOptions to;
+    to.volume = vo;
+    to.maxDepth = vo.maxDepth;
+    tracker.emplace(to);
+  }
+  TsdfVolume& output = tracker && !args.condition ? tracker->volume() : volume;
   ReadOptions read;
   read.skipBadFrames = args.source.skipBadFrames;
   if (!args.frames.empty()) parseFrameRange(args.frames, read);
@@ -209,9 +222,29 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
   if (args.condition) conditioner.emplace();
   Progress progress("fuse", total, global.quiet);
   double readMs = 0.0, conditionMs = 0.0, integrateMs = 0.0, allocateMs = 0.0, updateMs = 0.0;
+  double trackMs = 0.0;
   std::size_t done = 0, blocksTouched = 0;
+  json lost = json::array();
   bool warnedColor = false;
-  auto fuse = [&](const RgbdFrame& frame) {
+  auto fuse = [&](const RgbdFrame& given) {
+    RgbdFrame frame = given;  // shallow: the images are shared
+    if (tracker) {
+      const TrackingResult r = tracker->track(given);
+      trackMs += r.trackMs + r.rayCastMs;
+      if (r.lost) {
+        lost.push_back(given.index);
+        if (!global.quiet) {
+          std::cerr << "warning: frame " << given.index << " lost: " << r.lostReason << "\n";
+        }
+        return;
+      }
+      frame.cameraToWorld = r.cameraToWorld;
+      if (!conditioner) {  // the tracker has fused it
+        integrateMs += r.integrateMs;
+        progress.update(++done);
+        return;
+      }
+    }
     if (!frame.cameraToWorld) {
       throw FrameError(frame.index, "has no camera-to-world pose");
     }
@@ -269,14 +302,14 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
   progress.finish();
   if (done == 0) throw InputError("no frame of '" + args.source.spec + "' could be fused");
 
-  const TsdfMemoryStats memory = volume.memoryStats();
+  const TsdfMemoryStats memory = output.memoryStats();
   Stopwatch stage;
-  Mesh mesh = volume.extractMesh();
+  Mesh mesh = output.extractMesh();
   computeVertexNormals(mesh);  // area-weighted
   const double meshMs = stage.lapMs();
   writeMesh(args.out, mesh, "GeoMR TSDF mesh, metres, world frame");
   const double writeMs = stage.lapMs();
-  if (!args.vdb.empty()) volume.writeVdb(args.vdb);
+  if (!args.vdb.empty()) output.writeVdb(args.vdb);
 
   const double n = static_cast<double>(done);
   const double wallMs = wall.elapsedMs();
@@ -285,6 +318,8 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
       {"frames", done},
       {"frames_skipped", summary.framesSkipped},
       {"depth", conditioner ? "conditioned" : "raw"},
+      {"poses", estimate ? "estimate" : "given"},
+      {"lost_frames", lost},
       {"voxel_size_m", vo.voxelSize},
       {"truncation_m", vo.truncation},
       {"max_depth_m", vo.maxDepth},
@@ -296,6 +331,7 @@ void runFuse(const FuseArgs& args, const GlobalArgs& global) {
       {"ms_per_frame",
        {{"read", readMs / n},
         {"condition", conditionMs / n},
+        {"track", trackMs / n},
         {"integrate", integrateMs / n},
         {"integrate_allocate", allocateMs / n},
         {"integrate_update", updateMs / n}}},
@@ -333,7 +369,8 @@ void addFuseCommand(CLI::App& app, const GlobalArgs& global) {
       "with vertex colours and normals, in the format of --out's extension: .ply (binary), .obj or "
       ".glb (glTF 2.0). Uses the raw depth in the depth camera's grid by "
       "default (right for registered datasets such as 7-Scenes); --condition runs the depth "
-      "conditioner (map to colour, crop, fill, smooth) first. The source must provide poses.");
+      "conditioner (map to colour, crop, fill, smooth) first. Poses are the source's, or estimated "
+      "by tracking (--poses estimate, the default for sources without poses).");
   args->source.addTo(*cmd);
   cmd->add_option("--out", args->out, "Output mesh: .ply, .obj or .glb")
       ->required()
@@ -359,6 +396,11 @@ void addFuseCommand(CLI::App& app, const GlobalArgs& global) {
   cmd->add_flag("--condition", args->condition,
                 "Condition depth first (DepthConditioner defaults) and fuse in the colour grid");
   cmd->add_flag("--no-color", args->noColor, "Keep no colour in the volume or the mesh");
+  cmd->add_option("--poses", args->poses,
+                  "given (the source's, or --trajectory's) or estimate (camera tracking, "
+                  "docs/design.md section 5; world frame: the first frame's pose); default: "
+                  "given when the source has poses, else estimate")
+      ->check(CLI::IsMember({"given", "estimate"}));
   cmd->add_option("--threads", args->threads, "Worker threads (default: all cores)")
       ->check(CLI::NonNegativeNumber);
   cmd->callback([args, &global] { runFuse(*args, global); });

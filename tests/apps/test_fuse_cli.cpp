@@ -2,11 +2,15 @@
 // GeoMR and, where installed, by Open3D), a stats JSON that agrees with it, and one-line errors
 // for unusable input.
 
+#include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <sstream>
+#include <unordered_map>
+#include <vector>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -73,9 +77,10 @@ TEST(CliFuse, ErrorsAreOneLine) {
               "--voxel: -0.01 is out of range (expected 0.0001 to 10 m)");
   expectError({"fuse", test::sevenScenesDir(), "--out", dir / "m.ply", "--trunc", "0.001"}, 2,
               "truncation");
-  // An OpenNI2 recording has no poses.
-  expectError({"fuse", test::dataPath("rgbd/oni/kinect-v1-12frames.oni"), "--out", dir / "m.ply"},
-              1, "no camera poses");
+  // An OpenNI2 recording has no poses to be given.
+  expectError({"fuse", test::dataPath("rgbd/oni/kinect-v1-12frames.oni"), "--out", dir / "m.ply",
+               "--poses", "given"},
+              1, "has no camera poses; use --poses estimate or --trajectory FILE");
   expectError({"fuse", test::sevenScenesDir(), "--out", dir / "m.ply", "--frames", "20:30"}, 1,
               "out of range");
   // Output paths are checked before fusing (issue 20 item 4): a --stats or --vdb that cannot be
@@ -274,6 +279,75 @@ TEST(CliFuse, StatsCarryTheVersionAndCommandLine) {
   EXPECT_THAT(runCli({"--version"}).out, HasSubstr(stats["geomr_version"].get<std::string>()));
   EXPECT_THAT(stats["command_line"].get<std::string>(),
               HasSubstr(" fuse " + test::sevenScenesDir() + " --out " + dir / "m.ply"));
+}
+
+/// Mean distance (metres) from the vertices of `a` to the surface of `b`, each vertex measured
+/// along the normal of b's nearest vertex (point-to-plane, so that two samplings of one surface
+/// come out near 0); vertices farther than 5 cm from every vertex of b are not counted and
+/// `unmatched` gets their share.
+double meanPointToPlane(const Mesh& a, const Mesh& b, double& unmatched) {
+  constexpr float kCell = 0.05f;
+  std::unordered_map<std::int64_t, std::vector<std::size_t>> grid;
+  auto key = [&](int x, int y, int z) {
+    return (static_cast<std::int64_t>(x) * 73856093) ^ (static_cast<std::int64_t>(y) * 19349663) ^
+           (static_cast<std::int64_t>(z) * 83492791);
+  };
+  auto cell = [&](const Eigen::Vector3f& p) {
+    return Eigen::Vector3i(static_cast<int>(std::floor(p.x() / kCell)),
+                           static_cast<int>(std::floor(p.y() / kCell)),
+                           static_cast<int>(std::floor(p.z() / kCell)));
+  };
+  for (std::size_t i = 0; i < b.positions.size(); ++i) {
+    const Eigen::Vector3i c = cell(b.positions[i]);
+    grid[key(c.x(), c.y(), c.z())].push_back(i);
+  }
+  double sum = 0.0;
+  std::size_t matched = 0;
+  for (const Eigen::Vector3f& p : a.positions) {
+    const Eigen::Vector3i c = cell(p);
+    float best = kCell * kCell;
+    std::size_t nearest = b.positions.size();
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz) {
+          const auto it = grid.find(key(c.x() + dx, c.y() + dy, c.z() + dz));
+          if (it == grid.end()) continue;
+          for (std::size_t j : it->second) {
+            const float d2 = (b.positions[j] - p).squaredNorm();
+            if (d2 < best) best = d2, nearest = j;
+          }
+        }
+    if (nearest == b.positions.size()) continue;
+    sum += std::abs(b.normals[nearest].dot(p - b.positions[nearest]));
+    ++matched;
+  }
+  unmatched = 1.0 - static_cast<double>(matched) / static_cast<double>(a.positions.size());
+  return matched ? sum / static_cast<double>(matched) : 1.0;
+}
+
+TEST(CliFuse, EstimatedPosesFuseARecordingAndMatchTheGivenOnes) {
+  test::TempDir dir;
+  // The .oni recording has no poses: fuse tracks it (the default for sources without poses).
+  const auto oni = runCli({"fuse", test::dataPath("rgbd/oni/kinect-v1-12frames.oni"), "--out",
+                           dir / "oni.ply", "--stats", dir / "oni.json", "--quiet"});
+  ASSERT_EQ(oni.exitCode, 0) << oni.err;
+  const nlohmann::json stats = nlohmann::json::parse(std::ifstream(dir / "oni.json"));
+  EXPECT_EQ(stats["poses"], "estimate");
+  EXPECT_EQ(stats["lost_frames"].size(), 0u);
+  EXPECT_EQ(stats["frames"], 12);
+  EXPECT_GT(readPly(dir / "oni.ply").triangleCount(), 10000u);
+  // The bundled kitchen frames with estimated poses (the world frame is the first frame's given
+  // pose) give the surface of the given poses: within 3 mm on average, 1 cm voxels.
+  for (const char* poses : {"given", "estimate"}) {
+    const auto r = runCli({"fuse", test::sevenScenesDir(), "--out",
+                           dir / (std::string(poses) + ".ply"), "--poses", poses, "--quiet"});
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+  }
+  double unmatched = 0.0;
+  const double mean =
+      meanPointToPlane(readPly(dir / "estimate.ply"), readPly(dir / "given.ply"), unmatched);
+  EXPECT_LT(mean, 0.003) << "metres";
+  EXPECT_LT(unmatched, 0.05);
 }
 
 }  // namespace
