@@ -76,6 +76,7 @@ json settingsJson(const CameraTrackerOptions& o) {
             {"sigma_px", o.bilateralSigmaPixels},
             {"sigma_depth_m", o.bilateralSigmaDepth}}},
           {"iterations", o.iterations},
+          {"model_width_px", o.modelWidth},
           {"max_point_distance_m", o.maxPointDistance},
           {"max_normal_angle_deg", o.maxNormalAngleDeg},
           {"huber_delta_m", o.huberDelta},
