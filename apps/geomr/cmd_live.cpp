@@ -108,13 +108,7 @@ MixedRealityPipelineOptions pipelineOptions(const SceneFile& file, const LiveArg
   MixedRealityPipelineOptions o = file.options;
   if (args.noRender) o.stages.render = false;
   o.renderScale = args.renderScale;
-  if (args.poses == "given" && !info.hasPoses) {
-    throw InputError("source '" + args.source.spec +
-                     "' has no poses (--poses given); use --poses estimate");
-  }
-  if (args.poses == "estimate" || (args.poses.empty() && !info.hasPoses)) {
-    o.tracking = CameraTrackerOptions{};
-  }
+  applyPoses(o, args.poses.empty() ? file.poses : args.poses, info, args.source.spec);
   return o;
 }
 

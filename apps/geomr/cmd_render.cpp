@@ -31,6 +31,17 @@ std::string numberedFrameName(std::size_t index, const char* stem) {
   return name;
 }
 
+bool applyPoses(MixedRealityPipelineOptions& options, const std::string& poses,
+                const SourceInfo& info, const std::string& spec) {
+  if (poses == "given" && !info.hasPoses) {
+    throw InputError("source '" + spec +
+                     "' has no poses (poses: given); use estimate or --trajectory FILE");
+  }
+  const bool estimate = poses == "estimate" || (poses.empty() && !info.hasPoses);
+  if (estimate) options.tracking = CameraTrackerOptions{};
+  return estimate;
+}
+
 ReadOptions sceneFrameRange(const SceneFile& file, const std::string& frames) {
   ReadOptions read;
   if (file.firstFrame) read.first = *file.firstFrame;
@@ -104,6 +115,8 @@ class RenderStats {
     };
     stage("condition", r.cpuMs.conditionMs);
     stage("normals", r.cpuMs.normalsMs);
+    stage("tracking", r.cpuMs.trackingMs);
+    stage("fusion", r.cpuMs.fusionMs);
     stage("environment", r.cpuMs.environmentMs);
     stage("light_estimation", r.cpuMs.lightEstimationMs);
     stage("render_call", r.cpuMs.renderMs);
@@ -199,6 +212,8 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
   RenderFiles files(args);
   MixedRealityPipelineOptions options = file.options;
   options.aovs = args.aov;
+  const bool estimate =
+      applyPoses(options, args.poses.empty() ? file.poses : args.poses, source->info(), spec);
   MixedRealityPipeline pipeline(context, options, file.scene);
   Progress progress("render", framesToRead(source->info(), read), global.quiet);
   RenderStats stats;
@@ -219,6 +234,7 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
   files.finish();
   if (stats.frames() == 0) throw InputError("no frame of '" + spec + "' in the requested range");
   json j = stats.toJson(context, *intrinsics);
+  j["poses"] = estimate ? "estimate" : "given";
   addReportMeta(j);
   if (!args.stats.empty()) writeTextAtomic(args.stats, j.dump(2) + "\n");
   if (!global.quiet) {
@@ -239,6 +255,11 @@ void addRenderCommand(CLI::App& app, const GlobalArgs& global) {
   cmd->add_option("--out", args->run.out, "Output folder")->required();
   cmd->add_option("--source", args->source, "Source string, replaces the scene file's");
   cmd->add_option("--frames", args->run.frames, "Half-open 0-based frame range A:B");
+  cmd->add_option("--poses", args->run.poses,
+                  "given (the source's) or estimate (track the camera and fuse, docs/design.md "
+                  "section 5); replaces the scene file's poses: (default: given when the source "
+                  "has poses, else estimate)")
+      ->check(CLI::IsMember({"given", "estimate"}));
   cmd->add_option("--video", args->run.video, "Also write an MP4 video of the frames");
   cmd->add_flag("--aov", args->run.aov,
                 "Write aov/virtual_mask_i.png, shadow_i.png, normal_i.png, depth_i.png (uint16 "

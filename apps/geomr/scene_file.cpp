@@ -190,6 +190,10 @@ void readSourceAndFrames(YamlMap& m, SceneFile& out) {
     out.firstFrame = static_cast<std::size_t>(f[0]);
     out.lastFrame = static_cast<std::size_t>(f[1]);
   }
+  if (m.read("poses", out.poses, "given or estimate") && out.poses != "given" &&
+      out.poses != "estimate") {
+    m.fail(m.node("poses"), "scene.poses: '" + out.poses + "': expected given or estimate");
+  }
 }
 
 void readObjects(YamlMap& m, RenderScene& scene) {

@@ -13,6 +13,8 @@ struct SceneFile {
   std::string path;    ///< the file read
   std::string source;  ///< source string (resolved against the file's folder when relative)
   std::optional<std::size_t> firstFrame, lastFrame;  ///< `frames: [A, B]`, half-open
+  /// `poses: given|estimate`; empty: given when the source has poses, else estimate.
+  std::string poses;
   /// Objects, lights and manipulations in the world frame (the source's pose frame), real
   /// surfaces and their regions, and the lights of `type: estimated`.
   MixedRealityScene scene;

@@ -155,6 +155,8 @@ TEST(CliRender, BadSceneFilesNameTheLine) {
       {"source: x\nnormals:\n  method: sobel\n", "scene.yaml:3: normals.method: 'sobel'"},
       {"source: x\nnormals: {planes: {detect_every: 0}}\n", "scene.yaml:2: normals.planes: "},
       {"source: x\nnormals: {smoothness: 3}\n", "scene.yaml:2: normals: unknown key 'smoothness'"},
+      {"source: x\nposes: guessed\n",
+       "scene.yaml:2: scene.poses: 'guessed': expected given or estimate"},
   };
   for (const auto& c : cases) {
     test::writeText(dir / "scene.yaml", c.text);
@@ -231,6 +233,27 @@ TEST(CliRender, ConditioningAndNormalsSectionsReachThePipeline) {
   const double blended = roughness(aov("default", "normal"), 40.0);  // 8-bit normal units
   const double unblended = roughness(aov("unblended", "normal"), 40.0);
   EXPECT_GT(unblended, 1.15 * blended) << blended << ", " << unblended;  // measured: 1.27 times
+}
+
+TEST(CliRender, ARecordingWithoutPosesIsTrackedUnlessPosesAreGiven) {
+  // Issue 14 item 5: the default is estimate for a source without poses (the camera is tracked
+  // and the scene stays in the first frame's world), given when it has them; `poses: given` on
+  // a recording without poses is bad input.
+  test::TempDir dir;
+  const std::string oni = test::dataPath("rgbd/oni/kinect-v1-12frames.oni");
+  test::writeText(dir / "scene.yaml", "source: " + oni +
+                                          "\nframes: [0, 3]\nobjects:\n  - mesh: sphere\n"
+                                          "    radius: 0.1\n    position: [0, 0, 1.5]\n");
+  const auto r =
+      runCli({"render", dir / "scene.yaml", "--out", dir / "out", "--stats", dir / "s.json"});
+  ASSERT_EQ(r.exitCode, 0) << r.err;
+  const nlohmann::json stats = nlohmann::json::parse(std::ifstream(dir / "s.json"));
+  EXPECT_EQ(stats["poses"], "estimate");
+  EXPECT_TRUE(stats["cpu_ms_mean"].contains("tracking"));
+  const auto given =
+      runCli({"render", dir / "scene.yaml", "--out", dir / "given", "--poses", "given", "--quiet"});
+  EXPECT_EQ(given.exitCode, 1);
+  EXPECT_THAT(given.err, HasSubstr("has no poses (poses: given)"));
 }
 
 TEST(CliRender, NoEglIsAClearEnvironmentError) {

@@ -114,8 +114,8 @@ TEST(CliTrack, ErrorsAreOneLine) {
 }
 
 TEST(CliTrack, ItsTrajectoryGivesARecordingWithoutPosesToFuse) {
-  // The .oni recording has no poses, so fuse refuses it; `geomr track` estimates them and
-  // `--trajectory` hands them to fuse and info (issue 14 item 5), matched by timestamp.
+  // The .oni recording has no poses; `geomr track` estimates them and `--trajectory` hands them
+  // to fuse and info (issue 14 item 5), matched by timestamp.
   test::TempDir dir;
   const std::string oni = test::dataPath("rgbd/oni/kinect-v1-12frames.oni");
   const auto tracked = runCli({"track", oni, "--out", dir / "t.txt", "--quiet"});
