@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "json_support.hpp"
 #include "test_support.hpp"
 
 namespace geomr {
@@ -15,11 +16,7 @@ namespace {
 namespace fs = std::filesystem;
 using test::runCli;
 
-nlohmann::json readJson(const std::string& path) {
-  std::ifstream in(path);
-  EXPECT_TRUE(in) << path;
-  return nlohmann::json::parse(in);
-}
+using test::readJson;
 
 /// The face count of a PLY's header.
 long plyFaces(const std::string& path) {

@@ -11,6 +11,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "json_support.hpp"
 #include "test_support.hpp"
 
 namespace geomr {
@@ -18,11 +19,7 @@ namespace {
 namespace fs = std::filesystem;
 using test::runCli;
 
-nlohmann::json readJson(const std::string& path) {
-  std::ifstream in(path);
-  EXPECT_TRUE(in) << path;
-  return nlohmann::json::parse(in);
-}
+using test::readJson;
 
 /// Whether `err` is one line (the error message) naming `expected`.
 void expectOneLineError(const test::CliResult& r, const std::string& expected) {

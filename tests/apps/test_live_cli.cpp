@@ -26,6 +26,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "json_support.hpp"
 #include "test_support.hpp"
 
 namespace geomr {
@@ -39,11 +40,7 @@ constexpr std::size_t kRecordingFrames = 12;
 
 std::string recording() { return test::dataPath("rgbd/oni/kinect-v1-12frames.oni"); }
 
-json readJson(const std::string& path) {
-  std::ifstream in(path);
-  EXPECT_TRUE(in) << path;
-  return json::parse(in);
-}
+using test::readJson;
 
 std::string readBytes(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

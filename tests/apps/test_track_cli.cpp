@@ -12,6 +12,7 @@
 #include "geomr/core/image_io.hpp"
 #include "geomr/core/trajectory.hpp"
 #include "geomr/sources/frame_source.hpp"
+#include "json_support.hpp"
 #include "test_support.hpp"
 
 namespace geomr {
@@ -20,10 +21,7 @@ namespace fs = std::filesystem;
 using test::runCli;
 using ::testing::HasSubstr;
 
-nlohmann::json readJson(const std::string& path) {
-  std::ifstream in(path);
-  return nlohmann::json::parse(in);
-}
+using test::readJson;
 
 TEST(CliTrack, SyntheticSequenceGivesTrajectoryStatsAndEvaluation) {
   test::TempDir dir;
