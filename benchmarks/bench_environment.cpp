@@ -26,7 +26,7 @@
 #include "geomr/environment/lookup_texture.hpp"
 #include "geomr/environment/single_image.hpp"
 #include "geomr/environment/stitching.hpp"
-#include "geomr/environment/tone_mapping.hpp"
+#include "geomr/lighting/camera_response.hpp"
 #include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/lighting/gl_ibl.hpp"

@@ -4,7 +4,6 @@
 # includes them.
 geomr_module(environment
   SOURCES
-    src/tone_mapping.cpp
     src/single_image.cpp
     src/lookup_texture.cpp
     src/stitching.cpp

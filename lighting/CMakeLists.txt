@@ -7,7 +7,7 @@ geomr_module(lighting
     src/cubemap.cpp
     src/ibl.cpp
     src/brdf.cpp
-    src/tone_mapping.cpp
+    src/camera_response.cpp
     src/light.cpp
     src/environment_textures.cpp
     src/renderer.cpp
@@ -19,7 +19,7 @@ geomr_module(lighting
     opencv_imgproc opencv_imgcodecs Ceres::ceres)
 geomr_embed_shaders(geomr_lighting FUNCTION lightingShaderSource FILES
   shaders/brdf.glsl
-  shaders/tonemap.glsl
+  shaders/camera_response.glsl
   shaders/lighting.frag
   shaders/tonemap.frag
   shaders/fxaa.frag

@@ -60,10 +60,27 @@ add_dependencies(test_environment geomr)
 geomr_test(test_gbuffer gbuffer/test_gbuffer.cpp)
 target_link_libraries(test_gbuffer PRIVATE geomr::gbuffer)
 
-geomr_test(test_lighting lighting/test_lighting.cpp lighting/test_light_estimation.cpp)
+geomr_test(test_lighting lighting/test_lighting.cpp lighting/test_light_estimation.cpp
+           lighting/test_camera_response.cpp)
 target_link_libraries(test_lighting PRIVATE geomr::lighting opencv_imgcodecs)
 target_compile_definitions(test_lighting PRIVATE
   GEOMR_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data/golden")
+
+# The renderer's effects, one executable each (issue 17): analytic and Monte Carlo references.
+geomr_test(test_ssao lighting/test_ssao.cpp)
+target_link_libraries(test_ssao PRIVATE geomr::lighting opencv_imgproc)
+geomr_test(test_point_shadows lighting/test_point_shadows.cpp)
+target_link_libraries(test_point_shadows PRIVATE geomr::lighting)
+geomr_test(test_ltc lighting/test_ltc.cpp)
+target_link_libraries(test_ltc PRIVATE geomr::lighting)
+
+geomr_test(test_render_outputs apps/test_render_outputs_cli.cpp)
+target_link_libraries(test_render_outputs PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
+add_dependencies(test_render_outputs geomr)
+geomr_test(test_demo_edges apps/test_demo_edges_cli.cpp)
+target_link_libraries(test_demo_edges PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs
+                                              opencv_imgproc)
+add_dependencies(test_demo_edges geomr)
 
 geomr_test(test_render_cli apps/test_render_cli.cpp apps/test_live_cli.cpp)
 target_link_libraries(test_render_cli PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)

@@ -20,6 +20,7 @@
 #include "geomr/environment/environment_estimator.hpp"
 #include "geomr/environment/evaluation.hpp"
 #include "geomr/gl/gl_context.hpp"
+#include "geomr/lighting/camera_response.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "progress.hpp"
 #include "report_meta.hpp"
@@ -74,6 +75,7 @@ struct EnvArgs {
   std::string frames;
   int size = 0;
   int every = 0;
+  std::string response = "srgb";
   float exposure = 1.0f;
   float white = 8.0f;
   double centreFraction = 0.0;
@@ -92,7 +94,7 @@ cv::Mat coveragePicture(const Cubemap& coverage, int width) {
 }
 
 void writeOutputs(const fs::path& dir, const std::string& suffix, const EnvironmentEstimator& est,
-                  int width, const ReinhardCurve& display, bool exr) {
+                  int width, const CameraResponse& display, bool exr) {
   const cv::Mat pano = cubemapToEquirect(est.environment(), width);
   // writeImageAtomic turns RGB into OpenCV's BGR, so the EXR's R, G, B channels are R, G, B.
   if (exr) writeImageAtomic((dir / ("panorama" + suffix + ".exr")).string(), pano, true);
@@ -107,7 +109,7 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
   const bool lutOnly =
       o.method == EnvironmentMethod::SingleImage || o.method == EnvironmentMethod::Lut;
   o.faceSize = a.size > 0 ? a.size : (lutOnly ? 512 : 256);
-  o.camera = ReinhardCurve{a.exposure, a.white};
+  o.camera = CameraResponse{*parseResponseCurve(a.response), a.exposure, a.white};
   o.centreFraction = a.centreFraction;
   o.lutCacheDir = a.lutCache;
   o.stitching.probePosition = Eigen::Vector3d(a.probe[0], a.probe[1], a.probe[2]);
@@ -189,6 +191,7 @@ void runEnv(const EnvArgs& a, const GlobalArgs& global) {
                 {"ms_per_frame", est.meanMillisecondsPerFrame()},
                 {"coverage", seen / all},
                 {"inverse_tone_mapping", {{"exposure", a.exposure}, {"white", a.white}}},
+                {"camera_response", a.response},
                 {"probe_position_m", a.probe},
                 {"lut_from_cache", est.lutCache().loaded},
                 {"backend", a.backend}};
@@ -225,6 +228,8 @@ struct EvalArgs {
   int size = 128;
   int frames = 40;
   double roomRadius = 3.0;
+  std::string camera = "srgb";  // the response the synthetic camera frames are taken with
+  std::string response;         // the estimators' response; empty: the camera's
 };
 
 /// Labels a tile (in place) in its top-left corner.
@@ -270,9 +275,13 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
       {"face_size", a.size},
       {"frames_per_path", a.frames},
       {"room_radius_m", a.roomRadius},
+      {"camera_response", a.camera},
+      {"estimator_response", a.response.empty() ? a.camera : a.response},
+      {"metric_display", "reinhard, white 8, at the panorama's auto exposure"},
       {"metric",
        "PSNR (dB) and SSIM on tone-mapped sRGB [0,1], solid-angle weighted, over "
-       "texels with coverage >= 0.5; *_all over the whole sphere"},
+       "texels with coverage >= 0.5; *_all over the whole sphere; *_camera over the same "
+       "texels through the camera's response at the same exposure"},
       {"results", json::array()}};
   Progress progress("env-eval", files.size() * 3, global.quiet, 1);
   std::size_t done = 0;
@@ -283,7 +292,14 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
   for (const std::string& file : files) {
     const cv::Mat pano = readPanoramaFile(file, global.quiet);
     const std::string name = fs::path(file).stem().string();
-    const ReinhardCurve curve{autoExposure(pano), 8.0f};  // camera and display: one exposure
+    // One exposure for the camera, the estimators and the display of the comparison; the
+    // comparison is always seen through Reinhard's curve so that scores of different camera
+    // responses can be compared.
+    const float exposure = autoExposure(pano);
+    const CameraResponse camera{*parseResponseCurve(a.camera), exposure, 8.0f};
+    const CameraResponse response{*parseResponseCurve(a.response.empty() ? a.camera : a.response),
+                                  exposure, 8.0f};
+    const CameraResponse curve = CameraResponse::reinhard(exposure);
     cv::Mat truth;
     cv::resize(pano, truth, cv::Size(pw, pw / 2), 0, 0, cv::INTER_AREA);
     for (CameraPath path : paths) {
@@ -292,11 +308,11 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
         EnvironmentOptions o;
         o.method = m;
         o.faceSize = a.size;
-        o.camera = curve;
+        o.camera = response;
         ests.push_back(std::make_unique<EnvironmentEstimator>(o));
       }
       for (const RigidTransform& pose : makeCameraPath(path, a.frames)) {
-        const cv::Mat image = renderCameraView(pano, k, pose, curve, a.roomRadius);
+        const cv::Mat image = renderCameraView(pano, k, pose, camera, a.roomRadius);
         for (auto& e : ests) e->add(image, k, pose);
       }
       std::vector<cv::Mat> tiles{radianceToSrgb8(truth, curve)};
@@ -308,10 +324,14 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
         cv::extractChannel(cubemapToEquirect(ests[i]->coverage(), pw), cov, 0);
         const PanoramaComparison c = comparePanoramas(est, truth, cov, curve);
         const PanoramaComparison all = comparePanoramas(est, truth, cv::Mat(), curve);
+        // Seen through the camera's own response: what the camera could record (a clipping
+        // camera cannot see highlights, which the Reinhard display above still counts).
+        const PanoramaComparison seen = comparePanoramas(est, truth, cov, camera);
         entry["methods"][toString(methods[i])] = {
-            {"coverage", c.coverage}, {"psnr", c.psnr},
-            {"ssim", c.ssim},         {"psnr_all", all.psnr},
-            {"ssim_all", all.ssim},   {"ms_per_frame", ests[i]->meanMillisecondsPerFrame()}};
+            {"coverage", c.coverage},   {"psnr", c.psnr},
+            {"ssim", c.ssim},           {"psnr_all", all.psnr},
+            {"ssim_all", all.ssim},     {"psnr_camera", seen.psnr},
+            {"ssim_camera", seen.ssim}, {"ms_per_frame", ests[i]->meanMillisecondsPerFrame()}};
         tiles.push_back(radianceToSrgb8(est, curve));
         char text[96];
         std::snprintf(text, sizeof text, "%s %.1f dB", toString(methods[i]), c.psnr);
@@ -344,7 +364,7 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
   json summary = json::object();
   for (CameraPath path : paths) {
     for (EnvironmentMethod m : methods) {
-      double psnr = 0, ssim = 0, cov = 0;
+      double psnr = 0, ssim = 0, cov = 0, psnrCamera = 0;
       int n = 0;
       for (const json& r : report["results"]) {
         if (r["path"] != toString(path)) continue;
@@ -352,10 +372,13 @@ void runEval(const EvalArgs& a, const GlobalArgs& global) {
         psnr += v["psnr"].get<double>();
         ssim += v["ssim"].get<double>();
         cov += v["coverage"].get<double>();
+        psnrCamera += v["psnr_camera"].get<double>();
         ++n;
       }
-      summary[toString(path)][toString(m)] = {
-          {"psnr", psnr / n}, {"ssim", ssim / n}, {"coverage", cov / n}};
+      summary[toString(path)][toString(m)] = {{"psnr", psnr / n},
+                                              {"ssim", ssim / n},
+                                              {"coverage", cov / n},
+                                              {"psnr_camera", psnrCamera / n}};
     }
   }
   report["mean"] = summary;
@@ -388,10 +411,14 @@ void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
       ->check(CLI::Range(0, kMaxFaceSize));
   cmd->add_option("--every", args->every, "Also write snapshots/ every K frames (0: none)")
       ->check(CLI::Range(0, kMaxEvery));
+  cmd->add_option("--response", args->response,
+                  "Camera response that linearises the frames (docs/design.md section 7): srgb "
+                  "(standard camera, default) | srgb+knee (highlight expansion) | reinhard")
+      ->check(CLI::IsMember({"srgb", "srgb+knee", "reinhard"}));
   cmd->add_option("--exposure", args->exposure,
-                  "Inverse tone mapping: radiance = T^-1(c) / exposure, > 0 (default 1)");
+                  "Camera exposure e: radiance = f^-1(c) / e, > 0 (default 1)");
   cmd->add_option("--white", args->white,
-                  "Inverse tone mapping: radiance of a saturated pixel, > 0 (default 8)");
+                  "reinhard: e x radiance of a saturated pixel, > 0 (default 8)");
   cmd->add_option("--centre-fraction", args->centreFraction,
                   "Single image / LUT f, between 0.5 and 1 exclusive (default: thesis formula)");
   cmd->add_option("--lut-cache", args->lutCache, "Folder for cached LUT files ('' to disable)");
@@ -434,6 +461,13 @@ void addEnvCommand(CLI::App& app, const GlobalArgs& global) {
   ev->add_option("--room-radius", eval->roomRadius,
                  "Radius of the sphere carrying the panorama, m (default 3)")
       ->check(inRange(1.0, 1e4, "m"));
+  ev->add_option("--camera", eval->camera,
+                 "Response the synthetic camera takes its frames with: srgb (standard camera: "
+                 "linear x exposure, clipped at 1, sRGB-encoded; default) | srgb+knee | reinhard")
+      ->check(CLI::IsMember({"srgb", "srgb+knee", "reinhard"}));
+  ev->add_option("--response", eval->response,
+                 "Response the estimators linearise with (default: the --camera one)")
+      ->check(CLI::IsMember({"srgb", "srgb+knee", "reinhard"}));
   ev->callback([eval, &global] { runEval(*eval, global); });
 }
 

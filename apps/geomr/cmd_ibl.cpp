@@ -14,7 +14,7 @@
 #include "geomr/core/image_io.hpp"
 #include "geomr/core/stopwatch.hpp"
 #include "geomr/environment/evaluation.hpp"
-#include "geomr/environment/tone_mapping.hpp"
+#include "geomr/lighting/camera_response.hpp"
 #include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/lighting/gl_ibl.hpp"
@@ -171,7 +171,7 @@ void runPrefilter(const PrefilterArgs& a, const GlobalArgs& global) {
   if (context) j["gl_renderer"] = context->renderer();
 
   // A picture to look at: every mip and the irradiance as panoramas, one exposure.
-  const ReinhardCurve display{autoExposure(pano), 8.0f};
+  const CameraResponse display = CameraResponse::reinhard(autoExposure(pano));
   const int w = 512;
   std::vector<cv::Mat> rows;
   for (const Cubemap& c : specular) {

@@ -371,6 +371,24 @@ void readRenderOptions(YamlMap& m, RenderOptions& o) {
   rm.finish();
 }
 
+/// `camera: {response: srgb | srgb+knee | reinhard, camera_exposure: E, white: W}`: the camera's
+/// response (docs/design.md section 7), distinct from the display exposure `render: {exposure}`.
+void readCameraResponse(YamlMap& m, CameraResponse& r) {
+  YamlMap cm = section(m, "camera");
+  std::string name = toString(r.curve);
+  if (cm.read("response", name, "srgb, srgb+knee or reinhard")) {
+    const std::optional<CameraResponse::Curve> curve = parseResponseCurve(name);
+    if (!curve) {
+      cm.fail(cm.node("response"),
+              "camera.response: '" + name + "' (expected srgb, srgb+knee or reinhard)");
+    }
+    r.curve = *curve;
+  }
+  cm.number("camera_exposure", r.exposure, 1e-3f, 1e3f);
+  cm.number("white", r.white, 1.0f, 1e3f);
+  cm.finish();
+}
+
 }  // namespace
 
 SceneFile readSceneFile(const std::string& path) {
@@ -385,6 +403,7 @@ SceneFile readSceneFile(const std::string& path) {
   if (m.has("environment")) readEnvironment(m, out);
   if (m.has("manipulations")) readManipulations(m, out.scene.scene);
   if (m.has("render")) readRenderOptions(m, out.options.render);
+  if (m.has("camera")) readCameraResponse(m, out.options.render.camera);
   if (m.has("conditioning")) {
     YamlMap cm = section(m, "conditioning");
     readConditioning(cm, out.options.conditioning);

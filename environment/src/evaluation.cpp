@@ -77,7 +77,7 @@ std::vector<RigidTransform> makeCameraPath(CameraPath path, int frames, std::uin
 }
 
 cv::Mat renderCameraView(const cv::Mat& pano, const CameraIntrinsics& k, const RigidTransform& pose,
-                         const ReinhardCurve& camera, double radius, int supersample) {
+                         const CameraResponse& camera, double radius, int supersample) {
   requireImage(pano, CV_32FC3, "renderCameraView", "the panorama");
   if (supersample < 1) throw PreconditionError("renderCameraView: supersample < 1");
   // A non-finite ray direction would reach sampleEquirect as a NaN pixel coordinate.
@@ -145,7 +145,7 @@ float autoExposure(const cv::Mat& pano) {
 }
 
 PanoramaComparison comparePanoramas(const cv::Mat& estimate, const cv::Mat& truth,
-                                    const cv::Mat& coverage, const ReinhardCurve& display,
+                                    const cv::Mat& coverage, const CameraResponse& display,
                                     float minCoverage) {
   requireImage(truth, CV_32FC3, "comparePanoramas", "the true panorama");
   requireImage(estimate, CV_32FC3, truth.size(), "comparePanoramas", "the estimate");

@@ -3,7 +3,7 @@
 #include "common.glsl"
 #include "real_surface.glsl"
 #include "brdf.glsl"
-#include "tonemap.glsl"
+#include "camera_response.glsl"
 
 uniform sampler2D uGb1, uGb2, uGb3, uGbDepth, uGbCoverage;
 uniform sampler2D uRealNormalOriginal;  // normals before manipulation (differential reference)
@@ -42,9 +42,10 @@ uniform float uExposure;
 layout(location = 0) out vec4 outColor;   // HDR radiance (RGBA16F)
 layout(location = 1) out float outShadow;  // shadow factor on real surfaces, 1 = unshadowed
 
-// The camera image as HDR radiance: inverse tone mapping, then undo the exposure.
+// The camera image as HDR radiance: the inverse camera response, then undo the display exposure
+// (tonemap.frag applies both forward again).
 vec3 cameraRadiance(vec2 uv, float lod) {
-  return inverseToneMap(textureLod(uCameraColor, uv, lod).rgb) / uExposure;
+  return responseToRadiance(textureLod(uCameraColor, uv, lod).rgb) / uExposure;
 }
 
 // The camera image as an environment (the single-image idea of thesis 3.2): the hemisphere

@@ -12,7 +12,6 @@
 #include "geomr/core/colour.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_contract.hpp"
-#include "geomr/lighting/tone_mapping.hpp"
 
 namespace geomr {
 
@@ -45,9 +44,10 @@ Eigen::Vector3f fromAngles(double theta, double phi) {
 
 void LightEstimationOptions::validate() const {
   if (stride < 1 || !(cauchyScale > 0.0f) || !(assumedAlbedo > 0.0f && assumedAlbedo <= 1.0f) ||
-      !(smoothing > 0.0f && smoothing <= 1.0f) || !(exposure > 0.0f) || minSamples < 10) {
+      !(smoothing > 0.0f && smoothing <= 1.0f) || minSamples < 10) {
     throw PreconditionError("LightEstimationOptions: invalid values");
   }
+  camera.validate();
 }
 
 std::optional<LightEstimate> estimateMainLight(const cv::Mat& color, const cv::Mat& depth,
@@ -68,8 +68,7 @@ std::optional<LightEstimate> estimateMainLight(const cv::Mat& color, const cv::M
       if (!(depth.at<float>(y, x) > 0.0f)) continue;
       const cv::Vec3f n = normals.at<cv::Vec3f>(y, x);
       if (n.dot(n) < 0.5f) continue;
-      const cv::Vec3f radiance =
-          cameraPixelRadiance(color.at<cv::Vec3b>(y, x), o.toneMapKnee, o.exposure);
+      const cv::Vec3f radiance = o.camera.pixelRadiance(color.at<cv::Vec3b>(y, x));
       samples.push_back({Eigen::Vector3d(n[0], n[1], n[2]), luminance709(radiance)});
     }
   }

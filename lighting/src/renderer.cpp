@@ -174,6 +174,14 @@ ShadowSetup spotShadow(const Eigen::Vector3f& position, const Eigen::Vector3f& t
   return s;
 }
 
+/// The uniforms of camera_response.glsl.
+void setCameraResponseUniforms(const gl::Program& p, const CameraResponse& r) {
+  p.set("uResponse", static_cast<int>(r.curve));
+  p.set("uCameraExposure", r.exposure);
+  p.set("uResponseWhite", r.white);
+  p.set("uResponseKnee", r.knee);
+}
+
 /// What the passes of one frame share, in the output camera's frame.
 struct FrameState {
   Eigen::Matrix4f worldToCamera;
@@ -205,9 +213,7 @@ void RenderOptions::validate() const {
     throw PreconditionError("RenderOptions: realShadowGridStep 1..16");
   }
   if (!(softEdge > 0.0f)) throw PreconditionError("RenderOptions: softEdge must be > 0");
-  if (!(toneMapKnee > 0.0f && toneMapKnee < 1.0f)) {
-    throw PreconditionError("RenderOptions: toneMapKnee must be in (0, 1)");
-  }
+  camera.validate();
   exposure.validate();
 }
 
@@ -538,7 +544,7 @@ void Renderer::Impl::lightingPass(const RenderScene& scene, const FrameState& f)
   // section 4 model).
   p.set("uRealCasterOffset", 0.015f);
   p.set("uDiffuseModel", options.burleyDiffuse ? 1 : 0);
-  p.set("uKnee", options.toneMapKnee);
+  setCameraResponseUniforms(p, options.camera);
   p.set("uExposure", f.exposure);
   setLightUniforms(p, scene, f);
   p.set("uEnvironment", environmentIndex(env.source));
@@ -608,7 +614,7 @@ GLuint Renderer::Impl::toneMapPass(float frameExposure) {
   tonemap.use();
   glBindTextureUnit(0, hdr.id());
   tonemap.set("uHdr", 0);
-  tonemap.set("uKnee", options.toneMapKnee);
+  setCameraResponseUniforms(tonemap, options.camera);
   tonemap.set("uExposure", frameExposure);
   glDrawArrays(GL_TRIANGLES, 0, 3);
   return ldr.id();

@@ -10,8 +10,8 @@
 #include "geomr/core/colour.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/stopwatch.hpp"
+#include "geomr/lighting/camera_response.hpp"
 #include "geomr/lighting/ibl.hpp"
-#include "geomr/lighting/tone_mapping.hpp"
 
 namespace geomr {
 
@@ -29,14 +29,14 @@ PrefilterOptions probeFilterOptions(int faceSize) {
   return o;
 }
 
-/// Mean display-linear luminance of the camera image after inverse tone mapping and exposure
-/// (HDR radiance as the renderer sees it), on every 4th pixel of every 4th row.
-float meanCameraRadiance(const cv::Mat& colorRgb, float knee, float exposure) {
+/// Mean luminance of the camera image's radiance as the renderer sees it (the camera response's
+/// inverse, over the display exposure), on every 4th pixel of every 4th row.
+float meanCameraRadiance(const cv::Mat& colorRgb, const CameraResponse& camera, float exposure) {
   double sum = 0.0;
   int n = 0;
   for (int y = 0; y < colorRgb.rows; y += 4) {
     for (int x = 0; x < colorRgb.cols; x += 4) {
-      sum += luminance709(cameraPixelRadiance(colorRgb.at<cv::Vec3b>(y, x), knee, exposure));
+      sum += luminance709(camera.pixelRadiance(colorRgb.at<cv::Vec3b>(y, x))) / exposure;
       ++n;
     }
   }
@@ -51,9 +51,11 @@ float meanIrradiance(const EnvironmentMaps& maps) {
   return maps.irradiance.empty() ? 0.0f : static_cast<float>(sum / maps.irradiance.size());
 }
 
-/// The light fit inverts the camera image's tone curve with the renderer's knee.
-LightEstimationOptions withKnee(LightEstimationOptions o, float knee) {
-  o.toneMapKnee = knee;
+/// The light fit and the environment estimation linearise the camera image with the renderer's
+/// camera response: one response for the whole pipeline.
+MixedRealityPipelineOptions withOneCameraResponse(MixedRealityPipelineOptions o) {
+  o.lightEstimation.camera = o.render.camera;
+  if (o.estimatedEnvironment) o.estimatedEnvironment->estimator.camera = o.render.camera;
   return o;
 }
 
@@ -148,10 +150,10 @@ struct MixedRealityPipeline::Impl {
 
 MixedRealityPipeline::Impl::Impl(GlContext& c, const Options& o)
     : context(c),
-      options(validated(o)),
+      options(validated(withOneCameraResponse(o))),
       conditioner(o.conditioning),
       planeNormals(o.normals),
-      tracker(withKnee(o.lightEstimation, o.render.toneMapKnee)) {
+      tracker(options.lightEstimation) {
   if (options.tracking) cameraTracker.emplace(*options.tracking);
   if (options.estimatedEnvironment) {
     // The GL backend renders in the pipeline's context, between frames.
@@ -221,7 +223,7 @@ float MixedRealityPipeline::Impl::ambientRadiance(const FrameResult& frame) cons
   const Environment& env = scene.environment;
   switch (env.source) {
     case Environment::Source::CameraImage:
-      return meanCameraRadiance(frame.conditioned.color, options.render.toneMapKnee,
+      return meanCameraRadiance(frame.conditioned.color, options.render.camera,
                                 options.render.exposure.fixedExposure) *
              env.intensity;
     case Environment::Source::Maps:

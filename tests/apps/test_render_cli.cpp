@@ -157,6 +157,10 @@ TEST(CliRender, BadSceneFilesNameTheLine) {
       {"source: x\nnormals: {smoothness: 3}\n", "scene.yaml:2: normals: unknown key 'smoothness'"},
       {"source: x\nposes: guessed\n",
        "scene.yaml:2: scene.poses: 'guessed': expected given or estimate"},
+      {"source: x\ncamera: {response: linear}\n",
+       "scene.yaml:2: camera.response: 'linear' (expected srgb, srgb+knee or reinhard)"},
+      {"source: x\ncamera: {camera_exposure: 0}\n", "scene.yaml:2: camera.camera_exposure"},
+      {"source: x\ncamera: {knee: 0.5}\n", "scene.yaml:2: camera: unknown key 'knee'"},
   };
   for (const auto& c : cases) {
     test::writeText(dir / "scene.yaml", c.text);

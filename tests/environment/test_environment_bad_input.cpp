@@ -174,14 +174,14 @@ TEST(EvaluationBadInput, RenderCameraViewRejectsNonFinitePoseAndIntrinsics) {
   const cv::Mat pano(16, 32, CV_32FC3, cv::Scalar::all(0.5));
   const CameraIntrinsics k = smallCamera();
   const RigidTransform nanPose(Eigen::Matrix3d::Identity(), Eigen::Vector3d(kNaN, 0, 0));
-  EXPECT_THROW(renderCameraView(pano, k, nanPose, ReinhardCurve{}), PreconditionError);
+  EXPECT_THROW(renderCameraView(pano, k, nanPose, CameraResponse{}), PreconditionError);
   EXPECT_THROW(
       renderCameraView(pano, k, RigidTransform(Eigen::Matrix3d::Zero(), Eigen::Vector3d::Zero()),
-                       ReinhardCurve{}),
+                       CameraResponse{}),
       PreconditionError);
   CameraIntrinsics bad = k;
   bad.fy = kNaN;
-  EXPECT_THROW(renderCameraView(pano, bad, RigidTransform::identity(), ReinhardCurve{}),
+  EXPECT_THROW(renderCameraView(pano, bad, RigidTransform::identity(), CameraResponse{}),
                PreconditionError);
 }
 

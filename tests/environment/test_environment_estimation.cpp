@@ -19,7 +19,7 @@
 #include "geomr/environment/lookup_texture.hpp"
 #include "geomr/environment/single_image.hpp"
 #include "geomr/environment/stitching.hpp"
-#include "geomr/environment/tone_mapping.hpp"
+#include "geomr/lighting/camera_response.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "geomr/lighting/ibl.hpp"
 #include "test_support.hpp"
@@ -75,25 +75,6 @@ void aimAt(const Eigen::Vector3f& d, double& yaw, double& pitch) {
   yaw = std::atan2(d[0], d[2]);
 }
 
-TEST(ReinhardCurve, ToRadianceUndoesToDisplay) {
-  const ReinhardCurve c{1.0f, 8.0f};
-  EXPECT_NEAR(c.toDisplay(8.0f), 1.0f, 1e-6);
-  EXPECT_NEAR(c.toRadiance(1.0f), 8.0f, 1e-5);
-  EXPECT_NEAR(c.toDisplay(0.0f), 0.0f, 1e-7);
-  for (float l : {0.001f, 0.1f, 0.5f, 1.0f, 3.0f, 7.9f})
-    EXPECT_NEAR(c.toRadiance(c.toDisplay(l)), l, 1e-4 * (1 + l));
-  const ReinhardCurve e{4.0f, 8.0f};
-  EXPECT_NEAR(e.toRadiance(e.toDisplay(0.7f)), 0.7f, 1e-5);
-  for (int i = 0; i < 256; ++i) {
-    const float s = i / 255.0f;
-    EXPECT_NEAR(linearToSrgb(srgbToLinear(s)), s, 1e-5);
-  }
-  // An 8-bit picture survives the way to radiance and back unchanged.
-  cv::Mat ramp(1, 256, CV_8UC3);
-  for (int i = 0; i < 256; ++i) ramp.at<cv::Vec3b>(0, i) = cv::Vec3b(i, 255 - i, i / 2);
-  EXPECT_EQ(cv::norm(radianceToSrgb8(srgb8ToRadiance(ramp, c), c), ramp, cv::NORM_INF), 0.0);
-}
-
 TEST(SingleImage, RegionsFollowTheGeometry) {
   const cv::Size image(640, 480);
   SingleImageOptions o;
@@ -140,7 +121,7 @@ TEST(SingleImage, RegionsFollowTheGeometry) {
 TEST(SingleImage, LutGivesTheSameCubemap) {
   const cv::Mat color =
       readColorImage(test::dataPath("rgbd/7scenes-redkitchen/frame-000000.color.jpg"));
-  const ReinhardCurve curve;
+  const CameraResponse curve = CameraResponse::reinhard(1.0f);
   const cv::Mat hdr = srgb8ToRadiance(color, curve);
   SingleImageOptions o;
   o.faceSize = 256;
@@ -184,7 +165,7 @@ TEST(LookupTexture, CachedInAFileKeyedByItsParameters) {
 
 TEST(Stitching, RotationOnlyReproducesThePanorama) {
   const cv::Mat pano = bundledPanorama();
-  const ReinhardCurve camera{autoExposure(pano), 8.0f};
+  const CameraResponse camera = CameraResponse::reinhard(autoExposure(pano));
   const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(160, 120, 60.0 * kPi / 180.0);
   StitchingOptions so;
   so.faceSize = 128;
@@ -229,7 +210,7 @@ TEST(Orientation, MarkerThroughEveryMethodLandsAtItsDirection) {
   const int w = 256;
   const Eigen::Vector3f m = equirectDirection(80, 40, w, w / 2);  // left of forward, above horizon
   const cv::Mat pano = markerPanorama(w, m);
-  const ReinhardCurve curve;
+  const CameraResponse curve = CameraResponse::reinhard(1.0f);
   const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(160, 120, 60.0 * kPi / 180.0);
   double yaw, pitch;
   aimAt(m, yaw, pitch);
@@ -278,7 +259,7 @@ TEST(Orientation, MarkerThroughEveryMethodLandsAtItsDirection) {
 
 TEST(StitchLut, FillsWhatTheCameraHasNotSeen) {
   const cv::Mat pano = bundledPanorama();
-  const ReinhardCurve camera{autoExposure(pano), 8.0f};
+  const CameraResponse camera = CameraResponse::reinhard(autoExposure(pano));
   const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(160, 120, 60.0 * kPi / 180.0);
   EnvironmentOptions o;
   o.method = EnvironmentMethod::StitchLut;
@@ -309,7 +290,7 @@ class StitchNnTest : public ::testing::Test {
     EnvironmentOptions o;
     o.method = method;
     o.faceSize = 32;
-    o.camera = ReinhardCurve{autoExposure(pano()), 8.0f};
+    o.camera = CameraResponse::reinhard(autoExposure(pano()));
     o.inpaintModel = test::dataPath("models/inpainting.onnx");
     o.nnEvery = nnEvery;
     return o;
@@ -320,7 +301,7 @@ class StitchNnTest : public ::testing::Test {
   }
   static void addFrames(EnvironmentEstimator& est, int first, int last) {
     const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(160, 120, 60.0 * kPi / 180.0);
-    const ReinhardCurve camera{autoExposure(pano()), 8.0f};
+    const CameraResponse camera = CameraResponse::reinhard(autoExposure(pano()));
     for (int i = first; i < last; ++i) {
       const RigidTransform pose(yawPitchRotation(2 * kPi * i / 12, i % 2 ? 0.15 : -0.15),
                                 Eigen::Vector3d::Zero());
@@ -422,7 +403,7 @@ TEST(GeomrEnv, WritesPanoramaExrInTheSpecOrientation) {
     const RigidTransform pose(yawPitchRotation(yaw + 0.1 * (i - 1), pitch + 0.05 * i),
                               Eigen::Vector3d(0, 0, 0));
     writeImageAtomic((seq / test::frameName(i, "color.png")).string(),
-                     renderCameraView(pano, k, pose, ReinhardCurve{}));
+                     renderCameraView(pano, k, pose, CameraResponse{}));
     std::ofstream(seq / test::frameName(i, "pose.txt")) << pose.matrix() << "\n";
   }
   const fs::path out = dir.path() / "out";
@@ -560,6 +541,30 @@ TEST(GeomrEnvEval, ReportsEveryMethodAndPath) {
   EXPECT_LT(j["mean"]["handheld"]["stitch"]["coverage"].get<double>(),
             j["mean"]["rotation"]["stitch"]["coverage"].get<double>());
   EXPECT_TRUE(fs::exists(dir.path() / "eval" / "index.html"));
+  EXPECT_EQ(j["camera_response"], "srgb");  // the default: a standard camera
+  EXPECT_EQ(j["estimator_response"], "srgb");
+}
+
+/// Stitching a standard camera's frames (linear x exposure, clipped at 1, sRGB) reproduces what
+/// the camera recorded far better when the estimator linearises them with the same response
+/// than with Reinhard's inverse (the wave-1 environment curve).
+TEST(GeomrEnvEval, TheMatchingCameraResponseStitchesBetter) {
+  TempDir dir;
+  auto stitchPsnr = [&](const std::string& response) {
+    const fs::path out = dir / ("eval_" + response);
+    const test::CliResult r = test::runCli(
+        {"env-eval", test::dataPath("panoramas/st_fagans_interior_512.hdr"), "--out", out,
+         "--size", "32", "--frames", "24", "--width", "96", "--height", "72", "--camera", "srgb",
+         "--response", response, "--quiet"});
+    EXPECT_EQ(r.exitCode, 0) << r.err;
+    std::ifstream in(out / "report.json");
+    const nlohmann::json j = nlohmann::json::parse(in);
+    EXPECT_EQ(j["estimator_response"], response);
+    return j["mean"]["rotation"]["stitch"]["psnr_camera"].get<double>();
+  };
+  const double matched = stitchPsnr("srgb"), mismatched = stitchPsnr("reinhard");
+  EXPECT_GT(matched, mismatched + 3.0) << matched << " vs " << mismatched << " dB";
+  EXPECT_GT(matched, 25.0);
 }
 
 }  // namespace

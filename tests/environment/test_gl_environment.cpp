@@ -21,7 +21,7 @@
 #include "geomr/environment/lookup_texture.hpp"
 #include "geomr/environment/single_image.hpp"
 #include "geomr/environment/stitching.hpp"
-#include "geomr/environment/tone_mapping.hpp"
+#include "geomr/lighting/camera_response.hpp"
 #include "geomr/lighting/cubemap.hpp"
 #include "render_test_support.hpp"
 #include "test_support.hpp"
@@ -40,7 +40,7 @@ struct ToneMappedDifference {
 };
 
 ToneMappedDifference toneMappedDifference(const Cubemap& a, const Cubemap& b,
-                                          const ReinhardCurve& curve) {
+                                          const CameraResponse& curve) {
   ToneMappedDifference d;
   double sum = 0.0, above = 0.0, count = 0.0;
   for (int f = 0; f < 6; ++f) {
@@ -166,7 +166,7 @@ struct PanoramaFrames {
 
 PanoramaFrames panoramaFrames(CameraPath path, int frames, int width, int height) {
   const cv::Mat pano = readPanorama(test::dataPath("panoramas/st_fagans_interior_512.hdr"));
-  const ReinhardCurve camera{autoExposure(pano), 8.0f};
+  const CameraResponse camera = CameraResponse::reinhard(autoExposure(pano));
   PanoramaFrames p{CameraIntrinsics::fromHorizontalFov(width, height, 60.0 * kPi / 180.0),
                    makeCameraPath(path, frames),
                    {}};
@@ -202,7 +202,7 @@ void expectGlStitchingMatchesCpu(const PanoramaFrames& frames, bool prefilter,
     cv::minMaxLoc(f.reshape(1), nullptr, &hi);
     peak = std::max(peak, hi);
   }
-  const ReinhardCurve curve;
+  const CameraResponse curve = CameraResponse::reinhard(1.0f);
   double sum = 0.0, count = 0.0;
   const Cubemap a = stitchedRadiance(colour, coverage), b = cpu.radiance();
   for (int f = 0; f < 6; ++f) {
@@ -281,7 +281,7 @@ TEST(GlStitcher, BadInputIsAPreconditionError) {
 
 TEST(EnvironmentEstimator, GlBackendMatchesTheCpuBackend) {
   const cv::Mat pano = readPanorama(test::dataPath("panoramas/st_fagans_interior_512.hdr"));
-  const ReinhardCurve camera{autoExposure(pano), 8.0f};
+  const CameraResponse camera = CameraResponse::reinhard(autoExposure(pano));
   const CameraIntrinsics k = CameraIntrinsics::fromHorizontalFov(80, 60, 60.0 * kPi / 180.0);
   for (EnvironmentMethod m :
        {EnvironmentMethod::Lut, EnvironmentMethod::Stitch, EnvironmentMethod::StitchLut}) {

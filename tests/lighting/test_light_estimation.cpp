@@ -6,13 +6,13 @@
 #include <opencv2/core.hpp>
 
 #include "geomr/lighting/light_estimation.hpp"
-#include "geomr/lighting/tone_mapping.hpp"
+#include "geomr/lighting/camera_response.hpp"
 
 namespace geomr {
 namespace {
 
 /// Normals of a hemisphere facing the camera plus a floor, camera colour rendered from
-/// I = a + b max(0, n.l) through the tone curve and sRGB, so the fit sees what a camera shows.
+/// I = a + b max(0, n.l) through the camera response and sRGB, so the fit sees what a camera shows.
 TEST(LightEstimation, RecoversDirectionAndBalanceOfASyntheticScene) {
   const int w = 160, h = 120;
   const Eigen::Vector3f l = Eigen::Vector3f(0.3f, -0.8f, -0.5f).normalized();  // towards light
@@ -29,7 +29,7 @@ TEST(LightEstimation, RecoversDirectionAndBalanceOfASyntheticScene) {
       }
       normals.at<cv::Vec3f>(y, x) = cv::Vec3f(n.x(), n.y(), n.z());
       const float radiance = a + b * std::max(0.0f, n.dot(l));
-      const float display = linearToSrgb(toneMap(radiance, 0.6f));
+      const float display = linearToSrgb(CameraResponse{}.toDisplay(radiance));
       const auto c = static_cast<std::uint8_t>(std::lround(255.0f * display));
       color.at<cv::Vec3b>(y, x) = cv::Vec3b(c, c, c);
     }

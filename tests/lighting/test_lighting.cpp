@@ -14,7 +14,6 @@
 #include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/brdf.hpp"
 #include "geomr/lighting/renderer.hpp"
-#include "geomr/lighting/tone_mapping.hpp"
 #include "render_test_support.hpp"
 
 namespace geomr {
@@ -87,26 +86,6 @@ TEST(Brdf, DirectionalAlbedoNeverExceedsOne) {
       }
     }
   }
-}
-
-TEST(ToneMapping, InverseUndoesTheCurve) {
-  for (float y = 0.0f; y < 0.995f; y += 0.01f) {
-    EXPECT_NEAR(toneMap(inverseToneMap(y, 0.6f), 0.6f), y, 1e-5f);
-  }
-  EXPECT_NEAR(toneMap(0.3f, 0.6f), 0.3f, 1e-7f);  // linear below the knee
-  EXPECT_LT(toneMap(3.0f, 0.6f), 1.0f);
-  EXPECT_GT(toneMap(3.0f, 0.6f), toneMap(2.9f, 0.6f));
-}
-
-TEST(ToneMapping, CameraPixelRadianceDecodesSrgbInvertsTheCurveAndDividesByExposure) {
-  // sRGB 128 decodes to ((128/255 + 0.055) / 1.055)^2.4 = 0.2158605 (IEC 61966-2-1), below the
-  // knee of 0.6, where the curve is the identity; exposure 2 halves it.
-  const cv::Vec3f mid = cameraPixelRadiance(cv::Vec3b(128, 0, 255), 0.6f, 2.0f);
-  EXPECT_NEAR(mid[0], 0.2158605f / 2.0f, 1e-6f);
-  EXPECT_NEAR(mid[1], 0.0f, 1e-7f);
-  // White is clamped to 1 - 0.5/255 before inversion: y = 0.998039, so the radiance is
-  // 0.6 - 0.4 ln(1 - (y - 0.6) / 0.4) = 0.6 + 0.4 ln(0.4 / 0.001961) = 2.7276.
-  EXPECT_NEAR(mid[2], 2.7276f / 2.0f, 1e-3f);
 }
 
 /// The virtual plane facing the camera at distance `z` (normal -z), `size` metres wide.

@@ -13,7 +13,7 @@
 #include "geomr/environment/lookup_texture.hpp"
 #include "geomr/environment/single_image.hpp"
 #include "geomr/environment/stitching.hpp"
-#include "geomr/environment/tone_mapping.hpp"
+#include "geomr/lighting/camera_response.hpp"
 #include "geomr/lighting/cubemap.hpp"
 
 namespace geomr {
@@ -50,7 +50,7 @@ const char* toString(EnvironmentMethod method);
 struct EnvironmentOptions {
   EnvironmentMethod method = EnvironmentMethod::StitchLut;
   int faceSize = 256;           ///< output face size; also the single-image / LUT face size
-  ReinhardCurve camera;         ///< inverse tone mapping of the camera images
+  CameraResponse camera;        ///< linearises the camera images (lighting/camera_response.hpp)
   StitchingOptions stitching;   ///< its faceSize is replaced by faceSize
   double centreFraction = 0.0;  ///< SingleImageOptions::centreFraction
   std::string lutCacheDir;      ///< where LUT files are kept (empty: not cached)

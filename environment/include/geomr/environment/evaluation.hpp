@@ -11,7 +11,7 @@
 
 #include "geomr/core/camera.hpp"
 #include "geomr/core/rigid_transform.hpp"
-#include "geomr/environment/tone_mapping.hpp"
+#include "geomr/lighting/camera_response.hpp"
 
 namespace geomr {
 
@@ -34,11 +34,11 @@ Eigen::Matrix3d yawPitchRotation(double yaw, double pitch);
 /// The picture a pinhole camera (`k`, pose camera-to-world) takes of `panorama` (equirectangular,
 /// CV_32FC3 linear RGB, world frame): each pixel ray meets a sphere of `sphereRadius` metres
 /// around the origin (infinity: the panorama is at infinity, only rotation matters), which carries
-/// the panorama; `supersample`^2 rays per pixel; then ReinhardCurve::toDisplay and sRGB into
+/// the panorama; `supersample`^2 rays per pixel; then the camera response `camera` (CameraResponse::toDisplay) and sRGB into
 /// CV_8UC3 RGB. Throws PreconditionError unless the intrinsics have a positive size, finite focal
 /// lengths > 0 and a finite principal point, and the pose a rotation and a finite translation.
 cv::Mat renderCameraView(const cv::Mat& panorama, const CameraIntrinsics& k,
-                         const RigidTransform& cameraToWorld, const ReinhardCurve& camera,
+                         const RigidTransform& cameraToWorld, const CameraResponse& camera,
                          double sphereRadius = std::numeric_limits<double>::infinity(),
                          int supersample = 2);
 
@@ -56,7 +56,7 @@ struct PanoramaComparison {
 /// `display` (sRGB, [0, 1]), over the pixels where `coverage` (CV_32FC1, same size, may be empty
 /// for "all") is >= minCoverage, every pixel weighted by its solid angle (cos latitude).
 PanoramaComparison comparePanoramas(const cv::Mat& estimate, const cv::Mat& truth,
-                                    const cv::Mat& coverage, const ReinhardCurve& display,
+                                    const cv::Mat& coverage, const CameraResponse& display,
                                     float minCoverage = 0.5f);
 
 }  // namespace geomr

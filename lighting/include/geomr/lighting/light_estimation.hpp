@@ -7,18 +7,19 @@
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
+#include "geomr/lighting/camera_response.hpp"
+
 namespace geomr {
 
 /// Model (Lambertian, unknown constant albedo rho): I_p = a + b max(0, n_p . l), with
-/// a = rho L_ambient and b = rho E / pi, I_p the display-linear camera luminance after inverse
-/// tone mapping. Fitted by Ceres with a Cauchy loss over a pixel grid, from several starts.
+/// a = rho L_ambient and b = rho E / pi, I_p the luminance of the camera pixel's radiance
+/// (CameraResponse::pixelRadiance). Fitted by Ceres with a Cauchy loss over a pixel grid, from several starts.
 struct LightEstimationOptions {
   int stride = 12;             ///< pixel step of the sample grid
   float cauchyScale = 0.05f;   ///< residual scale of the robust loss (radiance units)
   float assumedAlbedo = 0.5f;  ///< rho used to turn (a, b) into radiometric values
   float smoothing = 0.3f;      ///< share of the new estimate per update (temporal smoothing)
-  float toneMapKnee = 0.6f;    ///< of the inverse tone mapping of the camera image
-  float exposure = 1.0f;
+  CameraResponse camera;       ///< linearises the camera image
   int minSamples = 200;
 
   void validate() const;  ///< throws PreconditionError

@@ -14,6 +14,7 @@
 #include "geomr/core/rigid_transform.hpp"
 #include "geomr/gbuffer/gbuffer.hpp"
 #include "geomr/gbuffer/manipulation.hpp"
+#include "geomr/lighting/camera_response.hpp"
 #include "geomr/lighting/light.hpp"
 
 namespace geomr {
@@ -95,7 +96,12 @@ struct RenderOptions {
   int realShadowGridStep = 2;  ///< pixels per cell of the real-geometry caster mesh
   float softEdge = 0.01f;      ///< metres (occlusion edge, ARCore)
   bool burleyDiffuse = true;   ///< false: Lambert
-  float toneMapKnee = 0.6f;
+  /// The camera's response: linearises the camera image, and its forward maps the HDR composite
+  /// to display values, so an untouched real pixel keeps the camera's value at any exposure
+  /// (docs/design.md section 7, "Camera response").
+  CameraResponse camera;
+  /// The display exposure, fixed or automatic. The camera image's radiance is divided by it
+  /// before lighting and multiplied again before the response, so it changes virtual pixels only.
   ExposureOptions exposure;
   bool fxaa = true;
   ClipRange clip;

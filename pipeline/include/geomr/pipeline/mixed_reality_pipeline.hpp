@@ -65,8 +65,8 @@ struct MixedRealityPipelineOptions {
   /// nearest): the composite and AOVs come at that size. Trades resolution for rate.
   double renderScale = 1.0;
   bool aovs = false;  ///< the renderer also reads back the G-Buffer channels, masks and HDR image
-  /// The main-light fit. Its toneMapKnee is replaced by render.toneMapKnee: the camera image goes
-  /// through one tone curve.
+  /// The main-light fit. Its camera response (and the estimated environment's) is replaced by
+  /// render.camera: the camera image goes through one response.
   LightEstimationOptions lightEstimation;
   /// Frames between fits of the main light (the first frame always fits); in between the
   /// estimated lights keep the last fit.
