@@ -3,6 +3,7 @@
 #include "scene_file.hpp"
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 
 #include "config_reader.hpp"
@@ -208,7 +209,30 @@ void readObjects(YamlMap& m, RenderScene& scene) {
   }
 }
 
-/// `real_surfaces: {default: MATERIAL, regions: [{rect: [x, y, w, h], MATERIAL}]}`.
+/// `plane: ground | largest | N` of a real-surface region.
+PlaneSelector readPlaneSelector(YamlMap& r) {
+  std::string text;
+  r.read("plane", text, "ground, largest or a plane rank");
+  PlaneSelector s;
+  if (text == "ground") {
+    s.kind = PlaneSelector::Kind::Ground;
+  } else if (text == "largest") {
+    s.kind = PlaneSelector::Kind::Largest;
+  } else {
+    char* end = nullptr;
+    const long rank = std::strtol(text.c_str(), &end, 10);
+    if (text.empty() || *end != '\0' || rank < 0 || rank > 15) {
+      r.fail(r.node("plane"), r.what() + ".plane: '" + text +
+                                  "' (expected ground, largest or a rank 0..15, 0 = the largest)");
+    }
+    s.kind = PlaneSelector::Kind::Rank;
+    s.rank = static_cast<int>(rank);
+  }
+  return s;
+}
+
+/// `real_surfaces: {default: MATERIAL, regions: [{rect: [x, y, w, h] | plane: SELECTOR,
+/// MATERIAL}]}`.
 void readRealSurfaces(YamlMap& m, MixedRealityScene& scene) {
   YamlMap rm = section(m, "real_surfaces");
   RealMaterial& fallback = scene.scene.realMaterials[0];
@@ -224,11 +248,19 @@ void readRealSurfaces(YamlMap& m, MixedRealityScene& scene) {
       YamlMap r(list[i], m.file(), "real_surfaces.regions[" + std::to_string(i) + "]");
       RealRegion region;
       std::vector<int> rect;
-      if (!r.read("rect", rect, "[x, y, width, height] in output pixels") || rect.size() != 4 ||
-          rect[2] <= 0 || rect[3] <= 0) {
-        r.fail(list[i], r.what() + ": 'rect: [x, y, width, height]' (pixels) is required");
+      if (r.has("plane") == r.has("rect")) {
+        r.fail(list[i], r.what() +
+                            ": one of 'rect: [x, y, width, height]' (pixels) or 'plane: ground | "
+                            "largest | N' is required");
       }
-      region.rect = cv::Rect(rect[0], rect[1], rect[2], rect[3]);
+      if (r.has("plane")) {
+        region.plane = readPlaneSelector(r);
+      } else if (!r.read("rect", rect, "[x, y, width, height] in output pixels") ||
+                 rect.size() != 4 || rect[2] <= 0 || rect[3] <= 0) {
+        r.fail(list[i], r.what() + ": 'rect: [x, y, width, height]' (pixels) is required");
+      } else {
+        region.rect = cv::Rect(rect[0], rect[1], rect[2], rect[3]);
+      }
       region.material = fallback;
       readRealMaterial(r, region.material);
       r.finish();

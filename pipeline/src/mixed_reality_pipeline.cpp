@@ -128,7 +128,9 @@ struct MixedRealityPipeline::Impl {
   RgbdFrame trackAndFuse(const RgbdFrame& frame, FrameResult& result);
   void refilterProbe(FrameResult& frame);
   float ambientRadiance(const FrameResult& frame) const;
-  const cv::Mat& regionMask(cv::Size size);
+  /// Region index per pixel of the conditioned frame (empty: no regions): the rectangles, then
+  /// the planes of `planes` (the frame's detection) that the plane regions select.
+  cv::Mat regionMask(cv::Size size, const PlaneDetection& planes);
 
   GlContext& context;
   Options options;
@@ -138,7 +140,7 @@ struct MixedRealityPipeline::Impl {
   std::optional<CameraTracker> cameraTracker;  // with options.tracking
   MixedRealityScene input;                     // as given
   RenderScene scene;       // as rendered: regions, estimated lights and environment applied
-  cv::Mat regions;         // CV_8UC1 region index per pixel (empty: no regions)
+  cv::Mat regions;         // CV_8UC1 region index per pixel of the rectangles (empty: none)
   std::size_t frames = 0;  // frames conditioned
   std::unique_ptr<Renderer> renderer;
   std::unique_ptr<EnvironmentEstimator> environment;
@@ -234,14 +236,48 @@ float MixedRealityPipeline::Impl::ambientRadiance(const FrameResult& frame) cons
   return env.radiance.mean() * env.intensity;
 }
 
-const cv::Mat& MixedRealityPipeline::Impl::regionMask(cv::Size size) {
-  if (input.regions.empty() || regions.size() == size) return regions;
-  regions = cv::Mat::zeros(size, CV_8UC1);
-  for (std::size_t r = 0; r < input.regions.size(); ++r) {
-    const cv::Rect rect = input.regions[r].rect & cv::Rect(0, 0, size.width, size.height);
-    regions(rect).setTo(static_cast<int>(r + 1));
+cv::Mat MixedRealityPipeline::Impl::regionMask(cv::Size size, const PlaneDetection& planes) {
+  if (input.regions.empty()) return {};
+  if (regions.size() != size) {
+    regions = cv::Mat::zeros(size, CV_8UC1);
+    for (std::size_t r = 0; r < input.regions.size(); ++r) {
+      if (input.regions[r].plane) continue;
+      const cv::Rect rect = input.regions[r].rect & cv::Rect(0, 0, size.width, size.height);
+      regions(rect).setTo(static_cast<int>(r + 1));
+    }
   }
-  return regions;
+  const bool anyPlane = std::any_of(input.regions.begin(), input.regions.end(),
+                                    [](const RealRegion& r) { return r.plane.has_value(); });
+  if (!anyPlane || planes.labels.size() != size) return regions;
+  cv::Mat mask = regions.clone();
+  for (std::size_t r = 0; r < input.regions.size(); ++r) {
+    if (!input.regions[r].plane) continue;
+    const int index = selectPlane(planes, *input.regions[r].plane);
+    if (index >= 0) mask.setTo(static_cast<int>(r + 1), planes.labels == index);
+  }
+  return mask;
+}
+
+int selectPlane(const PlaneDetection& detection, const PlaneSelector& selector) {
+  const std::vector<Plane>& planes = detection.planes;  // sorted by inliers, largest first
+  switch (selector.kind) {
+    case PlaneSelector::Kind::Largest:
+      return planes.empty() ? -1 : 0;
+    case PlaneSelector::Kind::Rank:
+      if (selector.rank < 0) throw PreconditionError("selectPlane: rank must be >= 0");
+      return selector.rank < static_cast<int>(planes.size()) ? selector.rank : -1;
+    case PlaneSelector::Kind::Ground:
+      break;
+  }
+  // Facing up: the normal (towards the camera) within 30 degrees of -y; below the camera by
+  // its offset (the camera's signed distance from the plane).
+  const double cos30 = std::cos(30.0 * M_PI / 180.0);
+  int best = -1;
+  for (std::size_t i = 0; i < planes.size(); ++i) {
+    if (-planes[i].normal.y() < cos30 || planes[i].offset <= 0.0) continue;
+    if (best < 0 || planes[i].offset > planes[best].offset) best = static_cast<int>(i);
+  }
+  return best;
 }
 
 MixedRealityPipeline::MixedRealityPipeline(GlContext& context, const Options& options,
@@ -326,7 +362,8 @@ void MixedRealityPipeline::render(FrameResult& frame) {
         std::make_unique<Renderer>(p.context, c.intrinsics.scaled(scale), p.options.render);
   }
   Stopwatch clock;
-  FrameInput input{c.color, c.depth, frame.normals->normals, p.regionMask(c.depth.size()),
+  FrameInput input{c.color, c.depth, frame.normals->normals,
+                   p.regionMask(c.depth.size(), frame.normals->planes),
                    c.cameraToWorld.value_or(RigidTransform::identity())};
   if (scale != 1.0) input = scaledInput(input, p.renderer->intrinsics());
   frame.render = p.renderer->render(p.scene, input, p.options.aovs);

@@ -161,6 +161,10 @@ TEST(CliRender, BadSceneFilesNameTheLine) {
        "scene.yaml:2: camera.response: 'linear' (expected srgb, srgb+knee or reinhard)"},
       {"source: x\ncamera: {camera_exposure: 0}\n", "scene.yaml:2: camera.camera_exposure"},
       {"source: x\ncamera: {knee: 0.5}\n", "scene.yaml:2: camera: unknown key 'knee'"},
+      {"source: x\nreal_surfaces:\n  regions: [{plane: floor}]\n",
+       "real_surfaces.regions[0].plane: 'floor' (expected ground, largest or a rank 0..15"},
+      {"source: x\nreal_surfaces:\n  regions: [{plane: 0, rect: [0, 0, 4, 4]}]\n",
+       "real_surfaces.regions[0]: one of 'rect"},
   };
   for (const auto& c : cases) {
     test::writeText(dir / "scene.yaml", c.text);

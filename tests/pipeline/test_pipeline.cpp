@@ -128,6 +128,78 @@ cv::Mat levelDifference(const cv::Mat& a, const cv::Mat& b) {
   return out;
 }
 
+TEST(PlaneSelector, PicksTheLowestUpFacingPlaneTheLargestAndRanks) {
+  PlaneDetection d;
+  Plane wall, table, floor;
+  wall.normal = {0.0, 0.0, -1.0};  // facing the camera
+  wall.offset = 2.5;
+  table.normal = Eigen::Vector3d(0.0, -1.0, -0.2).normalized();  // up, 11 degrees off
+  table.offset = 0.4;
+  floor.normal = Eigen::Vector3d(0.0, -1.0, 0.0);
+  floor.offset = 1.2;
+  d.planes = {wall, table, floor};  // sorted by inliers
+  EXPECT_EQ(selectPlane(d, {PlaneSelector::Kind::Ground}), 2);
+  EXPECT_EQ(selectPlane(d, {PlaneSelector::Kind::Largest}), 0);
+  EXPECT_EQ(selectPlane(d, {PlaneSelector::Kind::Rank, 1}), 1);
+  EXPECT_EQ(selectPlane(d, {PlaneSelector::Kind::Rank, 3}), -1);
+  d.planes = {wall};
+  EXPECT_EQ(selectPlane(d, {PlaneSelector::Kind::Ground}), -1);  // nothing faces up
+  EXPECT_THROW(selectPlane(d, {PlaneSelector::Kind::Rank, -1}), PreconditionError);
+}
+
+/// A relit red material on `plane: ground` turns the floor red in every frame and leaves the
+/// wall above it as the camera saw it.
+TEST(MixedRealityPipeline, PlaneRegionsGetTheirMaterialOnTheSelectedPlaneOnly) {
+  const CameraIntrinsics k = test::smallCamera(320, 240);
+  const test::PlaneFrame floor = test::planeFrame(k, {0.0, -1.0, 0.0}, -0.5);  // y = 0.5 m
+  const test::PlaneFrame wall = test::planeFrame(k, {0.0, 0.0, -1.0}, -2.0);   // z = 2 m
+  RgbdFrame f;
+  f.colorIntrinsics = f.depthIntrinsics = k;
+  f.color = wall.color.clone();
+  f.depth = wall.depth.clone();
+  // The nearer surface wins: the floor below the horizon line where it is closer than the wall.
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) {
+      const float zf = floor.depth.at<float>(v, u);
+      if (zf > 0.0f && zf < f.depth.at<float>(v, u)) f.depth.at<float>(v, u) = zf;
+    }
+  MixedRealityScene scene;
+  RealRegion ground;
+  ground.plane = PlaneSelector{PlaneSelector::Kind::Ground};
+  ground.material.relight = true;
+  ground.material.material.baseColor = {1.0f, 0.0f, 0.0f};
+  scene.regions = {ground};
+  MixedRealityPipeline pipeline(test::glContext(), {}, scene);
+  for (int frame = 0; frame < 2; ++frame) {
+    const FrameResult r = pipeline.process(f);
+    ASSERT_TRUE(r.render && r.normals);
+    int floorPixels = 0, floorRed = 0, wallPixels = 0, wallKept = 0;
+    for (int v = 4; v < k.height - 4; ++v) {
+      for (int u = 4; u < k.width - 4; ++u) {
+        const float z = r.conditioned.depth.at<float>(v, u);
+        if (!(z > 0.0f)) continue;
+        const cv::Vec3b got = r.render->image.at<cv::Vec3b>(v, u);
+        const cv::Vec3b cam = r.conditioned.color.at<cv::Vec3b>(v, u);
+        const bool onFloor = std::abs(z - floor.depth.at<float>(v, u)) < 1e-4f &&
+                             std::abs(z - wall.depth.at<float>(v, u)) > 0.05f;
+        const bool onWall = std::abs(z - wall.depth.at<float>(v, u)) < 1e-4f &&
+                            std::abs(z - floor.depth.at<float>(v, u)) > 0.05f;
+        if (onFloor) {
+          ++floorPixels;
+          floorRed += got[1] + 20 < cam[1] ? 1 : 0;  // green (and blue) gone
+        } else if (onWall) {
+          ++wallPixels;
+          wallKept += std::abs(got[1] - cam[1]) <= 1 ? 1 : 0;
+        }
+      }
+    }
+    ASSERT_GT(floorPixels, 1000);
+    ASSERT_GT(wallPixels, 1000);
+    EXPECT_GT(floorRed, 0.95 * floorPixels) << "frame " << frame;
+    EXPECT_GT(wallKept, 0.95 * wallPixels) << "frame " << frame;
+  }
+}
+
 TEST(MixedRealityPipeline, NoVirtualChangeLeavesTheCameraImage) {
   // Differential rendering of nothing changes nothing: without virtual objects, manipulations or
   // lights every real pixel keeps the camera colour. Tolerance: the 8-bit round trip through the

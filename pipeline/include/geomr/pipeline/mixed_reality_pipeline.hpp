@@ -80,9 +80,27 @@ struct MixedRealityPipelineOptions {
   void validate() const;
 };
 
-/// A real-material region: a pixel rectangle of the output (conditioned) image.
+/// Which of a frame's detected planes (PlaneBlendedNormals::Result::planes) a real-material
+/// region covers (docs/design.md section 7, "Real-surface materials").
+struct PlaneSelector {
+  enum class Kind {
+    Ground,   ///< of the planes facing up (normal within 30 degrees of the camera's -y, so an
+              ///< upright camera), the one farthest below the camera: the floor, else the table
+    Largest,  ///< the plane with the most labelled pixels
+    Rank,     ///< the plane of rank `rank` by labelled pixels (0 = the largest)
+  };
+  Kind kind = Kind::Largest;
+  int rank = 0;  ///< Rank: >= 0
+};
+
+/// Index into `detection.planes` of the plane `selector` picks, or -1 when the frame has none.
+int selectPlane(const PlaneDetection& detection, const PlaneSelector& selector);
+
+/// A real-material region: a pixel rectangle of the output (conditioned) image, or the pixels
+/// of a detected plane in each frame.
 struct RealRegion {
-  cv::Rect rect;  ///< pixels of the output image; clipped to it
+  cv::Rect rect;                       ///< pixels of the output image; clipped to it
+  std::optional<PlaneSelector> plane;  ///< set: the selected plane's pixels instead of `rect`
   RealMaterial material;
 };
 
