@@ -237,6 +237,7 @@ TEST(Orientation, MarkerThroughEveryMethodLandsAtItsDirection) {
     EnvironmentOptions o;
     o.method = method;
     o.faceSize = 64;
+    o.camera = curve;  // the response the frame was taken with: the marker's radiance comes back
     EnvironmentEstimator est(o);
     est.add(image, k, pose);
     const Cubemap env = est.environment();
