@@ -34,6 +34,7 @@ add_subdirectory(lighting)
 add_subdirectory(environment)
 add_subdirectory(pipeline)
 add_subdirectory(apps)
+add_subdirectory(tools)
 
 if(GEOMR_BUILD_TESTS)
   enable_testing()

@@ -73,12 +73,14 @@ geomr_test(test_point_shadows lighting/test_point_shadows.cpp)
 target_link_libraries(test_point_shadows PRIVATE geomr::lighting)
 geomr_test(test_ltc lighting/test_ltc.cpp)
 target_link_libraries(test_ltc PRIVATE geomr::lighting)
+geomr_test(test_reflections lighting/test_reflections.cpp)
+target_link_libraries(test_reflections PRIVATE geomr::lighting opencv_imgproc)
 
 geomr_test(test_render_outputs apps/test_render_outputs_cli.cpp)
 target_link_libraries(test_render_outputs PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs)
 add_dependencies(test_render_outputs geomr)
 geomr_test(test_demo_edges apps/test_demo_edges_cli.cpp)
-target_link_libraries(test_demo_edges PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs
+target_link_libraries(test_demo_edges PRIVATE geomr::lighting nlohmann_json::nlohmann_json opencv_imgcodecs
                                               opencv_imgproc)
 add_dependencies(test_demo_edges geomr)
 

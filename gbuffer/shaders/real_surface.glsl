@@ -45,3 +45,31 @@ bool realSurface(ivec2 px, out Surface s) {
   s.id = 1u + region;
   return true;
 }
+
+// The 3 x 3 median of the real depth around px (invalid pixels count as infinitely far; 0 when
+// at least 5 of the 9 are invalid): the depth the occlusion test and the shadows of real
+// receivers use, so that single-pixel depth islands next to a silhouette (depth that disagrees
+// with the colour edge) neither punch holes into a virtual object nor take a virtual shadow.
+// Sorting network of McGuire, "A fast, small-radius GPU median filter" (ShaderX6, 2008).
+#define GEOMR_S2(a, b) { float t = a; a = min(t, b); b = max(t, b); }
+#define GEOMR_MN3(a, b, c) GEOMR_S2(a, b); GEOMR_S2(a, c);
+#define GEOMR_MX3(a, b, c) GEOMR_S2(b, c); GEOMR_S2(a, c);
+#define GEOMR_MNMX3(a, b, c) GEOMR_MX3(a, b, c); GEOMR_S2(a, b);
+#define GEOMR_MNMX4(a, b, c, d) GEOMR_S2(a, b); GEOMR_S2(c, d); GEOMR_S2(a, c); GEOMR_S2(b, d);
+#define GEOMR_MNMX5(a, b, c, d, e) GEOMR_S2(a, b); GEOMR_S2(c, d); GEOMR_MN3(a, c, e); GEOMR_MX3(b, d, e);
+#define GEOMR_MNMX6(a, b, c, d, e, f) GEOMR_S2(a, d); GEOMR_S2(b, e); GEOMR_S2(c, f); GEOMR_MN3(a, b, c); GEOMR_MX3(d, e, f);
+float realDepthMedian(ivec2 px) {
+  const float kFar = 1e30;
+  ivec2 last = textureSize(uRealDepth, 0) - 1;
+  float v[9];
+  for (int i = 0; i < 9; ++i) {
+    ivec2 q = clamp(px + ivec2(i % 3 - 1, i / 3 - 1), ivec2(0), last);
+    float z = texelFetch(uRealDepth, q, 0).r;
+    v[i] = z > 0.0 ? z : kFar;
+  }
+  GEOMR_MNMX6(v[0], v[1], v[2], v[3], v[4], v[5]);
+  GEOMR_MNMX5(v[1], v[2], v[3], v[4], v[6]);
+  GEOMR_MNMX4(v[2], v[3], v[4], v[7]);
+  GEOMR_MNMX3(v[3], v[4], v[8]);
+  return v[4] < kFar ? v[4] : 0.0;
+}

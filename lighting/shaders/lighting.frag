@@ -3,10 +3,14 @@
 #include "common.glsl"
 #include "real_surface.glsl"
 #include "brdf.glsl"
+#include "ltc.glsl"
 #include "camera_response.glsl"
+#include "point_shadow.glsl"
 
 uniform sampler2D uGb1, uGb2, uGb3, uGbDepth, uGbCoverage;
 uniform sampler2D uRealNormalOriginal;  // normals before manipulation (differential reference)
+// Ambient occlusion (ambient_occlusion.hpp): x of both worlds, y of the real geometry alone.
+uniform sampler2D uAmbientOcclusion;
 uniform sampler2DArrayShadow uShadowMaps;
 uniform float uShadowMapTexel;  // 1 / shadow map size
 
@@ -15,13 +19,12 @@ uniform int uLightCount;
 uniform int uLightType[MAX_LIGHTS];  // 0 directional, 1 point, 2 spot, 3 rectangle (area)
 uniform vec3 uLightAxisU[MAX_LIGHTS];  // area: half extents of the rectangle, camera frame, m
 uniform vec3 uLightAxisV[MAX_LIGHTS];
-uniform int uAreaSamples;  // area: samples per side of the midpoint quadrature
 uniform vec3 uLightColor[MAX_LIGHTS];  // colour x intensity (illuminance, or intensity / m^2)
 uniform vec3 uLightDirection[MAX_LIGHTS];  // direction of travel, camera frame
 uniform vec3 uLightPosition[MAX_LIGHTS];   // camera frame, metres
 uniform float uLightRange[MAX_LIGHTS];     // metres (point, spot)
 uniform vec2 uLightSpot[MAX_LIGHTS];       // scale, offset of the cone attenuation
-uniform int uLightShadowLayer[MAX_LIGHTS];  // virtual casters layer (+1: real casters), -1 none
+uniform int uLightShadowLayer[MAX_LIGHTS];  // virtual casters layer or cube (+1: real), -1 none
 uniform mat4 uLightShadowMatrix[MAX_LIGHTS];  // camera frame -> shadow map [0,1]^3 (after /w)
 uniform float uLightShadowOffset[MAX_LIGHTS]; // normal offset, metres (per metre for spots)
 uniform int uPcfRadius;
@@ -41,6 +44,12 @@ uniform float uExposure;
 
 layout(location = 0) out vec4 outColor;   // HDR radiance (RGBA16F)
 layout(location = 1) out float outShadow;  // shadow factor on real surfaces, 1 = unshadowed
+// For the screen-space reflections (screen_space_reflections.hpp): the weight of reflected
+// radiance in the IBL specular term, and that weight x the probe radiance it used.
+layout(location = 2) out vec4 outReflectionWeight;
+layout(location = 3) out vec4 outReflectionFallback;
+// Set by environmentLight() for the last surface it shaded.
+vec3 gReflectionWeight = vec3(0.0), gReflectionFallback = vec3(0.0);
 
 // The camera image as HDR radiance: the inverse camera response, then undo the display exposure
 // (tonemap.frag applies both forward again).
@@ -51,12 +60,20 @@ vec3 cameraRadiance(vec2 uv, float lod) {
 // The camera image as an environment (the single-image idea of thesis 3.2): the hemisphere
 // behind the camera is the image mirrored through the image plane, d' = (x, y, |z|), so both
 // halves meet without a seam at z = 0. The angle from the optical axis maps linearly to the
-// distance from the image centre, reaching the border at 90 degrees.
+// distance from the image centre, reaching the border at 90 degrees. Directions the camera sees
+// look up their own pixel (pinhole projection), blended into that mapping over the outer 15 % of
+// the image: a mirror's silhouette, which reflects along the view ray, shows what lies behind it.
 vec3 cameraEnvironment(vec3 r, float lod) {
   vec3 d = vec3(r.xy, abs(r.z));
   float theta = acos(clamp(d.z, -1.0, 1.0));
   vec2 dir = length(d.xy) > 1e-6 ? normalize(d.xy) : vec2(0.0);
   vec2 uv = 0.5 + 0.5 * dir * (theta / (0.5 * PI));
+  if (r.z > 1e-3) {
+    vec2 seen = (uIntrinsics.xy * r.xy / r.z + uIntrinsics.zw + 0.5) /
+                vec2(textureSize(uCameraColor, 0));
+    float border = min(min(seen.x, 1.0 - seen.x), min(seen.y, 1.0 - seen.y));
+    uv = mix(uv, seen, smoothstep(0.0, 0.15, border));
+  }
   return cameraRadiance(clamp(uv, 0.0, 1.0), lod);
 }
 
@@ -89,6 +106,8 @@ vec3 environmentLight(Surface s, vec3 v) {
     specular = uAmbient;
   }
   vec3 espec = s.f0 * dfg.x + dfg.y;
+  gReflectionWeight = s.ao * espec;
+  gReflectionFallback = gReflectionWeight * uEnvironmentIntensity * specular;
   return uEnvironmentIntensity * s.ao *
          (s.albedo * clamp(1.0 - espec, 0.0, 1.0) * diffuse + specular * espec);
 }
@@ -124,6 +143,9 @@ float shadowLookup(int i, int layer, vec3 p, vec3 n, vec3 l, bool realReceiver) 
   offset *= 1.0 + 2.0 * (1.0 - clamp(dot(n, l), 0.0, 1.0));
   if (realLayer && realReceiver) offset = max(offset, uRealCasterOffset * p.z);
   vec3 q = p + n * offset;
+  if (uLightType[i] == 1) {
+    return pointShadowLookup(layer, q - uLightPosition[i], uLightRange[i], uPcfRadius);
+  }
   vec4 s = uLightShadowMatrix[i] * vec4(q, 1.0);
   s.xyz /= s.w;
   if (any(lessThan(s.xyz, vec3(0.0))) || any(greaterThan(s.xyz, vec3(1.0)))) return 1.0;
@@ -149,27 +171,14 @@ float visibility(int i, vec3 p, vec3 n, vec3 l, bool realReceiver) {
 }
 
 // A rectangular area light of radiance L (uLightColor) emitting along uLightDirection from one
-// side: the irradiance integral int L cos_r cos_e / d^2 dA by the midpoint rule over
-// uAreaSamples^2 cells (converges to the exact integral; no shadows). With `brdf` the
-// outgoing radiance of the surface, else the irradiance E of a white Lambertian / pi.
+// side, by linearly transformed cosines (ltc.glsl; no shadows). With `brdf` the outgoing
+// radiance of the surface (GGX specular by the fitted LTC, diffuse exact), else the irradiance E
+// of a white Lambertian / pi (exact).
 vec3 areaLight(int i, Surface s, vec3 v, vec3 n, bool brdf) {
-  vec3 sum = vec3(0.0);
-  float k = float(uAreaSamples);
-  float cellArea = 4.0 * length(uLightAxisU[i]) * length(uLightAxisV[i]) / (k * k);
-  for (int a = 0; a < uAreaSamples; ++a) {
-    for (int b = 0; b < uAreaSamples; ++b) {
-      vec3 q = uLightPosition[i] + (2.0 * (float(a) + 0.5) / k - 1.0) * uLightAxisU[i] +
-               (2.0 * (float(b) + 0.5) / k - 1.0) * uLightAxisV[i];
-      vec3 d = q - s.position;
-      float d2 = max(dot(d, d), 1e-6);
-      vec3 l = d * inversesqrt(d2);
-      float cosE = max(dot(-l, uLightDirection[i]), 0.0);
-      float g = cosE * cellArea / d2;
-      if (g <= 0.0 || dot(n, l) <= 0.0) continue;
-      sum += brdf ? brdfCos(n, v, l, s.roughness, s.albedo, s.f0) * g : vec3(max(dot(n, l), 0.0) * g / PI);
-    }
-  }
-  return uLightColor[i] * sum;
+  vec3 c = uLightPosition[i], hu = uLightAxisU[i], hv = uLightAxisV[i], e = uLightDirection[i];
+  if (!brdf) return uLightColor[i] * ltcRectangleLambert(c, hu, hv, e, s.position, n);
+  return uLightColor[i] *
+         ltcRectangle(c, hu, hv, e, s.position, n, v, s.roughness, s.albedo, s.f0);
 }
 
 // Full PBR shading of a surface.
@@ -192,10 +201,13 @@ vec3 shade(Surface s, bool realReceiver) {
 
 // Differential rendering of a real surface without a trusted material (thesis Algorithm 4.8,
 // Debevec 1998): the ratio of the white-Lambertian lighting with virtual shadows and the
-// manipulated normal to the lighting of the unchanged real scene.
-vec3 shadowRatio(Surface s, vec3 originalNormal) {
+// manipulated normal to the lighting of the unchanged real scene. The ambient terms carry the
+// ambient occlusion `ao` (x: both worlds, y: real geometry only), so only the occlusion the
+// virtual world adds darkens the camera image, and only its ambient share: direct light is
+// occluded by the shadow maps.
+vec3 shadowRatio(Surface s, vec3 originalNormal, vec2 ao) {
   // Prefiltered maps light each normal differently: the ambient term follows the normal.
-  vec3 num = ambientRadiance(s.normal), den = ambientRadiance(originalNormal);
+  vec3 num = ambientRadiance(s.normal) * ao.x, den = ambientRadiance(originalNormal) * ao.y;
   for (int i = 0; i < uLightCount; ++i) {
     if (uLightType[i] == 3) {
       vec3 v = normalize(-s.position);
@@ -220,9 +232,19 @@ vec3 shadowRatio(Surface s, vec3 originalNormal) {
 }
 
 vec3 shadeReal(ivec2 px, Surface s, out float shadowFactor) {
-  vec3 ratio = shadowRatio(s, normalize(texelFetch(uRealNormalOriginal, px, 0).xyz));
+  // Lit at its 3 x 3 median depth: a one-pixel depth island at a silhouette (depth from behind
+  // the colour's edge) would take the shadow of what lies behind it (real_surface.glsl).
+  float zRobust = realDepthMedian(px);
+  if (zRobust > 0.0) s.position = backproject(vec2(px), zRobust);
+  // The float normal (after manipulation), not the G-Buffer's 24-bit one: compared with the
+  // original float normal, an untouched pixel's ratio is then exactly 1.
+  s.normal = normalize(texelFetch(uRealNormal, px, 0).xyz);
+  vec2 ao = texelFetch(uAmbientOcclusion, px, 0).rg;
+  vec3 ratio = shadowRatio(s, normalize(texelFetch(uRealNormalOriginal, px, 0).xyz), ao);
   shadowFactor = clamp(dot(ratio, vec3(1.0 / 3.0)), 0.0, 1.0);
   uint region = s.id - 1u;
+  // Relit: the camera albedo already holds the real geometry's occlusion; the ratio adds the rest.
+  s.ao = ao.y > 0.0 ? ao.x / ao.y : 1.0;
   if (uRegionParams[region].z > 0.5) return shade(s, true);
   vec2 uv = (vec2(px) + 0.5) / vec2(textureSize(uCameraColor, 0));
   return cameraRadiance(uv, 0.0) * ratio;
@@ -247,15 +269,21 @@ void main() {
   vec3 background = cameraRadiance(uv, 0.0);
   Surface g = readGBuffer(px);
   outShadow = 1.0;
+  outReflectionWeight = vec4(0.0);
+  outReflectionFallback = vec4(0.0);
   if (g.id == 0u) {  // no G-Buffer data: the camera image
     outColor = vec4(background, 1.0);
     return;
   }
   if (g.id < kFirstVirtualId) {
     outColor = vec4(shadeReal(px, g, outShadow), 1.0);
+    outReflectionWeight.rgb = gReflectionWeight;
+    outReflectionFallback.rgb = gReflectionFallback;
     return;
   }
   vec3 virtualColor = shade(g, false);
+  vec3 weight = gReflectionWeight, fallback = gReflectionFallback;
+  gReflectionWeight = gReflectionFallback = vec3(0.0);
   float coverage = texelFetch(uGbCoverage, px, 0).r;
   vec3 under = background;
   if (coverage < 1.0) {  // soft occlusion edge: blend with what lies under the virtual object
@@ -264,4 +292,6 @@ void main() {
     if (realSurface(px, r)) under = shadeReal(px, r, ignored);
   }
   outColor = vec4(mix(under, virtualColor, coverage), 1.0);
+  outReflectionWeight.rgb = mix(gReflectionWeight, weight, coverage);
+  outReflectionFallback.rgb = mix(gReflectionFallback, fallback, coverage);
 }

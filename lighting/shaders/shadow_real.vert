@@ -25,9 +25,11 @@ void main() {
   float z11 = texelFetch(uDepthForShadow, min((c + ivec2(1, 1)) * uStep, size), 0).r;
   float lo = min(min(z00, z10), min(z01, z11)), hi = max(max(z00, z10), max(z01, z11));
   bool valid = lo > 0.0 && hi - lo <= 0.04 * lo + 0.02;
-  float m = max(max(texelFetch(uManipulationMask, min(c * uStep, size), 0).r,
+  // Only cells manipulated at all four corners: a rim cell would tie the ideal heightfield to
+  // the noisy real depth beside it and shadow the rim in isolated dots.
+  float m = min(min(texelFetch(uManipulationMask, min(c * uStep, size), 0).r,
                     texelFetch(uManipulationMask, min((c + ivec2(1, 0)) * uStep, size), 0).r),
-                max(texelFetch(uManipulationMask, min((c + ivec2(0, 1)) * uStep, size), 0).r,
+                min(texelFetch(uManipulationMask, min((c + ivec2(0, 1)) * uStep, size), 0).r,
                     texelFetch(uManipulationMask, min((c + ivec2(1, 1)) * uStep, size), 0).r));
   valid = valid && (uMaskMode == 0 || m > 0.5);
   ivec2 px = min((c + offsets[corner]) * uStep, size);

@@ -1,18 +1,22 @@
 // The mixed-reality renderer as a sequence of passes, one method each (as Filament's
 // PostProcessManager), in the frame order of thesis 4.1: upload, shadow maps, G-Buffer fill,
-// lighting (the background, the camera image on real surfaces, is shaded in the same pass),
-// histogram exposure for the next frame, tone mapping, FXAA, read back (image and AOVs).
+// ambient occlusion (ambient_occlusion.hpp), lighting (the background, the camera image on real
+// surfaces, is shaded in the same pass), histogram exposure for the next frame, tone mapping,
+// FXAA, read back (image and AOVs).
 // render() only validates the frame and runs the passes; each GPU pass is one PassTimer entry.
 
 #include "geomr/lighting/renderer.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <functional>
 #include <string>
 
 #include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
 
+#include "ambient_occlusion.hpp"
 #include "geomr/core/colour.hpp"
 #include "geomr/core/error.hpp"
 #include "geomr/core/image_contract.hpp"
@@ -21,6 +25,9 @@
 #include "geomr/gl/mesh_cache.hpp"
 #include "geomr/gl/texture_io.hpp"
 #include "lighting_gl.hpp"
+#include "ltc_textures.hpp"
+#include "point_shadows.hpp"
+#include "screen_space_reflections.hpp"
 
 namespace geomr {
 
@@ -31,7 +38,11 @@ constexpr int kMaxShadowedLights = 4;
 // Texture units of lighting.frag; those below kFirstFreeTextureUnit are real_surface.glsl's.
 constexpr GLuint kUnitGb1 = kFirstFreeTextureUnit, kUnitGb2 = 5, kUnitGb3 = 6, kUnitGbDepth = 7,
                  kUnitCoverage = 8, kUnitNormalOriginal = 9, kUnitShadow = 10,
-                 kUnitEnvSpecular = 11, kUnitEnvIrradiance = 12, kUnitDfg = 13;
+                 kUnitEnvSpecular = 11, kUnitEnvIrradiance = 12, kUnitDfg = 13, kUnitLtc = 14,
+                 kUnitPointShadow = 15, kUnitAmbientOcclusion = 16;
+// lighting.frag samples 17 textures: one more than GL 4.5 guarantees (16), fewer than every
+// desktop driver offers (Mesa, NVIDIA, AMD: 32).
+constexpr GLint kTextureUnitsNeeded = kUnitAmbientOcclusion + 1;
 // Texture units of shadow_real.vert besides real_surface.glsl's.
 constexpr GLuint kUnitManipulationMask = kFirstFreeTextureUnit, kUnitDepthOriginal = 5;
 // The exposure histogram samples every 8th pixel of every 8th row.
@@ -92,11 +103,19 @@ int environmentIndex(Environment::Source source) {
 }
 
 /// The shadow maps of one light: layers `layer` (virtual casters and manipulated real cells)
-/// and `layer + 1` (the original real geometry) of the shadow-map array.
+/// and `layer + 1` (the original real geometry) of the shadow-map array, or of the cube-map
+/// array for a point light (point_shadows.hpp).
 struct ShadowSetup {
   int layer = -1;  ///< -1: the light casts no shadow this frame
   Eigen::Matrix4f lightClipFromCamera = Eigen::Matrix4f::Identity();
   float normalOffset = 0.0f;
+};
+
+/// The programs that draw the casters of one kind of shadow map: virtual meshes
+/// (shadow_mesh.vert) and the real grid (shadow_real.vert).
+struct ShadowCasterPrograms {
+  const gl::Program& mesh;
+  const gl::Program& real;
 };
 
 /// Camera-frame points that bound the casters and receivers of shadows.
@@ -215,6 +234,8 @@ void RenderOptions::validate() const {
   if (!(softEdge > 0.0f)) throw PreconditionError("RenderOptions: softEdge must be > 0");
   camera.validate();
   exposure.validate();
+  ambientOcclusion.validate();
+  reflections.validate();
 }
 
 float adaptExposure(const std::vector<float>& luminance, float previousExposure,
@@ -250,15 +271,31 @@ struct Renderer::Impl {
   gl::Texture shadowMaps;
   std::vector<gl::Framebuffer> shadowFbos;
   gl::Texture hdr, shadowAov, ldr, ldrAa, realNormalOriginal, manipulationMask, realDepthOriginal;
-  gl::Framebuffer lightingFbo, tonemapFbo, fxaaFbo;
+  gl::Framebuffer lightingFbo, hdrFbo, tonemapFbo, fxaaFbo;
   gl::Program lighting, tonemap, fxaa, shadowMesh, shadowReal;
+  PointShadowMaps pointShadows;
+  AmbientOcclusion ambientOcclusion;
+  ScreenSpaceReflections reflections;
   gl::VertexArray emptyVao;
   EnvironmentTextures environment;
+  LtcTextures ltcTable;  ///< area lights (ltc.glsl)
   const EnvironmentMaps* uploadedMaps = nullptr;
   float exposure;  ///< of the next frame
   gl::PassTimer timer;
+  // RenderOptions::profilePasses: the open pass, when it began, the closed ones of the frame.
+  std::string wallPass;
+  std::chrono::steady_clock::time_point wallStart;
+  std::vector<std::pair<std::string, double>> wallMs;
 
   Impl(GlContext& c, const CameraIntrinsics& k, const RenderOptions& o);
+
+  /// Starts pass `name` (ending the previous one) for the GPU timer and, with profilePasses,
+  /// after glFinish for the wall clock.
+  void beginPass(const char* name);
+  /// Ends the last pass: RenderOutput::gpuMs and wallMs.
+  void endPasses(RenderOutput& out);
+  /// profilePasses: waits for the GPU, records the open pass's wall time, opens `next` ("": none).
+  void closeWallPass(const char* next);
 
   // The passes, in frame order.
   FrameState prepare(const RenderScene& scene, const FrameInput& frame) const;
@@ -273,7 +310,10 @@ struct Renderer::Impl {
 
   // Parts of the passes.
   void applyManipulations(const RenderScene& scene, const FrameInput& frame, FrameState& f) const;
-  void drawShadowLayers(const RenderScene& scene, const FrameState& f, const ShadowSetup& s);
+  void drawShadowLayers(const RenderScene& scene, const FrameState& f,
+                        const Eigen::Matrix4f& lightClipFromCamera,
+                        const ShadowCasterPrograms& programs,
+                        const std::function<void(int)>& beginLayer);
   void setLightUniforms(const gl::Program& p, const RenderScene& scene, const FrameState& f) const;
 };
 
@@ -284,6 +324,9 @@ Renderer::Impl::Impl(GlContext& c, const CameraIntrinsics& k, const RenderOption
       gbuffer(c, k, o.clip, meshes),
       width(k.width),
       height(k.height),
+      pointShadows(o.shadowMapSize / 2),
+      ambientOcclusion(k, o.clip, o.ambientOcclusion, meshes),
+      reflections(k.width, k.height, o.reflections),
       exposure(o.exposure.fixedExposure) {
   const int s = o.shadowMapSize;
   shadowMaps = gl::makeTexture2DArray(GL_DEPTH_COMPONENT32F, s, s, 2 * kMaxShadowedLights, true);
@@ -300,7 +343,13 @@ Renderer::Impl::Impl(GlContext& c, const CameraIntrinsics& k, const RenderOption
   realNormalOriginal = gl::makeTexture2D(GL_RGB32F, width, height);
   manipulationMask = gl::makeTexture2D(GL_R8, width, height);
   realDepthOriginal = gl::makeTexture2D(GL_R32F, width, height);
-  lightingFbo = gl::makeFramebuffer({hdr.id(), shadowAov.id()}, 0);
+  // The reflections' inputs (lighting.frag's outputs 2, 3) only where reflections run.
+  lightingFbo = o.reflections.enabled
+                    ? gl::makeFramebuffer({hdr.id(), shadowAov.id(), reflections.weightTexture(),
+                                           reflections.fallbackTexture()},
+                                          0)
+                    : gl::makeFramebuffer({hdr.id(), shadowAov.id()}, 0);
+  hdrFbo = gl::makeFramebuffer({hdr.id()}, 0);
   tonemapFbo = gl::makeFramebuffer({ldr.id()}, 0);
   fxaaFbo = gl::makeFramebuffer({ldrAa.id()}, 0);
   const std::vector<gl::ShaderLookup> lookups = {gl::lightingShaderSource, gl::gbufferShaderSource,
@@ -321,6 +370,14 @@ Renderer::Impl::Impl(GlContext& c, const CameraIntrinsics& k, const RenderOption
 
 Renderer::Renderer(GlContext& context, const CameraIntrinsics& k, const RenderOptions& options) {
   options.validate();
+  context.makeCurrent();
+  GLint units = 0;
+  glGetIntegerv(GL_MAX_TEXTURE_IMAGE_UNITS, &units);
+  if (units < kTextureUnitsNeeded) {
+    throw Error("Renderer: the GL driver '" + context.renderer() + "' offers " +
+                std::to_string(units) + " fragment texture units; the lighting pass needs " +
+                std::to_string(kTextureUnitsNeeded));
+  }
   mImpl = std::make_unique<Impl>(context, k, options);
 }
 
@@ -333,32 +390,65 @@ RenderOutput Renderer::render(const RenderScene& scene, const FrameInput& frame,
   Impl& m = *mImpl;
   FrameState f = m.prepare(scene, frame);
   m.context.makeCurrent();
-  m.timer.begin("upload");
+  m.beginPass("upload");
   m.uploadPass(scene, frame, f);
-  m.timer.begin("shadows");
+  m.beginPass("shadows");
   m.shadowPass(scene, f);
-  m.timer.begin("gbuffer");
+  m.beginPass("gbuffer");
   m.gbufferPass(f);
-  m.timer.begin("lighting");
+  if (m.options.ambientOcclusion.enabled) {
+    m.beginPass("ao");
+    m.ambientOcclusion.render(m.gbuffer, f.draws, m.realDepthOriginal.id(),
+                              m.realNormalOriginal.id());
+  }
+  m.beginPass("lighting");
   m.lightingPass(scene, f);
+  if (m.options.reflections.enabled) {
+    m.beginPass("reflections");
+    m.reflections.apply(m.hdr.id(), m.hdrFbo.id(), m.gbuffer.textures(), m.gbuffer);
+  }
   if (m.options.exposure.automatic) {
-    m.timer.begin("histogram");
+    m.beginPass("histogram");
     m.exposurePass();
   }
-  m.timer.begin("tonemap");
+  m.beginPass("tonemap");
   GLuint finalTexture = m.toneMapPass(f.exposure);
   if (m.options.fxaa) {
-    m.timer.begin("fxaa");
+    m.beginPass("fxaa");
     finalTexture = m.fxaaPass();
   }
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
-  m.timer.begin("readback");
+  m.beginPass("readback");
   RenderOutput out;
   out.exposure = f.exposure;
   m.readbackPass(finalTexture, aovs, out);
-  out.gpuMs = m.timer.collect();
+  m.endPasses(out);
   m.context.checkErrors("frame");
   return out;
+}
+
+void Renderer::Impl::beginPass(const char* name) {
+  timer.begin(name);
+  if (options.profilePasses) closeWallPass(name);
+}
+
+void Renderer::Impl::endPasses(RenderOutput& out) {
+  out.gpuMs = timer.collect();
+  if (!options.profilePasses) return;
+  closeWallPass("");
+  out.wallMs = std::move(wallMs);
+  wallMs.clear();
+}
+
+void Renderer::Impl::closeWallPass(const char* next) {
+  glFinish();
+  const auto now = std::chrono::steady_clock::now();
+  if (!wallPass.empty()) {
+    wallMs.emplace_back(wallPass,
+                        std::chrono::duration<double, std::milli>(now - wallStart).count());
+  }
+  wallPass = next;
+  wallStart = now;
 }
 
 int Renderer::width() const { return mImpl->width; }
@@ -434,8 +524,9 @@ void Renderer::Impl::uploadPass(const RenderScene& scene, const FrameInput& fram
   }
 }
 
-/// Two shadow-map layers per shadowed directional or spot light (at most kMaxShadowedLights),
-/// fitted to the casters and receivers of the frame.
+/// Two shadow-map layers per shadowed directional or spot light, fitted to the casters and
+/// receivers of the frame, two cubes per shadowed point light (at most kMaxShadowedLights of
+/// all three kinds together).
 void Renderer::Impl::shadowPass(const RenderScene& scene, FrameState& f) {
   const ShadowBounds bounds =
       shadowBounds(f.draws, f.real.depth, f.manipulated, gbuffer.intrinsics());
@@ -447,12 +538,23 @@ void Renderer::Impl::shadowPass(const RenderScene& scene, FrameState& f) {
   glDisable(GL_BLEND);
   glEnable(GL_POLYGON_OFFSET_FILL);
   glPolygonOffset(1.5f, 2.0f);
-  glViewport(0, 0, size, size);
-  int nextLayer = 0;
+  int nextLayer = 0, nextCube = 0;
+  pointShadows.reserve(scene.lights, kMaxShadowedLights);
   for (std::size_t i = 0; i < scene.lights.size(); ++i) {
     const Light& l = scene.lights[i];
-    if (!l.shadows || l.type == Light::Type::Point || l.type == Light::Type::Area ||
-        (bounds.casters.empty() && !f.anyManipulated) || nextLayer >= 2 * kMaxShadowedLights) {
+    if (!l.shadows || l.type == Light::Type::Area ||
+        (bounds.casters.empty() && !f.anyManipulated) ||
+        nextLayer + nextCube >= 2 * kMaxShadowedLights) {
+      continue;
+    }
+    if (l.type == Light::Type::Point) {
+      const Eigen::Vector3f position = (f.worldToCamera * l.position.homogeneous()).head<3>();
+      f.shadows[i] = {nextCube, PointShadowMaps::lightFrame(position),
+                      pointShadows.normalOffsetPerMetre()};
+      drawShadowLayers(scene, f, f.shadows[i].lightClipFromCamera,
+                       {pointShadows.meshProgram(), pointShadows.realProgram()},
+                       [&](int k) { pointShadows.beginCube(nextCube + k, l.range); });
+      nextCube += 2;
       continue;
     }
     const Eigen::Vector3f travel = f.rotWorldToCamera * l.direction.normalized();
@@ -462,7 +564,12 @@ void Renderer::Impl::shadowPass(const RenderScene& scene, FrameState& f) {
                                      l.outerAngle, l.range, size);
     s.layer = nextLayer;
     nextLayer += 2;
-    drawShadowLayers(scene, f, s);
+    drawShadowLayers(scene, f, s.lightClipFromCamera, {shadowMesh, shadowReal}, [&](int k) {
+      const float one = 1.0f;
+      glBindFramebuffer(GL_FRAMEBUFFER, shadowFbos[s.layer + k].id());
+      glViewport(0, 0, size, size);
+      glClearNamedFramebufferfv(shadowFbos[s.layer + k].id(), GL_DEPTH, 0, &one);
+    });
     s.lightClipFromCamera = biasMatrix() * s.lightClipFromCamera;
     f.shadows[i] = s;
   }
@@ -470,43 +577,44 @@ void Renderer::Impl::shadowPass(const RenderScene& scene, FrameState& f) {
   context.checkErrors("shadow maps");
 }
 
-/// Layer s.layer: the virtual casters and the manipulated real cells; layer s.layer + 1: the
-/// original real geometry. The real geometry is the depth image drawn as a mesh of grid cells.
+/// Layer 0 (bound and cleared by beginLayer(0)): the virtual casters and the manipulated real
+/// cells; layer 1: the original real geometry. The real geometry is the depth image drawn as a
+/// mesh of grid cells.
 void Renderer::Impl::drawShadowLayers(const RenderScene& scene, const FrameState& f,
-                                      const ShadowSetup& s) {
-  const float one = 1.0f;
-  glBindFramebuffer(GL_FRAMEBUFFER, shadowFbos[s.layer].id());
-  glClearNamedFramebufferfv(shadowFbos[s.layer].id(), GL_DEPTH, 0, &one);
-  shadowMesh.use();
+                                      const Eigen::Matrix4f& lightClipFromCamera,
+                                      const ShadowCasterPrograms& programs,
+                                      const std::function<void(int)>& beginLayer) {
+  const gl::Program &mesh = programs.mesh, &real = programs.real;
+  beginLayer(0);
+  mesh.use();
   for (std::size_t o = 0; o < f.draws.size(); ++o) {
     if (!scene.objects[o].castsShadows) continue;
-    shadowMesh.set("uLightClipFromObject",
-                   Eigen::Matrix4f(s.lightClipFromCamera * f.draws[o].objectToCamera));
+    mesh.set("uLightClipFromObject",
+             Eigen::Matrix4f(lightClipFromCamera * f.draws[o].objectToCamera));
     meshes->get(f.draws[o].mesh).draw();
   }
   const int step = options.realShadowGridStep;
   const Eigen::Vector2i cells((width - 1) / step, (height - 1) / step);
-  shadowReal.use();
-  gbuffer.bindRealSurfaces(shadowReal);
+  real.use();
+  gbuffer.bindRealSurfaces(real);
   glBindTextureUnit(kUnitManipulationMask, manipulationMask.id());
-  shadowReal.set("uManipulationMask", static_cast<int>(kUnitManipulationMask));
-  shadowReal.set("uDepthForShadow", static_cast<int>(kUnitRealDepth));
-  shadowReal.set("uStep", step);
-  glProgramUniform2i(shadowReal.id(), shadowReal.loc("uCells"), cells.x(), cells.y());
-  shadowReal.set("uLightClipFromCamera", s.lightClipFromCamera);
+  real.set("uManipulationMask", static_cast<int>(kUnitManipulationMask));
+  real.set("uDepthForShadow", static_cast<int>(kUnitRealDepth));
+  real.set("uStep", step);
+  glProgramUniform2i(real.id(), real.loc("uCells"), cells.x(), cells.y());
+  real.set("uLightClipFromCamera", lightClipFromCamera);
   glBindVertexArray(emptyVao.id());
   if (f.anyManipulated) {
     // Into the virtual layer, still bound; pushed further back: it is noisy real geometry.
     glPolygonOffset(4.0f, 16.0f);
-    shadowReal.set("uMaskMode", 1);
+    real.set("uMaskMode", 1);
     glDrawArrays(GL_TRIANGLES, 0, 6 * cells.x() * cells.y());
     glPolygonOffset(1.5f, 2.0f);
   }
-  glBindFramebuffer(GL_FRAMEBUFFER, shadowFbos[s.layer + 1].id());
-  glClearNamedFramebufferfv(shadowFbos[s.layer + 1].id(), GL_DEPTH, 0, &one);
+  beginLayer(1);
   glBindTextureUnit(kUnitDepthOriginal, realDepthOriginal.id());
-  shadowReal.set("uDepthForShadow", static_cast<int>(kUnitDepthOriginal));
-  shadowReal.set("uMaskMode", 0);
+  real.set("uDepthForShadow", static_cast<int>(kUnitDepthOriginal));
+  real.set("uMaskMode", 0);
   glDrawArrays(GL_TRIANGLES, 0, 6 * cells.x() * cells.y());
 }
 
@@ -529,7 +637,8 @@ void Renderer::Impl::lightingPass(const RenderScene& scene, const FrameState& f)
       {"uGbDepth", {kUnitGbDepth, g.depth}},
       {"uGbCoverage", {kUnitCoverage, g.coverage}},
       {"uRealNormalOriginal", {kUnitNormalOriginal, realNormalOriginal.id()}},
-      {"uShadowMaps", {kUnitShadow, shadowMaps.id()}}};
+      {"uShadowMaps", {kUnitShadow, shadowMaps.id()}},
+      {"uAmbientOcclusion", {kUnitAmbientOcclusion, ambientOcclusion.texture()}}};
   for (const auto& [name, unit] : samplers) {
     glBindTextureUnit(unit.first, unit.second);
     p.set(name, static_cast<int>(unit.first));
@@ -537,6 +646,8 @@ void Renderer::Impl::lightingPass(const RenderScene& scene, const FrameState& f)
   const Environment& env = scene.environment;
   environment.bind(p, kUnitEnvSpecular, kUnitEnvIrradiance, kUnitDfg,
                    env.source == Environment::Source::Maps);
+  pointShadows.bind(p, kUnitPointShadow);
+  ltcTable.bind(p, kUnitLtc);
   p.set("uShadowMapTexel", 1.0f / static_cast<float>(options.shadowMapSize));
   p.set("uPcfRadius", options.pcfRadius);
   p.set("uShadowBias", options.shadowBias);
@@ -561,7 +672,6 @@ void Renderer::Impl::lightingPass(const RenderScene& scene, const FrameState& f)
 void Renderer::Impl::setLightUniforms(const gl::Program& p, const RenderScene& scene,
                                       const FrameState& f) const {
   p.set("uLightCount", static_cast<int>(scene.lights.size()));
-  p.set("uAreaSamples", 8);
   for (std::size_t i = 0; i < scene.lights.size(); ++i) {
     const Light& l = scene.lights[i];
     auto name = [&](const char* base) {
@@ -653,6 +763,7 @@ void Renderer::Impl::readbackPass(GLuint finalTexture, bool aovs, RenderOutput& 
   out.normal = g.normal;
   out.depth = g.depth;
   out.albedo = g.albedo;
+  if (options.ambientOcclusion.enabled) out.ao = ambientOcclusion.appliedAo(g.materialId);
 }
 
 }  // namespace geomr

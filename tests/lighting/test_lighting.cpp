@@ -2,6 +2,7 @@
 // radiometry, GGX highlights against the CPU reference, shadows across worlds against the
 // analytic shadow of a sphere, the camera-image round trip, and a golden image.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -191,11 +192,24 @@ TEST(Radiometry, GgxSphereMatchesCpuReference) {
       const auto t = raySphere(Eigen::Vector3d::Zero(), d, c, r);
       // Stay 3 px inside the silhouette (facets and partial pixels).
       if (!t || !raySphere(Eigen::Vector3d::Zero(), d, c, r - 3.0 * r / 60.0)) continue;
-      const Eigen::Vector3d p = *t * d;
-      const Eigen::Vector3f n = ((p - c) / r).cast<float>();
+      const auto normalAt = [&](int x, int y) {
+        const Eigen::Vector3d ray = pixelRay(k, x, y);
+        return ((*raySphere(Eigen::Vector3d::Zero(), ray, c, r) * ray - c) / r).eval();
+      };
+      const Eigen::Vector3d n0 = normalAt(u, v);
+      const Eigen::Vector3f n = n0.cast<float>();
       const Eigen::Vector3f view = (-d).cast<float>();
+      // Geometric specular antialiasing (gbuffer_virtual.frag): the lobe widens by the normal's
+      // screen-space derivatives, alpha^2 + min(2 * 0.15 * (|dn/du|^2 + |dn/dv|^2), 0.2), taken
+      // as GLSL does within the 2 x 2 pixel quad, and stored in 8 bits (GB1.a).
+      const int u0 = u - u % 2, v0 = v - v % 2;
+      const double dn2 = (normalAt(u0 + 1, v) - normalAt(u0, v)).squaredNorm() +
+                         (normalAt(u, v0 + 1) - normalAt(u, v0)).squaredNorm();
+      const double alpha = static_cast<double>(m.roughness) * m.roughness;
+      const double filtered = std::pow(alpha * alpha + std::min(2.0 * 0.15 * dn2, 0.2), 0.25);
+      const auto roughness = static_cast<float>(std::round(filtered * 255.0) / 255.0);
       const Eigen::Vector3f expected =
-          brdf::evaluateCos(n, view, l, m.roughness, m.diffuseAlbedo(), m.f0()) * sun.intensity;
+          brdf::evaluateCos(n, view, l, roughness, m.diffuseAlbedo(), m.f0()) * sun.intensity;
       const cv::Vec3f got = out.hdr.at<cv::Vec3f>(v, u);
       for (int ch = 0; ch < 3; ++ch) {
         const double err = std::abs(got[ch] - expected[ch]) / (expected[ch] + 0.01);
@@ -340,28 +354,8 @@ TEST(Shadows, RealGeometryShadowsVirtualObjects) {
   EXPECT_LT(litBlocked, 0.1 * litOpen);
 }
 
-TEST(Background, CameraImageSurvivesTheHdrRoundTrip) {
-  const CameraIntrinsics k = test::smallCamera();
-  cv::Mat color(k.height, k.width, CV_8UC3);
-  for (int v = 0; v < k.height; ++v)
-    for (int u = 0; u < k.width; ++u)
-      color.at<cv::Vec3b>(v, u) = cv::Vec3b(static_cast<std::uint8_t>(u * 255 / (k.width - 1)),
-                                            static_cast<std::uint8_t>(v * 255 / (k.height - 1)),
-                                            static_cast<std::uint8_t>((u * 7 + v * 3) % 256));
-  auto wall = test::planeFrame(k, {0, 0, -1}, -2.0);
-  wall.depth(cv::Rect(0, 0, 80, 120)).setTo(0.0f);  // half without depth: background
-  Renderer renderer(glContext(), k);
-  RenderScene scene;
-  Light sun;
-  sun.direction = {0.0f, 1.0f, 1.0f};
-  scene.lights = {sun};
-  const RenderOutput out = renderer.render(scene, {color, wall.depth, wall.normals, {}, {}}, false);
-  cv::Mat diff;
-  cv::absdiff(out.image, color, diff);
-  double worst = 0.0;
-  cv::minMaxLoc(diff.reshape(1), nullptr, &worst);
-  EXPECT_LE(worst, 1.0);  // 8-bit quantisation only
-}
+// The camera image's round trip through the HDR pipeline (every response, fixed and automatic
+// exposure): CameraResponse.UntouchedRealPixelsKeepTheCameraValueUnderEveryResponse.
 
 /// Filament-style updateOrCompare: GEOMR_UPDATE_GOLDEN=1 rewrites the file.
 void compareGolden(const cv::Mat& rgb, const std::string& name) {
@@ -637,7 +631,7 @@ TEST(Radiometry, RectangularAreaLightMatchesLambertsPolygonFormula) {
   }
   const double E = polygonIrradiance(corners, Eigen::Vector3d(0, 0, -1), 2.0);
   const double expected = 0.7 * E / M_PI;
-  // 8 x 8 midpoint quadrature of a rectangle 0.5 m away: well within 1 %.
+  // The diffuse term is exact (LTC with M^-1 = I, ltc.glsl): 1 % for the half-float target.
   EXPECT_NEAR(out.hdr.at<cv::Vec3f>(60, 80)[0], expected, 0.01 * expected);
 }
 

@@ -16,7 +16,10 @@ namespace geomr {
 /// and spot lights give E = intensity / d^2 (d in metres), windowed to 0 at `range`. An area light
 /// is a rectangle of `size` (metres, along two axes perpendicular to `direction`) centred at
 /// `position`, emitting radiance `intensity` x `color` to the side `direction` points to, without
-/// shadows; it is integrated numerically over the rectangle.
+/// shadows, shaded by linearly transformed cosines (ltc.hpp). Directional, spot and point lights
+/// cast shadows of both worlds (docs/design.md section 7): shadow maps for directional and spot
+/// lights, cube shadow maps for point lights (casters up to `range` from the light), at most 4
+/// shadowed lights of the three kinds together per scene.
 struct Light {
   enum class Type { Directional, Point, Spot, Area };
   Type type = Type::Directional;
@@ -28,7 +31,7 @@ struct Light {
   float innerAngle = 0.3f;                      ///< spot half-angle of full intensity, radians
   float outerAngle = 0.5f;           ///< spot half-angle where it reaches 0, radians (< pi/2)
   Eigen::Vector2f size{0.5f, 0.5f};  ///< area: width, height in metres
-  bool shadows = true;               ///< directional and spot lights (point and area lights: none)
+  bool shadows = true;               ///< directional, spot and point lights (area lights: none)
 
   /// Throws PreconditionError naming `what` on non-finite or out-of-range values.
   void validate(const char* what) const;

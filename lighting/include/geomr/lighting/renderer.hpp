@@ -89,6 +89,43 @@ constexpr float kExposureHistogramMinEv = -12.0f, kExposureHistogramMaxEv = 6.0f
 float adaptExposure(const std::vector<float>& luminance, float previousExposure,
                     const ExposureOptions& options);
 
+/// Ground-truth-based ambient occlusion (GTAO, Jimenez et al. 2016) of the ambient and
+/// image-based lighting, over the differential G-Buffer (docs/design.md section 7). AO is the
+/// cosine-weighted share of the hemisphere in which no geometry lies within `radius`. The
+/// differential rule: virtual surfaces take the AO of both worlds; real surfaces take the ratio
+/// (AO of both worlds) / (AO of the real geometry alone), like the shadow ratio, because the
+/// camera image already shows real geometry occluding real geometry; so a real pixel with no
+/// virtual object or manipulation within `radius` keeps the camera colour exactly.
+struct AmbientOcclusionOptions {
+  bool enabled = true;
+  float radius = 0.3f;  ///< metres, world-space search radius around the receiver, (0, 10]
+  int directions = 4;   ///< slices through the view vector per pixel, [1, 16]
+  int steps = 8;        ///< horizon samples per side of a slice, [1, 32]
+  /// Search at half resolution in x and y, then a depth-aware upsample; false: full resolution.
+  bool halfResolution = true;
+  /// Share of the occlusion applied, [0, 1]: ao' = 1 - intensity (1 - ao), to both terms.
+  float intensity = 1.0f;
+
+  /// Throws PreconditionError naming the option unless it is in its range above.
+  void validate() const;
+};
+
+/// Screen-space reflections (docs/design.md section 7, "Reflections"): the mirror ray of every
+/// surface with an image-based specular term (virtual objects, real surfaces with an overridden
+/// material) is traced through the G-Buffer of both worlds; where it hits, the lit colour there
+/// replaces the environment probe's reflection, faded out towards the image border, long rays,
+/// rays towards the camera and rough surfaces.
+struct ReflectionOptions {
+  bool enabled = true;
+  int maxSteps = 96;          ///< ray-march iterations per pixel, 8..1024
+  float thickness = 0.1f;     ///< metres a surface is assumed to extend behind its depth, > 0
+  float maxDistance = 3.0f;   ///< metres along the ray, > 0
+  float maxRoughness = 0.6f;  ///< perceptual roughness above which the probe alone reflects, (0, 1]
+
+  /// Throws PreconditionError on values outside the ranges above.
+  void validate() const;
+};
+
 struct RenderOptions {
   int shadowMapSize = 2048;    ///< texels per side
   int pcfRadius = 1;           ///< PCF kernel (2 r + 1)^2 bilinear taps; 0 = hard shadows
@@ -103,7 +140,13 @@ struct RenderOptions {
   /// The display exposure, fixed or automatic. The camera image's radiance is divided by it
   /// before lighting and multiplied again before the response, so it changes virtual pixels only.
   ExposureOptions exposure;
+  AmbientOcclusionOptions ambientOcclusion;
+  ReflectionOptions reflections;
   bool fxaa = true;
+  /// Profiling: glFinish at every pass boundary, and RenderOutput::wallMs. Slows the frame (the
+  /// CPU waits for the GPU between passes); for benchmarks on renderers whose timer queries do
+  /// not cover rasterisation (llvmpipe).
+  bool profilePasses = false;
   ClipRange clip;
 
   void validate() const;
@@ -114,12 +157,19 @@ struct RenderOutput {
   cv::Mat image;          ///< CV_8UC3 RGB, tone-mapped sRGB
   cv::Mat hdr;            ///< CV_32FC3 linear HDR radiance before exposure (aov only)
   cv::Mat virtualMask;    ///< CV_8UC1 255 where a virtual object covers >= half the pixel (aov)
-  cv::Mat shadow;         ///< CV_8UC1 shadow factor on real surfaces, 255 = unshadowed (aov)
+  cv::Mat shadow;         ///< CV_8UC1 shadow factor on real surfaces, 255 = unshadowed (aov;
+                          ///< the differential ratio, so it includes the ambient occlusion's)
   cv::Mat normal;         ///< CV_32FC3 G-Buffer normals, camera frame (aov)
   cv::Mat depth;          ///< CV_32FC1 G-Buffer depth, metres (aov)
   cv::Mat albedo;         ///< CV_8UC3 G-Buffer diffuse albedo (aov)
+  cv::Mat ao;             ///< CV_32FC1 ambient occlusion applied to the ambient terms, 1 =
+                          ///< unoccluded: virtual surfaces both worlds' AO, real surfaces the
+                          ///< ratio (above 1 where a manipulation removes real occlusion); aov,
+                          ///< empty when RenderOptions::ambientOcclusion is disabled
   float exposure = 1.0f;  ///< the exposure used
   std::vector<std::pair<std::string, double>> gpuMs;  ///< GPU time per pass, milliseconds
+  /// With RenderOptions::profilePasses: wall time per pass to glFinish, milliseconds, in order.
+  std::vector<std::pair<std::string, double>> wallMs;
 };
 
 /// Renders frames of one camera. Keeps GPU state (G-Buffer, shadow maps, meshes, the exposure
