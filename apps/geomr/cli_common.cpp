@@ -9,6 +9,7 @@
 #include "geomr/core/error.hpp"
 #include "geomr/core/trajectory.hpp"
 #include "geomr/lighting/cubemap.hpp"
+#include "usage.hpp"
 
 namespace geomr::cli {
 
@@ -142,6 +143,33 @@ std::unique_ptr<FrameSource> SourceArgs::open() const {
   return source;
 }
 
+void ResponseArgs::addTo(CLI::App& command) {
+  command
+      .add_option("--response", curve,
+                  "Camera response that linearises the camera image and maps the composite back "
+                  "(docs/design.md section 7): srgb (standard camera) | srgb+knee (highlight "
+                  "expansion) | reinhard; replaces the scene file's camera: {response} (default "
+                  "srgb)")
+      ->check(CLI::IsMember({"srgb", "srgb+knee", "reinhard"}));
+  command
+      .add_option("--camera-exposure", cameraExposure,
+                  "Camera exposure e (radiance = f^-1(c) / e); replaces camera: {camera_exposure} "
+                  "(default 1)")
+      ->check(inRange(1e-3, 1e3));
+  command
+      .add_option("--white", white,
+                  "reinhard: e x radiance of a saturated pixel; replaces camera: {white} "
+                  "(default 8)")
+      ->check(inRange(1.0, 1e3));
+}
+
+CameraResponse ResponseArgs::applyTo(CameraResponse response) const {
+  if (!curve.empty()) response.curve = *parseResponseCurve(curve);  // checked by IsMember
+  if (cameraExposure) response.exposure = *cameraExposure;
+  if (white) response.white = *white;
+  return response;
+}
+
 void parseFrameRange(const std::string& text, ReadOptions& options) {
   const auto colon = text.find(':');
   if (colon == std::string::npos) {
@@ -186,6 +214,13 @@ nlohmann::json toJson(const ConditioningTimings& t) {
 }
 
 nlohmann::json toJson(const cv::Rect& r) { return {r.x, r.y, r.width, r.height}; }
+
+nlohmann::json toJson(const CameraResponse& r) {
+  return {{"response", toString(r.curve)},
+          {"camera_exposure", r.exposure},
+          {"white", r.white},
+          {"knee", r.knee}};
+}
 
 nlohmann::json toJson(const SourceInfo& info) {
   nlohmann::json j;

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "geomr/conditioning/depth_conditioner.hpp"
+#include "geomr/lighting/camera_response.hpp"
 #include "geomr/sources/frame_source.hpp"
 
 namespace geomr::cli {
@@ -30,6 +31,19 @@ struct SourceArgs {
   std::unique_ptr<FrameSource> open() const;
 };
 
+/// `--response`, `--camera-exposure`, `--white` of the commands that render (docs/design.md
+/// section 7, "Camera response"): each given flag replaces that field of the scene file's
+/// `camera:` section.
+struct ResponseArgs {
+  std::string curve;  ///< "srgb", "srgb+knee", "reinhard"; empty: the scene file's
+  std::optional<float> cameraExposure, white;
+
+  /// Registers the three flags on `command`.
+  void addTo(CLI::App& command);
+  /// `response` with the given flags applied.
+  CameraResponse applyTo(CameraResponse response) const;
+};
+
 /// Parses "A:B" (half-open, 0-based; either side may be empty) into ReadOptions::first / last.
 void parseFrameRange(const std::string& text, ReadOptions& options);
 
@@ -41,6 +55,9 @@ nlohmann::json toJson(const CameraIntrinsics& k);
 nlohmann::json toJson(const ConditioningTimings& t);
 /// [x, y, width, height]
 nlohmann::json toJson(const cv::Rect& r);
+/// {"response", "camera_exposure", "white", "knee"}: the camera response a run used, as the
+/// scene file's `camera:` section names it.
+nlohmann::json toJson(const CameraResponse& r);
 /// The keys of `geomr info --json` that come from SourceInfo alone.
 nlohmann::json toJson(const SourceInfo& info);
 

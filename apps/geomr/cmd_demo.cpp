@@ -28,16 +28,18 @@ namespace fs = std::filesystem;
 struct DemoArgs {
   std::string out = "geomr-demo";
   std::string data;
+  std::optional<double> fps;  ///< of demo.mp4; unset: the sequence's rate
 };
 
 /// The mixed-reality scene of the demo over the bundled 7-Scenes sequence (world frame = its pose
 /// frame). Positions were authored on the table as measured by hand in frame 0 (kAuthoredTable);
 /// runDemo moves them onto the table that plane detection finds in frame 0, keeping each
-/// object's height above it (BALL, TORUS, ROCK and ROCK_NORMAL are filled in).
+/// object's height above it (BALL, TORUS, ELEVATION, TABLE_NORMAL and KEY_LIGHT are filled in).
 constexpr const char* kDemoScene =
-    R"(# geomr demo: a mirror ball and a glossy torus on the detected kitchen table, a virtual rock grown
-# out of the table, lit by the main light estimated from the RGB-D frames; the ball reflects the
-# camera image. Edit and re-run with
+    R"(# geomr demo: a mirror ball and a glossy torus on the detected kitchen table and a mound raised
+# out of the table's own surface, lit by the main light estimated from the RGB-D frames and a key
+# light at 45 degrees that casts long shadows across the table; the ball reflects the camera
+# image. Edit and re-run with
 #   geomr render scene.yaml --out render --video render/demo.mp4 --aov
 source: SOURCE
 objects:
@@ -57,8 +59,9 @@ real_surfaces:
   default: {roughness: 0.8, reflectance: 0.5, metalness: 0.0, mode: shadow_only}
 lights:
   - {type: estimated, intensity: 1.0, shadows: true}
-manipulations:
-  - {shape: rock, position: ROCK, normal: ROCK_NORMAL, radius: 0.1, height: 0.06}
+  - {type: directional, direction: KEY_LIGHT, intensity: 2.0, shadows: true}   # key light
+manipulations:               # a virtual elevation of the real table: displaced, shaded, shadowing
+  - {shape: bump, position: ELEVATION, normal: TABLE_NORMAL, radius: 0.12, height: 0.08}
 environment: {type: camera}   # or {type: estimated, method: stitch+lut, size: 64, every: 4}
 render: {exposure: 1.0, fxaa: true, shadow_map_size: 2048, pcf_radius: 1}
 )";
@@ -67,7 +70,10 @@ render: {exposure: 1.0, fxaa: true, shadow_map_size: 2048, pcf_radius: 1}
 const Eigen::Vector3d kAuthoredTablePoint(-0.477, 0.075, 1.629);
 const Eigen::Vector3d kAuthoredTableNormal = Eigen::Vector3d(0.0275, -0.8832, -0.4681).normalized();
 const Eigen::Vector3d kAuthoredBall(-0.4357, -0.0392, 1.6766),
-    kAuthoredTorus(-0.7477, -0.2052, 2.0781), kAuthoredRock(-0.5467, 0.1281, 1.5284);
+    kAuthoredTorus(-0.7477, -0.2052, 2.0781), kAuthoredElevation(-0.8219, 0.0262, 1.7015);
+/// In-plane direction the key light travels along (away from the camera and to its right in
+/// frame 0): it lights the objects' fronts, and their shadows fall across the visible table.
+const Eigen::Vector3d kAuthoredKeyLightAlong(0.506, -0.388, 0.770);
 
 /// A plane in the world frame: dot(normal, p) + offset = 0, normal up (towards the camera side).
 struct WorldPlane {
@@ -107,6 +113,13 @@ Eigen::Vector3d onTable(const Eigen::Vector3d& authored, const WorldPlane& table
   return onPlane + height * table.normal;
 }
 
+/// Direction of travel of the key light: 45 degrees off `table`'s normal, down onto it.
+Eigen::Vector3d keyLightDirection(const WorldPlane& table) {
+  const Eigen::Vector3d along =
+      kAuthoredKeyLightAlong - kAuthoredKeyLightAlong.dot(table.normal) * table.normal;
+  return (along.normalized() - table.normal).normalized();
+}
+
 std::string yamlVector(const Eigen::Vector3d& v) {
   char text[96];
   std::snprintf(text, sizeof text, "[%.4f, %.4f, %.4f]", v.x(), v.y(), v.z());
@@ -126,8 +139,9 @@ void writeIndex(const fs::path& out, const nlohmann::json& stats) {
       "<style>body{font-family:sans-serif;margin:2em;max-width:1400px}img{max-width:32%;"
       "margin:2px}</style></head><body><h1>geomr demo</h1>"
       "<p>Mixed reality over the bundled 7-Scenes kitchen: a mirror ball and a glossy torus on "
-      "the table (occluded by the mug), shadows from the main light estimated from RGB-D, a "
-      "virtual rock grown out of the table. Scene file: <a href=\"scene.yaml\">scene.yaml</a>.</p>"
+      "the table (occluded by the mug), shadows from the main light estimated from RGB-D and a "
+      "key light, a mound raised out of the table's own surface. Scene file: <a "
+      "href=\"scene.yaml\">scene.yaml</a>.</p>"
       "<video src=\"render/demo.mp4\" controls width=\"640\"></video><h2>Frames</h2>";
   const std::size_t frames = stats.value("frames", 0);
   char name[64];
@@ -251,10 +265,11 @@ void renderDemoScene(const DemoArgs& args, const std::string& data, const Global
   const std::string sourcePath = (fs::path(data) / "rgbd/7scenes-redkitchen").string();
   const WorldPlane table = detectTable(sourcePath);
   replaceAll(sceneText, "SOURCE", "'" + sourcePath + "'");
-  replaceAll(sceneText, "ROCK_NORMAL", yamlVector(table.normal));
+  replaceAll(sceneText, "TABLE_NORMAL", yamlVector(table.normal));
+  replaceAll(sceneText, "KEY_LIGHT", yamlVector(keyLightDirection(table)));
   replaceAll(sceneText, "BALL", yamlVector(onTable(kAuthoredBall, table)));
   replaceAll(sceneText, "TORUS", yamlVector(onTable(kAuthoredTorus, table)));
-  replaceAll(sceneText, "ROCK", yamlVector(onTable(kAuthoredRock, table)));
+  replaceAll(sceneText, "ELEVATION", yamlVector(onTable(kAuthoredElevation, table)));
   if (!global.quiet) {
     std::cerr << "demo: table " << (table.detected ? "detected" : "NOT detected (authored plane)")
               << ", normal " << yamlVector(table.normal) << ", " << table.inliers << " pixels\n";
@@ -265,6 +280,7 @@ void renderDemoScene(const DemoArgs& args, const std::string& data, const Global
   run.out = (fs::path(args.out) / "render").string();
   run.video = (fs::path(args.out) / "render" / "demo.mp4").string();
   run.aov = true;
+  run.fps = args.fps;
   run.stats = (fs::path(args.out) / "render" / "stats.json").string();
   fs::create_directories(run.out);
   const nlohmann::json stats = runRender(readSceneFile(scenePath.string()), run, global);
@@ -297,6 +313,7 @@ void addDemoCommand(CLI::App& app, const GlobalArgs& global) {
       "demo", "Run the pipeline on the data bundled in the repository (no arguments needed)");
   cmd->add_option("--out", args->out, "Output folder")->capture_default_str();
   cmd->add_option("--data", args->data, "Bundled data folder (default: the repository's data/)");
+  addFpsOption(*cmd, args->fps);
   cmd->callback([args, &global] { runDemo(*args, global); });
 }
 

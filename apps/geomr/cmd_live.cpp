@@ -1,6 +1,6 @@
-// geomr live SOURCE [--scene FILE] [--out DIR] [--frames-out] [--no-window] [--no-render]
-//                   [--realtime] [--render-scale S] [--frames A:B] [--poses given|estimate]
-//                   [--skip-bad-frames]
+// geomr live SOURCE [--scene FILE] [--out DIR] [--frames-out] [--format png|exr] [--no-window]
+//                   [--no-render] [--realtime] [--render-scale S] [--frames A:B]
+//                   [--poses given|estimate] [--response R] [--skip-bad-frames]
 //
 // Streams a sensor or a recording through the whole library pipeline with a measured frame
 // budget (docs/design.md section 12). A thin caller of geomr::MixedRealityPipeline and of the
@@ -37,41 +37,42 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-/// The rate of every source GeoMR reads (Kinect v1 and Xtion recordings, 7-Scenes, TUM): the
-/// video's frame rate. Pacing itself follows the frames' timestamps.
-constexpr double kSourceFps = 30.0;
-
 struct LiveArgs {
   SourceArgs source;
   std::string scene;
   std::string out;
   bool framesOut = false;
+  ImageFormat format = ImageFormat::Png;  ///< of --frames-out
   bool noWindow = false;
   bool noRender = false;
   bool realtime = false;
   double renderScale = 1.0;
   std::string frames;
   std::string poses;  ///< "given", "estimate" or empty: estimate when the source has no poses
+  ResponseArgs response;
   int debugStageDelayMs = 0;
 };
 
-/// DIR/live.mp4 (the composites at the source's rate, written under its partial name until the
-/// session ends) and, with --frames-out, DIR/frame_i.png.
+/// DIR/live.mp4 (the composites at the source's rate, SourceInfo::frameRate, written under its
+/// partial name until the session ends) and, with --frames-out, DIR/frame_i.png (or .exr).
 class LiveFiles {
  public:
-  LiveFiles(const std::string& out, bool framesOut)
-      : mOut(out), mFramesOut(framesOut), mVideo((mOut / "live.mp4").string(), kSourceFps) {
+  LiveFiles(const LiveArgs& args, double fps)
+      : mOut(args.out),
+        mFramesOut(args.framesOut),
+        mFormat(args.format),
+        mVideo((mOut / "live.mp4").string(), fps) {
     fs::create_directories(mOut);
   }
 
   /// The composite of source frame `index`. Source frames that were dropped or skipped since the
   /// last composite repeat the previous one, as a display would have kept showing it.
-  void write(std::size_t index, const cv::Mat& imageRgb) {
-    if (mFramesOut) writeImageAtomic((mOut / numberedFrameName(index)).string(), imageRgb);
+  void write(std::size_t index, const RenderOutput& r) {
+    if (mFramesOut) writeFrameImage(mOut.string(), index, r, mFormat);
     const std::size_t repeats = mLastIndex && index > *mLastIndex ? index - *mLastIndex - 1 : 0;
     if (repeats > 0) mVideo.write(mLast, repeats);
-    mVideo.write(imageRgb);
-    imageRgb.copyTo(mLast);
+    mVideo.write(r.image);
+    r.image.copyTo(mLast);
     mLastIndex = index;
   }
 
@@ -85,6 +86,7 @@ class LiveFiles {
  private:
   fs::path mOut;
   bool mFramesOut;
+  ImageFormat mFormat;
   Mp4Writer mVideo;
   cv::Mat mLast;
   std::optional<std::size_t> mLastIndex;
@@ -108,6 +110,8 @@ MixedRealityPipelineOptions pipelineOptions(const SceneFile& file, const LiveArg
   MixedRealityPipelineOptions o = file.options;
   if (args.noRender) o.stages.render = false;
   o.renderScale = args.renderScale;
+  o.render.camera = args.response.applyTo(o.render.camera);
+  if (args.framesOut && args.format == ImageFormat::Exr) o.aovs = true;  // the HDR read back
   applyPoses(o, args.poses.empty() ? file.poses : args.poses, info, args.source.spec);
   return o;
 }
@@ -187,7 +191,7 @@ class LiveSession {
       ++mLost;
       warn("frame " + std::to_string(f.frame.index) + " lost: " + r->tracking->lostReason);
     }
-    if (r->render && mFiles) mFiles->write(f.frame.index, r->render->image);
+    if (r->render && mFiles) mFiles->write(f.frame.index, *r->render);
     return true;
   }
 
@@ -220,7 +224,7 @@ int runLive(const LiveArgs& args, const GlobalArgs& global) {
   GlContext context;  // throws EnvironmentError without EGL
   MixedRealityPipeline pipeline(context, options, file.scene);
   std::optional<LiveFiles> files;
-  if (!args.out.empty()) files.emplace(args.out, args.framesOut);
+  if (!args.out.empty()) files.emplace(args, info.frameRate);
 
   const StopSignals signals;
   // In real time frames are dropped, so the processed count never reaches the source's: no total.
@@ -246,6 +250,7 @@ int runLive(const LiveArgs& args, const GlobalArgs& global) {
   stats["skipped_frames"] = session.skipped() + skippedAtCapture;
   if (options.tracking) stats["lost_frames"] = session.lost();
   stats["interrupted"] = end.signal != 0;
+  stats["camera"] = toJson(options.render.camera);
   addReportMeta(stats);
   if (files) writeTextAtomic(files->statsPath().string(), stats.dump(2) + "\n");
   if (end.error) std::rethrow_exception(end.error);
@@ -281,6 +286,7 @@ void addLiveCommand(CLI::App& app, const GlobalArgs& global) {
                   "Scene file (YAML, as for 'geomr render'; its source is not used)");
   cmd->add_option("--out", args->out, "Output folder: live.mp4 (the composites) and stats.json");
   cmd->add_flag("--frames-out", args->framesOut, "Also write the composites as frame_i.png");
+  addFormatOption(*cmd, args->format, "frame_i.exr with --frames-out");
   cmd->add_flag("--no-window", args->noWindow,
                 "Run without a window (required: the window is not available yet)");
   cmd->add_flag("--no-render", args->noRender, "Run every stage but rendering");
@@ -295,6 +301,7 @@ void addLiveCommand(CLI::App& app, const GlobalArgs& global) {
                   "given: the source's poses; estimate: track the camera and fuse (default: "
                   "estimate when the source has no poses)")
       ->check(CLI::IsMember({"given", "estimate"}));
+  args->response.addTo(*cmd);
   // For tests only: an artificially slow stage (sleeps this long per frame), hidden from --help.
   cmd->add_option("--debug-stage-delay-ms", args->debugStageDelayMs)
       ->check(CLI::Range(0, 10000))
@@ -304,6 +311,9 @@ void addLiveCommand(CLI::App& app, const GlobalArgs& global) {
       usageError("--no-window", "the live window is not available yet; run with --no-window");
     }
     if (args->framesOut && args->out.empty()) usageError("--frames-out", "needs --out DIR");
+    if (args->format == ImageFormat::Exr && !args->framesOut) {
+      usageError("--format", "exr needs --frames-out (live.mp4 is 8-bit)");
+    }
     const int code = runLive(*args, global);
     if (code != 0) throw ExitStatus{code};  // 130 after SIGINT, 143 after SIGTERM
   });

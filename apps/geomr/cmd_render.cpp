@@ -1,5 +1,5 @@
-// geomr render SCENE.yaml --out DIR [--source SOURCE] [--frames A:B] [--video FILE] [--aov]
-//                         [--stats FILE]
+// geomr render SCENE.yaml --out DIR [--source SOURCE] [--frames A:B] [--video FILE] [--fps F]
+//                         [--aov] [--format png|exr] [--response R] [--stats FILE]
 //
 // A thin caller of geomr::MixedRealityPipeline: opens the source, reads frames, writes the files
 // and the statistics.
@@ -16,6 +16,7 @@
 #include "geomr/core/image_io.hpp"
 #include "geomr/core/stopwatch.hpp"
 #include "geomr/gl/gl_context.hpp"
+#include "geomr/lighting/edge_outliers.hpp"
 #include "geomr/pipeline/mixed_reality_pipeline.hpp"
 #include "progress.hpp"
 #include "render_run.hpp"
@@ -25,10 +26,48 @@
 
 namespace geomr::cli {
 
-std::string numberedFrameName(std::size_t index, const char* stem) {
+std::string numberedFrameName(std::size_t index, const char* stem, const char* extension) {
   char name[64];
-  std::snprintf(name, sizeof name, "%s_%06zu.png", stem, index);
+  std::snprintf(name, sizeof name, "%s_%06zu.%s", stem, index, extension);
   return name;
+}
+
+cv::Mat linearComposite(const RenderOutput& r) {
+  if (r.hdr.empty()) throw PreconditionError("linearComposite: rendered without AOVs (no hdr)");
+  cv::Mat linear;
+  r.hdr.convertTo(linear, CV_32FC3, r.exposure);
+  return linear;
+}
+
+void writeFrameImage(const std::string& dir, std::size_t index, const RenderOutput& r,
+                     ImageFormat format) {
+  const bool exr = format == ImageFormat::Exr;
+  const std::string path =
+      (std::filesystem::path(dir) / numberedFrameName(index, "frame", exr ? "exr" : "png"))
+          .string();
+  writeImageAtomic(path, exr ? linearComposite(r) : r.image);
+}
+
+void addFormatOption(CLI::App& command, ImageFormat& format, const std::string& what) {
+  command
+      .add_option_function<std::string>(
+          "--format",
+          [&format](const std::string& name) {
+            format = name == "exr" ? ImageFormat::Exr : ImageFormat::Png;
+          },
+          "png (8-bit display pictures, default) | exr: 32-bit float " + what +
+              "; frame_i.exr is the linear HDR composite times the frame's display exposure (an "
+              "untouched real pixel holds the camera pixel's radiance under --response, in every "
+              "frame)")
+      ->check(CLI::IsMember({"png", "exr"}));
+}
+
+void addFpsOption(CLI::App& command, std::optional<double>& fps) {
+  command
+      .add_option("--fps", fps,
+                  "Frame rate of the MP4, frames per second (default: the source's, 30 for "
+                  "7-Scenes, TUM and .oni)")
+      ->check(inRange(1.0, 240.0));
 }
 
 bool applyPoses(MixedRealityPipelineOptions& options, const std::string& poses,
@@ -62,10 +101,11 @@ std::string indexed(const fs::path& dir, const char* stem, std::size_t index) {
 /// video.
 class RenderFiles {
  public:
-  explicit RenderFiles(const RenderRunOptions& args) : mArgs(args), mOut(args.out) {
+  /// `fps`: the video's frame rate.
+  RenderFiles(const RenderRunOptions& args, double fps) : mArgs(args), mOut(args.out) {
     fs::create_directories(mOut);
     if (mArgs.aov) fs::create_directories(mOut / "aov");
-    if (!mArgs.video.empty()) mVideo.emplace(mArgs.video, mArgs.fps);
+    if (!mArgs.video.empty()) mVideo.emplace(mArgs.video, fps);
   }
 
   /// intrinsics.json (and aov/intrinsics.json): the output camera and the crop.
@@ -77,8 +117,9 @@ class RenderFiles {
   }
 
   void writeFrame(std::size_t index, const RenderOutput& r) {
-    writeImageAtomic(indexed(mOut, "frame", index), r.image);
-    if (mArgs.aov) writeAovs(index, r);
+    writeFrameImage(mOut.string(), index, r, mArgs.format);
+    if (mArgs.aov && mArgs.format == ImageFormat::Exr) writeFloatAovs(index, r);
+    if (mArgs.aov && mArgs.format == ImageFormat::Png) writeAovs(index, r);
     if (mVideo) mVideo->write(r.image);
   }
 
@@ -98,6 +139,28 @@ class RenderFiles {
     r.depth.convertTo(mm, CV_16U, 1000.0);
     writeImageAtomic(indexed(aov, "depth", index), mm, false);
     writeImageAtomic(indexed(aov, "albedo", index), r.albedo);
+    if (!r.ao.empty()) {
+      cv::Mat ao8;
+      r.ao.convertTo(ao8, CV_8U, 255.0);  // 255 = unoccluded
+      writeImageAtomic(indexed(aov, "ao", index), ao8, false);
+    }
+  }
+
+  /// --format exr: depth in metres (0: no surface), camera-frame normals, linear albedo, shadow
+  /// ratio and virtual mask in [0, 1], ambient occlusion (1: unoccluded) where computed.
+  void writeFloatAovs(std::size_t index, const RenderOutput& r) const {
+    const fs::path aov = mOut / "aov";
+    const auto write = [&](const char* stem, const cv::Mat& image, double scale) {
+      cv::Mat f;
+      image.convertTo(f, CV_MAKETYPE(CV_32F, image.channels()), scale);
+      writeImageAtomic((aov / numberedFrameName(index, stem, "exr")).string(), f);
+    };
+    write("virtual_mask", r.virtualMask, 1.0 / 255.0);
+    write("shadow", r.shadow, 1.0 / 255.0);
+    write("normal", r.normal, 1.0);  // file R, G, B = x, y, z
+    write("depth", r.depth, 1.0);
+    write("albedo", r.albedo, 1.0 / 255.0);
+    if (!r.ao.empty()) write("ao", r.ao, 1.0);
   }
 
   const RenderRunOptions& mArgs;
@@ -128,6 +191,15 @@ class RenderStats {
       f["gpu_ms"][pass] = ms;
       mGpuSum[pass] += ms;
     }
+    // Speckles along occlusion edges (with the AOVs, which hold the virtual mask): the
+    // renderer's, and apart those the camera image has itself.
+    if (!r.render->virtualMask.empty()) {
+      const cv::Mat& camera =
+          r.conditioned.color.size() == r.render->image.size() ? r.conditioned.color : cv::Mat();
+      const EdgeOutliers e = countEdgeOutliers(r.render->image, r.render->virtualMask, {}, camera);
+      f["edge_outliers"] = e.count;
+      f["edge_outliers_camera"] = e.cameraCount;
+    }
     mPerFrame.push_back(f);
     ++mFrames;
   }
@@ -140,9 +212,11 @@ class RenderStats {
     return total / static_cast<double>(mFrames);
   }
 
-  json toJson(const GlContext& context, const CameraIntrinsics& k) const {
+  json toJson(const GlContext& context, const CameraIntrinsics& k,
+              const CameraResponse& camera) const {
     const auto frames = static_cast<double>(mFrames);
     json stats = {{"frames", mFrames},
+                  {"camera", cli::toJson(camera)},
                   {"renderer", context.renderer()},
                   {"platform", context.platform()},
                   {"width", k.width},
@@ -209,9 +283,10 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
   checkFrameRange(source->info(), read, spec);
 
   GlContext context;  // throws EnvironmentError without EGL
-  RenderFiles files(args);
+  RenderFiles files(args, args.fps.value_or(source->info().frameRate));
   MixedRealityPipelineOptions options = file.options;
-  options.aovs = args.aov;
+  options.render.camera = args.response.applyTo(options.render.camera);
+  options.aovs = args.aov || args.format == ImageFormat::Exr;  // exr needs the HDR read back
   const bool estimate =
       applyPoses(options, args.poses.empty() ? file.poses : args.poses, source->info(), spec);
   MixedRealityPipeline pipeline(context, options, file.scene);
@@ -233,7 +308,7 @@ json runRender(const SceneFile& file, const RenderRunOptions& args, const Global
   progress.finish();
   files.finish();
   if (stats.frames() == 0) throw InputError("no frame of '" + spec + "' in the requested range");
-  json j = stats.toJson(context, *intrinsics);
+  json j = stats.toJson(context, *intrinsics, options.render.camera);
   j["poses"] = estimate ? "estimate" : "given";
   addReportMeta(j);
   if (!args.stats.empty()) writeTextAtomic(args.stats, j.dump(2) + "\n");
@@ -250,7 +325,8 @@ void addRenderCommand(CLI::App& app, const GlobalArgs& global) {
   CLI::App* cmd = app.add_subcommand(
       "render",
       "Render virtual objects, lights, shadows and manipulations over an RGB-D source (scene "
-      "file in YAML); writes frame_i.png, with --aov the G-Buffer channels and masks in aov/");
+      "file in YAML); writes frame_i.png (or .exr), with --aov the G-Buffer channels and masks in "
+      "aov/");
   cmd->add_option("SCENE", args->scene, "Scene file (YAML)")->required();
   cmd->add_option("--out", args->run.out, "Output folder")->required();
   cmd->add_option("--source", args->source, "Source string, replaces the scene file's");
@@ -261,10 +337,16 @@ void addRenderCommand(CLI::App& app, const GlobalArgs& global) {
                   "has poses, else estimate)")
       ->check(CLI::IsMember({"given", "estimate"}));
   cmd->add_option("--video", args->run.video, "Also write an MP4 video of the frames");
+  addFpsOption(*cmd, args->run.fps);
   cmd->add_flag("--aov", args->run.aov,
                 "Write aov/virtual_mask_i.png, shadow_i.png, normal_i.png, depth_i.png (uint16 "
-                "mm), albedo_i.png and intrinsics.json");
-  cmd->add_option("--stats", args->run.stats, "Write per-pass GPU timings and CPU stages (JSON)");
+                "mm), albedo_i.png, ao_i.png (where ambient occlusion is computed) and "
+                "intrinsics.json; with --format exr aov/<name>_i.exr: depth in metres (0: none), "
+                "camera-frame normals, linear albedo, shadow ratio, ao, virtual mask");
+  addFormatOption(*cmd, args->run.format, "frame_i.exr and AOVs");
+  args->run.response.addTo(*cmd);
+  cmd->add_option("--stats", args->run.stats,
+                  "Write per-pass GPU timings, CPU stages and the camera response (JSON)");
   cmd->callback([args, &global] {
     const SceneFile scene = readSceneFile(args->scene);
     RenderRunOptions run = args->run;

@@ -34,6 +34,9 @@ struct SourceInfo {
   /// RgbdFrame::timestamp; otherwise that is the frame index / 30 and trajectories of the
   /// source are keyed by frame number (core/trajectory.hpp, TrajectoryTime).
   bool hasTimestamps = false;
+  /// Frames per second the source records at (the MP4 rate of `geomr render`, `demo` and `live`):
+  /// every format GeoMR reads is 30 (Kinect v1 / Xtion, `.oni`, 7-Scenes, TUM, Redwood, synth).
+  double frameRate = 30.0;
 };
 
 /// Overrides from the command line or the scene file; each replaces what the source reports.
