@@ -400,6 +400,21 @@ void readRenderOptions(YamlMap& m, RenderOptions& o) {
     }
     o.burleyDiffuse = diffuse == "burley";
   }
+  if (rm.has("ambient_occlusion")) {  // {enabled, radius (m), intensity}
+    YamlMap am = rm.child("ambient_occlusion");
+    am.read("enabled", o.ambientOcclusion.enabled, "true or false");
+    am.number("radius", o.ambientOcclusion.radius, 1e-3f, 10.0f);
+    am.number("intensity", o.ambientOcclusion.intensity, 0.0f, 1.0f);
+    am.finish();
+  }
+  if (rm.has("reflections")) {  // {enabled, max_roughness, max_distance (m), thickness (m)}
+    YamlMap fm = rm.child("reflections");
+    fm.read("enabled", o.reflections.enabled, "true or false");
+    fm.number("max_roughness", o.reflections.maxRoughness, 0.01f, 1.0f);
+    fm.number("max_distance", o.reflections.maxDistance, 1e-2f, 100.0f);
+    fm.number("thickness", o.reflections.thickness, 1e-3f, 10.0f);
+    fm.finish();
+  }
   rm.finish();
 }
 

@@ -70,6 +70,27 @@ TEST(CliRender, IssueSceneFileRendersFramesAovsAndStats) {
   }
 }
 
+/// The scene file's render: {ambient_occlusion, reflections} switches reach the renderer: the
+/// passes run (GPU time in the stats, the AO AOV) only when enabled.
+TEST(CliRender, SceneFileSwitchesAmbientOcclusionAndReflections) {
+  test::TempDir dir;
+  test::copySevenScenes(dir / "seq", 1);
+  for (const bool on : {true, false}) {
+    const std::string flag = on ? "true" : "false";
+    test::writeText(dir / "scene.yaml",
+                    issueScene(dir / "seq") + "render: {ambient_occlusion: {enabled: " + flag +
+                        ", radius: 0.2}, reflections: {enabled: " + flag + "}}\n");
+    const fs::path out = dir / ("out_" + flag);
+    const auto r =
+        runCli({"render", dir / "scene.yaml", "--out", out, "--aov", "--stats", out / "s.json"});
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+    EXPECT_EQ(fs::exists(out / "aov/ao_000000.png"), on);
+    const auto stats = nlohmann::json::parse(std::ifstream(out / "s.json"));
+    EXPECT_EQ(stats["gpu_ms_mean"].contains("ao"), on);
+    EXPECT_EQ(stats["gpu_ms_mean"].contains("reflections"), on);
+  }
+}
+
 TEST(CliRender, EstimatedEnvironmentLightsTheMirrorBall) {
   // A mirror ball reflects the environment estimated from the frames: against a black
   // environment (type none) its pixels are far brighter.
@@ -161,6 +182,10 @@ TEST(CliRender, BadSceneFilesNameTheLine) {
        "scene.yaml:2: camera.response: 'linear' (expected srgb, srgb+knee or reinhard)"},
       {"source: x\ncamera: {camera_exposure: 0}\n", "scene.yaml:2: camera.camera_exposure"},
       {"source: x\ncamera: {knee: 0.5}\n", "scene.yaml:2: camera: unknown key 'knee'"},
+      {"source: x\nrender: {ambient_occlusion: {radius: 20}}\n",
+       "scene.yaml:2: render.ambient_occlusion.radius"},
+      {"source: x\nrender: {reflections: {enabled: maybe}}\n",
+       "scene.yaml:2: render.reflections.enabled"},
       {"source: x\nreal_surfaces:\n  regions: [{plane: floor}]\n",
        "real_surfaces.regions[0].plane: 'floor' (expected ground, largest or a rank 0..15"},
       {"source: x\nreal_surfaces:\n  regions: [{plane: 0, rect: [0, 0, 4, 4]}]\n",
