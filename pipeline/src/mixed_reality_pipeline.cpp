@@ -59,6 +59,21 @@ MixedRealityPipelineOptions withOneCameraResponse(MixedRealityPipelineOptions o)
   return o;
 }
 
+/// The largest 8-connected component of `mask` (CV_8UC1): a plane's surface without the
+/// scattered pixels of other objects that happen to lie in the same infinite plane (a chair's
+/// top rail at the height of the table).
+cv::Mat largestComponent(const cv::Mat& mask) {
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  int best = 0;
+  for (int i = 1; i < n; ++i) {
+    if (best == 0 || stats.at<int>(i, cv::CC_STAT_AREA) > stats.at<int>(best, cv::CC_STAT_AREA)) {
+      best = i;
+    }
+  }
+  return best > 0 ? labels == best : cv::Mat::zeros(mask.size(), CV_8UC1);
+}
+
 /// `input` resized to the renderer's grid `k`: colour area-averaged; depth, normals and regions
 /// nearest, so that no depth or normal is blended across an edge.
 FrameInput scaledInput(const FrameInput& input, const CameraIntrinsics& k) {
@@ -253,7 +268,7 @@ cv::Mat MixedRealityPipeline::Impl::regionMask(cv::Size size, const PlaneDetecti
   for (std::size_t r = 0; r < input.regions.size(); ++r) {
     if (!input.regions[r].plane) continue;
     const int index = selectPlane(planes, *input.regions[r].plane);
-    if (index >= 0) mask.setTo(static_cast<int>(r + 1), planes.labels == index);
+    if (index >= 0) mask.setTo(static_cast<int>(r + 1), largestComponent(planes.labels == index));
   }
   return mask;
 }

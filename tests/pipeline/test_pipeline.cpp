@@ -148,7 +148,8 @@ TEST(PlaneSelector, PicksTheLowestUpFacingPlaneTheLargestAndRanks) {
 }
 
 /// A relit red material on `plane: ground` turns the floor red in every frame and leaves the
-/// wall above it as the camera saw it.
+/// wall above it as the camera saw it. A strip without depth cuts the floor in two: only the
+/// larger part (the plane region is the largest connected part of its pixels) turns red.
 TEST(MixedRealityPipeline, PlaneRegionsGetTheirMaterialOnTheSelectedPlaneOnly) {
   const CameraIntrinsics k = test::smallCamera(320, 240);
   const test::PlaneFrame floor = test::planeFrame(k, {0.0, -1.0, 0.0}, -0.5);  // y = 0.5 m
@@ -163,17 +164,25 @@ TEST(MixedRealityPipeline, PlaneRegionsGetTheirMaterialOnTheSelectedPlaneOnly) {
       const float zf = floor.depth.at<float>(v, u);
       if (zf > 0.0f && zf < f.depth.at<float>(v, u)) f.depth.at<float>(v, u) = zf;
     }
+  constexpr int kGapBegin = 216, kGapEnd = 248;  // floor columns [0, 216) and [248, 320)
+  for (int v = 0; v < k.height; ++v)
+    for (int u = kGapBegin; u < kGapEnd; ++u)
+      if (floor.depth.at<float>(v, u) > 0.0f && floor.depth.at<float>(v, u) < 2.0f)
+        f.depth.at<float>(v, u) = 0.0f;
   MixedRealityScene scene;
   RealRegion ground;
   ground.plane = PlaneSelector{PlaneSelector::Kind::Ground};
   ground.material.relight = true;
   ground.material.material.baseColor = {1.0f, 0.0f, 0.0f};
   scene.regions = {ground};
-  MixedRealityPipeline pipeline(test::glContext(), {}, scene);
+  MixedRealityPipelineOptions o;
+  o.conditioning.crop = false;  // pixel (u, v) stays pixel (u, v)
+  o.conditioning.fillHoles = false;
+  MixedRealityPipeline pipeline(test::glContext(), o, scene);
   for (int frame = 0; frame < 2; ++frame) {
     const FrameResult r = pipeline.process(f);
     ASSERT_TRUE(r.render && r.normals);
-    int floorPixels = 0, floorRed = 0, wallPixels = 0, wallKept = 0;
+    int floorPixels = 0, floorRed = 0, smallPixels = 0, smallKept = 0, wallPixels = 0, wallKept = 0;
     for (int v = 4; v < k.height - 4; ++v) {
       for (int u = 4; u < k.width - 4; ++u) {
         const float z = r.conditioned.depth.at<float>(v, u);
@@ -184,9 +193,12 @@ TEST(MixedRealityPipeline, PlaneRegionsGetTheirMaterialOnTheSelectedPlaneOnly) {
                              std::abs(z - wall.depth.at<float>(v, u)) > 0.05f;
         const bool onWall = std::abs(z - wall.depth.at<float>(v, u)) < 1e-4f &&
                             std::abs(z - floor.depth.at<float>(v, u)) > 0.05f;
-        if (onFloor) {
+        if (onFloor && u < kGapBegin) {
           ++floorPixels;
           floorRed += got[1] + 20 < cam[1] ? 1 : 0;  // green (and blue) gone
+        } else if (onFloor && u >= kGapEnd + 4) {
+          ++smallPixels;
+          smallKept += std::abs(got[1] - cam[1]) <= 1 ? 1 : 0;
         } else if (onWall) {
           ++wallPixels;
           wallKept += std::abs(got[1] - cam[1]) <= 1 ? 1 : 0;
@@ -197,6 +209,8 @@ TEST(MixedRealityPipeline, PlaneRegionsGetTheirMaterialOnTheSelectedPlaneOnly) {
     ASSERT_GT(wallPixels, 1000);
     EXPECT_GT(floorRed, 0.95 * floorPixels) << "frame " << frame;
     EXPECT_GT(wallKept, 0.95 * wallPixels) << "frame " << frame;
+    ASSERT_GT(smallPixels, 200);
+    EXPECT_GT(smallKept, 0.95 * smallPixels) << "frame " << frame;
   }
 }
 

@@ -96,8 +96,9 @@ struct PlaneSelector {
 /// Index into `detection.planes` of the plane `selector` picks, or -1 when the frame has none.
 int selectPlane(const PlaneDetection& detection, const PlaneSelector& selector);
 
-/// A real-material region: a pixel rectangle of the output (conditioned) image, or the pixels
-/// of a detected plane in each frame.
+/// A real-material region: a pixel rectangle of the output (conditioned) image, or in each frame
+/// the largest connected part of the pixels labelled with a detected plane (the table top, not
+/// a chair rail in the same plane).
 struct RealRegion {
   cv::Rect rect;                       ///< pixels of the output image; clipped to it
   std::optional<PlaneSelector> plane;  ///< set: the selected plane's pixels instead of `rect`
