@@ -27,6 +27,7 @@
 #include <nlohmann/json.hpp>
 
 #include "json_support.hpp"
+#include "mp4_support.hpp"
 #include "test_support.hpp"
 
 namespace geomr {
@@ -40,40 +41,8 @@ constexpr std::size_t kRecordingFrames = 12;
 
 std::string recording() { return test::dataPath("rgbd/oni/kinect-v1-12frames.oni"); }
 
+using test::mp4FrameCount;
 using test::readJson;
-
-std::string readBytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return {(std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>()};
-}
-
-std::uint32_t bigEndian32(const std::string& b, std::size_t at) {
-  std::uint32_t v = 0;
-  for (std::size_t i = 0; i < 4; ++i) v = (v << 8) | static_cast<unsigned char>(b[at + i]);
-  return v;
-}
-
-/// Frames of a finalised MP4: its top-level boxes must tile the file and include `moov`, whose
-/// `stsz` box (ISO/IEC 14496-12 8.7.3: size, type, version/flags, sample_size, sample_count)
-/// gives the count. nullopt when the file is not a complete MP4.
-std::optional<std::uint32_t> mp4FrameCount(const std::string& path) {
-  const std::string b = readBytes(path);
-  std::optional<std::size_t> moov;
-  std::size_t at = 0, moovSize = 0;
-  while (at + 8 <= b.size()) {
-    const std::uint32_t size = bigEndian32(b, at);
-    if (size < 8 || at + size > b.size()) return std::nullopt;  // 64-bit sizes are not written
-    if (b.compare(at + 4, 4, "moov") == 0) {
-      moov = at;
-      moovSize = size;
-    }
-    at += size;
-  }
-  if (at != b.size() || !moov) return std::nullopt;
-  const std::size_t stsz = b.find("stsz", *moov);
-  if (stsz == std::string::npos || stsz + 16 > *moov + moovSize) return std::nullopt;
-  return bigEndian32(b, stsz + 12);
-}
 
 /// Files of `dir` whose name contains "partial" (temporary outputs left behind).
 std::vector<std::string> partialFiles(const std::string& dir) {

@@ -25,11 +25,13 @@
 
 #include "geomr/core/image_io.hpp"
 #include "json_support.hpp"
+#include "mp4_support.hpp"
 #include "test_support.hpp"
 
 namespace geomr {
 namespace {
 namespace fs = std::filesystem;
+using test::mp4FrameRate;
 using test::runCli;
 using ::testing::HasSubstr;
 
@@ -74,33 +76,6 @@ cv::Rect virtualBox(const cv::Mat& mask, int margin) {
   }
   if (x1 < 0) return {};
   return cv::Rect(cv::Point(x0 - margin, y0 - margin), cv::Point(x1 + margin + 1, y1 + margin + 1));
-}
-
-std::string readBytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return {(std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>()};
-}
-
-std::uint32_t bigEndian32(const std::string& b, std::size_t at) {
-  std::uint32_t v = 0;
-  for (std::size_t i = 0; i < 4; ++i) v = (v << 8) | static_cast<unsigned char>(b[at + i]);
-  return v;
-}
-
-/// Frames per second of a one-track MP4: the `mdhd` timescale (ticks per second; version 0:
-/// size, type, version/flags, creation, modification, timescale) over the first `stts` entry's
-/// sample duration (size, type, version/flags, entry_count, sample_count, sample_delta).
-std::optional<double> mp4FrameRate(const std::string& path) {
-  const std::string b = readBytes(path);
-  const std::size_t mdhd = b.find("mdhd"), stts = b.find("stts");
-  if (mdhd == std::string::npos || stts == std::string::npos || stts + 20 > b.size()) {
-    return std::nullopt;
-  }
-  if (b[mdhd + 4] != 0) return std::nullopt;  // version 1 (64-bit times) is not written here
-  const std::uint32_t timescale = bigEndian32(b, mdhd + 16);
-  const std::uint32_t delta = bigEndian32(b, stts + 16);
-  if (delta == 0) return std::nullopt;
-  return static_cast<double>(timescale) / delta;
 }
 
 /// One line on stderr, exit code 2.

@@ -15,10 +15,13 @@
 #include "geomr/gl/gl_context.hpp"
 #include "geomr/lighting/brdf.hpp"
 #include "geomr/lighting/renderer.hpp"
+#include "lighting_test_support.hpp"
 #include "render_test_support.hpp"
 
 namespace geomr {
 namespace {
+
+using test::facingPlane;
 
 using test::glContext;
 using test::pixelRay;
@@ -87,17 +90,6 @@ TEST(Brdf, DirectionalAlbedoNeverExceedsOne) {
       }
     }
   }
-}
-
-/// The virtual plane facing the camera at distance `z` (normal -z), `size` metres wide.
-SceneObject facingPlane(float z, float size, const Material& m) {
-  SceneObject o;
-  o.mesh = std::make_shared<Mesh>(makePlane({size, size}));
-  o.objectToWorld.topLeftCorner<3, 3>() =
-      Eigen::AngleAxisf(static_cast<float>(-M_PI / 2), Eigen::Vector3f::UnitX()).toRotationMatrix();
-  o.objectToWorld(2, 3) = z;
-  o.material = m;
-  return o;
 }
 
 FrameInput emptyFrame(const CameraIntrinsics& k) {

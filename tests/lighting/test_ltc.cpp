@@ -17,10 +17,13 @@
 #include "geomr/lighting/brdf.hpp"
 #include "geomr/lighting/ltc.hpp"
 #include "geomr/lighting/renderer.hpp"
+#include "lighting_test_support.hpp"
 #include "render_test_support.hpp"
 
 namespace geomr {
 namespace {
+
+using test::facingPlane;
 
 /// Form factor from a point (normal +z) to the rectangle [0, a] x [0, b] in the parallel plane
 /// at height h, the normal through a corner (Howell's catalogue C-11, after Lambert 1760).
@@ -223,17 +226,6 @@ TEST(LtcSpecular, DielectricResponseMatchesMonteCarloOfTheWholeBrdf) {
       EXPECT_NEAR(sum[c], mc[c], 0.05 * mc[c]) << "roughness " << roughness << " channel " << c;
     }
   }
-}
-
-/// The virtual plane z = `z` facing the camera (normal -z), `size` metres wide.
-SceneObject facingPlane(float z, float size, const Material& m) {
-  SceneObject o;
-  o.mesh = std::make_shared<Mesh>(makePlane({size, size}));
-  o.objectToWorld.topLeftCorner<3, 3>() =
-      Eigen::AngleAxisf(static_cast<float>(-M_PI / 2), Eigen::Vector3f::UnitX()).toRotationMatrix();
-  o.objectToWorld(2, 3) = z;
-  o.material = m;
-  return o;
 }
 
 TEST(LtcRender, AreaLitPlaneMatchesTheCpuEvaluation) {
