@@ -553,10 +553,10 @@ TEST(GeomrEnvEval, TheMatchingCameraResponseStitchesBetter) {
   TempDir dir;
   auto stitchPsnr = [&](const std::string& response) {
     const fs::path out = dir / ("eval_" + response);
-    const test::CliResult r = test::runCli(
-        {"env-eval", test::dataPath("panoramas/st_fagans_interior_512.hdr"), "--out", out,
-         "--size", "32", "--frames", "24", "--width", "96", "--height", "72", "--camera", "srgb",
-         "--response", response, "--quiet"});
+    const test::CliResult r =
+        test::runCli({"env-eval", test::dataPath("panoramas/st_fagans_interior_512.hdr"), "--out",
+                      out, "--size", "32", "--frames", "24", "--width", "96", "--height", "72",
+                      "--camera", "srgb", "--response", response, "--quiet"});
     EXPECT_EQ(r.exitCode, 0) << r.err;
     std::ifstream in(out / "report.json");
     const nlohmann::json j = nlohmann::json::parse(in);

@@ -5,8 +5,8 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
-#include "geomr/lighting/light_estimation.hpp"
 #include "geomr/lighting/camera_response.hpp"
+#include "geomr/lighting/light_estimation.hpp"
 
 namespace geomr {
 namespace {

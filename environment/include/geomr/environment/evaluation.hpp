@@ -34,9 +34,10 @@ Eigen::Matrix3d yawPitchRotation(double yaw, double pitch);
 /// The picture a pinhole camera (`k`, pose camera-to-world) takes of `panorama` (equirectangular,
 /// CV_32FC3 linear RGB, world frame): each pixel ray meets a sphere of `sphereRadius` metres
 /// around the origin (infinity: the panorama is at infinity, only rotation matters), which carries
-/// the panorama; `supersample`^2 rays per pixel; then the camera response `camera` (CameraResponse::toDisplay) and sRGB into
-/// CV_8UC3 RGB. Throws PreconditionError unless the intrinsics have a positive size, finite focal
-/// lengths > 0 and a finite principal point, and the pose a rotation and a finite translation.
+/// the panorama; `supersample`^2 rays per pixel; then the camera response `camera`
+/// (CameraResponse::toDisplay) and sRGB into CV_8UC3 RGB. Throws PreconditionError unless the
+/// intrinsics have a positive size, finite focal lengths > 0 and a finite principal point, and the
+/// pose a rotation and a finite translation.
 cv::Mat renderCameraView(const cv::Mat& panorama, const CameraIntrinsics& k,
                          const RigidTransform& cameraToWorld, const CameraResponse& camera,
                          double sphereRadius = std::numeric_limits<double>::infinity(),

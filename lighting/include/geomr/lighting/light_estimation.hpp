@@ -13,7 +13,8 @@ namespace geomr {
 
 /// Model (Lambertian, unknown constant albedo rho): I_p = a + b max(0, n_p . l), with
 /// a = rho L_ambient and b = rho E / pi, I_p the luminance of the camera pixel's radiance
-/// (CameraResponse::pixelRadiance). Fitted by Ceres with a Cauchy loss over a pixel grid, from several starts.
+/// (CameraResponse::pixelRadiance). Fitted by Ceres with a Cauchy loss over a pixel grid, from
+/// several starts.
 struct LightEstimationOptions {
   int stride = 12;             ///< pixel step of the sample grid
   float cauchyScale = 0.05f;   ///< residual scale of the robust loss (radiance units)
