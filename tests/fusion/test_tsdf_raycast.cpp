@@ -14,6 +14,7 @@
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
+#include "analytic_depth.hpp"
 #include "geomr/fusion/tsdf_volume.hpp"
 
 namespace geomr {
@@ -24,17 +25,7 @@ constexpr double kVoxel = 0.01, kTrunc = 0.04;
 
 CameraIntrinsics kinect() { return CameraIntrinsics::fromFocal(640, 480, 525, 525, 319.5, 239.5); }
 
-/// Camera-to-world pose of a camera at `eye` looking at `target` (OpenCV frame: y down).
-RigidTransform lookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target) {
-  const Eigen::Vector3d z = (target - eye).normalized();
-  Eigen::Vector3d down(0, 1, 0);
-  if (std::abs(z.dot(down)) > 0.99) down = Eigen::Vector3d(0, 0, 1);
-  const Eigen::Vector3d x = down.cross(z).normalized();
-  const Eigen::Vector3d y = z.cross(x);
-  Eigen::Matrix3d r;
-  r << x, y, z;
-  return RigidTransform(r, eye);
-}
+using test::lookAt;
 
 /// The analytic surface: ray parameter of the first hit of origin + t * dir (t > 0) and the
 /// outward unit normal at a surface point.
@@ -45,40 +36,20 @@ struct Surface {
 };
 
 Surface sphere(const Eigen::Vector3d& c, double r) {
-  return {[c, r](const Eigen::Vector3d& o, const Eigen::Vector3d& d) -> std::optional<double> {
-            const Eigen::Vector3d oc = o - c;
-            const double a = d.squaredNorm(), b = oc.dot(d), cc = oc.squaredNorm() - r * r;
-            const double disc = b * b - a * cc;
-            if (disc < 0) return std::nullopt;
-            const double t = (-b - std::sqrt(disc)) / a;
-            return t > 0 ? std::optional<double>(t) : std::nullopt;
-          },
-          [c, r](const Eigen::Vector3d& p) { return (p - c).norm() - r; },
+  return {test::sphereHit(c, r), [c, r](const Eigen::Vector3d& p) { return (p - c).norm() - r; },
           [c](const Eigen::Vector3d& p) { return Eigen::Vector3d((p - c).normalized()); }};
 }
 
 /// The plane n . x = offset, seen from the side n points to.
 Surface plane(const Eigen::Vector3d& n, double offset) {
-  return {[n, offset](const Eigen::Vector3d& o, const Eigen::Vector3d& d) -> std::optional<double> {
-            const double denom = n.dot(d);
-            if (denom >= 0) return std::nullopt;
-            const double t = (offset - n.dot(o)) / denom;
-            return t > 0 ? std::optional<double>(t) : std::nullopt;
-          },
+  return {test::planeHit(n, offset),
           [n, offset](const Eigen::Vector3d& p) { return n.dot(p) - offset; },
           [n](const Eigen::Vector3d&) { return n; }};
 }
 
-/// Exact depth (metres along the optical axis, 0 = no hit) of `s` seen by the camera.
+/// Exact depth of `s` seen by the camera (test::renderDepth).
 cv::Mat render(const Surface& s, const CameraIntrinsics& k, const RigidTransform& pose) {
-  cv::Mat depth(k.height, k.width, CV_32FC1, cv::Scalar(0));
-  for (int v = 0; v < k.height; ++v) {
-    for (int u = 0; u < k.width; ++u) {
-      const auto t = s.hit(pose.translation(), pose.rotation() * k.backproject(u, v, 1.0));
-      if (t) depth.at<float>(v, u) = float(*t);  // t is z: the ray has z = 1
-    }
-  }
-  return depth;
+  return test::renderDepth(s.hit, k, pose);
 }
 
 std::unique_ptr<TsdfVolume> fuse(const Surface& s, const std::vector<RigidTransform>& views) {
